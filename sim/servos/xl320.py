@@ -417,7 +417,14 @@ class XL320Dynamics:
         self._motor_torque_nm = motor
         self._update_protection(dt_s, motor)
         if rate_rad_s != 0.0:
-            motor -= math.copysign(self._params.coulomb_friction_nm, rate_rad_s)
+            # Coulomb friction, but never more than stops the horn within this step: a full
+            # +-F_c applied explicitly near zero speed overshoots it and chatters at the
+            # physics rate (+-8 mN m every step), shaking the UAV in yaw as no gear train
+            # does. The rotor's inertia is the least the joint has (the physics includes it),
+            # so this bound never reverses the horn; under a steady load below F_c the horn
+            # creeps at load * dt / J_rotor until the position loop takes the load.
+            stop_nm = self._params.rotor_inertia_kgm2 * abs(rate_rad_s) / dt_s
+            motor -= math.copysign(min(self._params.coulomb_friction_nm, stop_nm), rate_rad_s)
         return motor
 
     def _gear_offset(self, external_torque_nm: float) -> float:

@@ -164,3 +164,23 @@ def test_backlash_lets_the_horn_move_inside_the_gap() -> None:
     rigid = XL320Dynamics(XL320Params(coulomb_friction_nm=0.1))
     rigid.step(0.01, 0.05)
     assert rigid.angle_rad == tick_to_rad(512)
+
+
+def test_driven_friction_never_reverses_a_slow_horn() -> None:
+    # A horn creeping at 1e-4 rad/s inside the deadband: the friction may stop it within the
+    # step (rotor inertia * rate / dt) but not push it back at the full Coulomb torque, which
+    # made the driven joint chatter at +-F_c every physics step.
+    params = XL320Params(coulomb_friction_nm=0.008)
+    d = XL320Dynamics(params)
+    d.command.torque_enabled = True
+    d.command.goal_tick = 512
+    dt = 0.002
+    rate = 1e-4
+    torque = d.step_driven(dt, tick_to_rad(512), rate)
+    back_emf = params.back_emf_damping_nm_s * rate
+    friction = -(torque + back_emf)
+    assert friction == pytest.approx(params.rotor_inertia_kgm2 * rate / dt)
+    assert friction < params.coulomb_friction_nm / 10.0
+    # A moving horn gets the whole Coulomb torque.
+    fast = d.step_driven(dt, tick_to_rad(512), 1.0)
+    assert -(fast + params.back_emf_damping_nm_s * 1.0) == pytest.approx(0.008, abs=1e-9)

@@ -232,3 +232,18 @@ def test_same_seed_same_flight_other_seed_other_noise() -> None:
         assert np.array_equal(a.series[name], b.series[name]), name
     assert not np.array_equal(a.series["est_x_m"], c.series["est_x_m"])
     assert a.summary_dict()["errors"] == b.summary_dict()["errors"]
+
+
+def test_a_held_joint_does_not_chatter_against_its_friction() -> None:
+    # The payload tilted out and held (yaw sweep, before joint 1 moves), sensor noise on: the
+    # joint-1 torque the UAV feels must come from the load, not from friction flipping sign
+    # every physics step (it used to be a +-8 mN m square wave: the servo's whole Coulomb
+    # friction, a yaw disturbance that only the integrator's sign error made).
+    scenario = load_scenario(CONFIGS / "thesis_yaw_sweep.toml")
+    series = run_physics_only(scenario, duration_s=5.0, seed=3).series
+    hold = (series["t_s"] >= 3.0) & (series["t_s"] < 5.0)
+    torque = series["joint1_torque_nm"][hold]
+    friction = XL320Params().coulomb_friction_nm
+    assert float(np.std(torque)) < 0.4 * friction
+    flips = np.count_nonzero(np.diff(np.sign(torque)) != 0)
+    assert flips < 0.2 * torque.size
