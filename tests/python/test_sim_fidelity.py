@@ -238,7 +238,7 @@ def test_a_held_joint_does_not_chatter_against_its_friction() -> None:
     # The payload tilted out and held (yaw sweep, before joint 1 moves), sensor noise on: the
     # joint-1 torque the UAV feels must come from the load, not from friction flipping sign
     # every physics step (it used to be a +-8 mN m square wave: the servo's whole Coulomb
-    # friction, a yaw disturbance that only the integrator's sign error made).
+    # friction, a yaw disturbance made only by the explicit step overshooting zero speed).
     scenario = load_scenario(CONFIGS / "thesis_yaw_sweep.toml")
     series = run_physics_only(scenario, duration_s=5.0, seed=3).series
     hold = (series["t_s"] >= 3.0) & (series["t_s"] < 5.0)
