@@ -32,7 +32,7 @@ from uavarm.host.correct.attitude_loop import (
 )
 from uavarm.host.correct.base import Corrector, RawCorrection
 from uavarm.host.correct.config import CorrectionConfig
-from uavarm.host.correct.frames import G_MPS2, tilt_for_force
+from uavarm.host.correct.frames import G_MPS2, euler_additions_for_body_offset, tilt_for_force
 from uavarm.host.correct.mass import MassState
 from uavarm.host.correct.plan import PlanHistory
 from uavarm.host.correct.tracking import ModelTracker
@@ -257,16 +257,27 @@ class FeedforwardCorrector(Corrector):
             return RawCorrection(ok=False, note="no mass parameter and no desired thrust")
         droll, dpitch = tilt_for_force(float(w[0]), float(w[1]), thrust, roll0, pitch0)
         offsets, torque_note = self._torque_offsets(snapshot, now_wrench)
-        t_roll, t_pitch = (offsets[0], offsets[1]) if self.tilt_from_loop else (0.0, 0.0)
+        body = (
+            offsets[0] if self.tilt_from_loop else 0.0,
+            offsets[1] if self.tilt_from_loop else 0.0,
+            offsets[2] if self.yaw_from_loop else 0.0,
+        )
+        # The torque offsets are a body-frame turn of the tilted setpoint, not Euler sums
+        # (see euler_additions_for_body_offset: the sums leak roll x pitch into yaw).
+        t_roll, t_pitch, t_yaw = (
+            euler_additions_for_body_offset(roll0 + droll, pitch0 + dpitch, body)
+            if any(body)
+            else (0.0, 0.0, 0.0)
+        )
         droll += t_roll
         dpitch += t_pitch
         if self.yaw_from_loop:
-            dyaw = offsets[2]
+            dyaw = t_yaw
         elif self.yaw is None:
-            dyaw = 0.0
+            dyaw = t_yaw
             note = "; ".join(n for n in (note, "no yaw model: yaw not corrected") if n)
         else:
-            dyaw = self._yaw_offset(snapshot, now_wrench)
+            dyaw = self._yaw_offset(snapshot, now_wrench) + t_yaw
         if self.torque_ff is None:
             torque_note = "no attitude loop configured: torque not fed forward"
         note = "; ".join(n for n in (note, torque_note) if n)

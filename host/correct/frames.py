@@ -19,6 +19,8 @@ from __future__ import annotations
 
 import math
 
+from scipy.spatial.transform import Rotation
+
 G_MPS2 = 9.80665
 
 
@@ -46,6 +48,27 @@ def tilt_for_force(
     t = (thrust_n * d[0] - force_x_n, thrust_n * d[1] - force_y_n, thrust_n * d[2])
     roll_new, pitch_new = angles_of_direction(t)
     return roll_new - roll_rad, pitch_new - pitch_rad
+
+
+def euler_additions_for_body_offset(
+    roll_rad: float, pitch_rad: float, offset_b_rad: tuple[float, float, float]
+) -> tuple[float, float, float]:
+    """Return Euler-angle additions that turn the attitude setpoint by ``offset_b_rad`` in B.
+
+    An SO(3) attitude controller sees the error ``e_R = vee(R_d^T R - R^T R_d) / 2``. The
+    torque feed-forward wants it to be exactly ``-offset`` (a rotation vector in the body
+    frame) while the UAV holds the setpoint ``R = Rz(yaw) Ry(pitch) Rx(roll)``: the setpoint
+    must then be ``R Exp(offset)``. Adding the offset's components to the Euler angles instead
+    is right only to first order: with roll and pitch offsets of a few degrees each, the error
+    gets a yaw part of about ``offset_x * offset_y / 2`` (0.6 mrad for 2 deg each), which the
+    yaw loop then turns into a real yaw drift. The yaw angle does not change the additions
+    (it rotates the whole product about world z), so it is not an argument.
+    """
+    base = Rotation.from_euler("ZYX", [0.0, pitch_rad, roll_rad])
+    turned = base * Rotation.from_rotvec(list(offset_b_rad))
+    yaw_c, pitch_c, roll_c = turned.as_euler("ZYX")
+    dyaw = math.remainder(float(yaw_c), 2.0 * math.pi)
+    return float(roll_c) - roll_rad, float(pitch_c) - pitch_rad, dyaw
 
 
 def heading_to_world(x_h: float, y_h: float, yaw_rad: float) -> tuple[float, float]:

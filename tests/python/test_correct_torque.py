@@ -21,7 +21,9 @@ from uavarm.host.correct import (
 )
 from uavarm.host.correct.attitude_loop import AttitudeLoop, OffsetTorque, TorqueFeedforward
 from uavarm.host.correct.feedforward import FeedforwardCorrector
+from uavarm.host.correct.frames import euler_additions_for_body_offset
 from uavarm.host.correct.gate import RunningRms
+from uavarm.host.ident.arrays import FloatArray
 from uavarm.sim.control.attitude import AttitudeController
 from uavarm.sim.control.types import AttitudeCommand
 from uavarm.sim.params import ControllerParams
@@ -181,6 +183,37 @@ def test_the_modelled_integrator_is_the_loops_own() -> None:
     plain, compensated = fly(False), fly(True)
     assert plain > math.radians(1.0)
     assert compensated < 0.05 * plain
+
+
+def test_torque_offsets_turn_the_setpoint_in_the_body_frame() -> None:
+    # The flight controller's SO(3) error must be exactly the body offset the feed-forward
+    # asks for, with the UAV holding its (tilted) setpoint. Adding the offsets to the Euler
+    # angles leaks about o_x * o_y / 2 into yaw: with 2 deg roll and pitch offsets that is a
+    # 0.6 mrad yaw error, which the yaw loop turned into a real yaw drift of the same size.
+    p = ControllerParams()
+    taus = (p.attitude_time_constant_s, p.attitude_time_constant_s, p.yaw_time_constant_s)
+
+    Angles = tuple[float, float, float]
+
+    def rate_error_rad(hold: Angles, add: Angles) -> FloatArray:
+        ctrl = AttitudeController(p, J, (5.0, 5.0, 5.0))
+        cmd = AttitudeCommand(hold[0] + add[0], hold[1] + add[1], hold[2] + add[2], 20.0)
+        ctrl.update(0.004, cmd, hold, (0.0, 0.0, 0.0))
+        # rate command = -e_R / tau: back to the angle error the loop acts on
+        return np.array([ctrl.rate_cmd_b[i] * taus[i] for i in range(3)])
+
+    for roll, pitch, yaw in ((0.0, 0.0, 0.0), (0.05, -0.03, 1.0), (-0.2, 0.15, -2.5)):
+        for o in ((0.035, -0.035, 0.0), (0.035, 0.035, 0.002), (-0.01, 0.03, -0.004)):
+            add = euler_additions_for_body_offset(roll, pitch, o)
+            got = rate_error_rad((roll, pitch, yaw), add)
+            n = math.sqrt(sum(v * v for v in o))
+            want = np.array(o) * math.sin(n) / n
+            assert np.allclose(got, want, rtol=0.0, atol=1e-12)
+            naive = rate_error_rad((roll, pitch, yaw), o)
+            assert abs(naive[2] - o[2]) > 0.3 * abs(o[0] * o[1])
+    # Level and small, the additions are the offsets themselves (first order).
+    add = euler_additions_for_body_offset(0.0, 0.0, (1e-4, -2e-4, 3e-4))
+    assert np.allclose(add, (1e-4, -2e-4, 3e-4), rtol=1e-3)
 
 
 def test_running_rms_starts_from_zero() -> None:
