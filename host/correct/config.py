@@ -50,9 +50,13 @@ class CorrectionConfig:
     # earlier than the leads alone ask.
     arm_lag_s: float = 0.0
     # The plan ahead is shifted by the measured-minus-planned wrench smoothed over this time
-    # constant (None: the plan as it is); the yaw torque over its own.
+    # constant (None: the plan as it is); the yaw torque over its own. Yaw is not anchored by
+    # default: no standing yaw torque exists to learn (gravity has no moment about the joint-1
+    # axis; the servos' sag is in the preview), and the measured yaw torque, from twice
+    # differentiated joint ticks, lags the plan, so its smoothed difference only biased the
+    # plan (0.003 N m, 10 % of a sweep's peak, left after the first joint-1 sweep).
     anchor_tau_s: float | None = 0.1
-    yaw_anchor_tau_s: float | None = 1.0
+    yaw_anchor_tau_s: float | None = None
     mirrored_lead_s: float | None = None  # None: the same lead
     preview_max_age_s: float = 0.3
     # Residual switch-off.

@@ -349,6 +349,7 @@ void App::task_preview(void* self, uint64_t now_us) {
     if (a.traj_.planning()) return;
     // Only the samples new to the window are computed, a few per run and only while the loop
     // pass has room (kPreviewWrenchesPerRun, kStepBudgetUs).
+    a.preview_.set_joint_offset(a.standing_.offset_rad(0), a.standing_.offset_rad(1));
     a.preview_.update(a.traj_, now_us, 0);  // slide
     for (int k = 0; k < kPreviewWrenchesPerRun && a.preview_.missing() > 0 &&
                     a.room_in_step(kPreviewWrenchUs);
@@ -474,8 +475,13 @@ void App::update_measured(uint64_t now_us) {
     for (int j = 0; j < 2; ++j) est_[j].update(m.joint[j].angle_rad, m.t_us);
     if (mode_ == Mode::kBoot && servos_.ready()) mode_ = Mode::kIdle;
     // With torque off the plan follows the arm, so torque-on holds where it is.
-    if (!torque_wanted_)
+    if (!torque_wanted_) {
         traj_.reset(arm::JointAngles{m.joint[0].angle_rad, m.joint[1].angle_rad}, now_us);
+        standing_.reset();
+    } else {
+        const float angle_rad[2] = {m.joint[0].angle_rad, m.joint[1].angle_rad};
+        standing_.update(last_plan_, angle_rad, m.t_us);
+    }
 }
 
 void App::update_faults(uint64_t now_us) {
@@ -764,6 +770,7 @@ NackCode App::cmd_stop(const proto::Stop& m, uint64_t now_us) {
     if (!proto::is_valid(m.kind)) return NackCode::kBadValue;
     if (m.kind == proto::StopKind::kFreeze && est_[0].valid() && est_[1].valid()) {
         traj_.reset(arm::JointAngles{est_[0].angle_rad(), est_[1].angle_rad()}, now_us);
+        standing_.reset();  // the plan now holds the arm where it hangs
     } else {
         traj_.stop_deferred(now_us, kReplanLeadUs);
     }
@@ -788,6 +795,7 @@ NackCode App::cmd_torque(const proto::Torque& m, uint64_t now_us) {
     if ((faults_latched_ & kSevereFaults) != 0) return NackCode::kWrongMode;
     if (!servos_.ready() || !est_[0].valid() || !est_[1].valid()) return NackCode::kServoFault;
     traj_.reset(arm::JointAngles{est_[0].angle_rad(), est_[1].angle_rad()}, now_us);
+    standing_.reset();
     if (!set_torque(true)) return NackCode::kServoFault;
     trajectory_id_++;
     mode_ = Mode::kHold;

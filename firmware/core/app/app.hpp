@@ -11,6 +11,7 @@
 #include <cstdint>
 
 #include "core/app/joint_estimator.hpp"
+#include "core/app/standing_offset.hpp"
 #include "core/app/params.hpp"
 #include "core/app/scheduler.hpp"
 #include "core/app/session.hpp"
@@ -50,6 +51,7 @@ public:
     uint32_t faults_active() const { return faults_active_; }
     uint32_t faults_latched() const { return faults_latched_; }
     const arm::Trajectory& trajectory() const { return traj_; }
+    const arm::WrenchPreview& preview() const { return preview_; }
     const dxl::ServoManager& servos() const { return servos_; }
     const Session& session() const { return session_; }
     const ParamTable& params() const { return params_; }
@@ -131,6 +133,7 @@ private:
     dxl::ServoManager servos_;
     Scheduler sched_;
     JointEstimator est_[2];
+    StandingOffset standing_;  // servo sag under load, for the preview
 
     proto::Mode mode_ = proto::Mode::kBoot;
     uint32_t faults_active_ = 0;

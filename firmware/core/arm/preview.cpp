@@ -1,6 +1,18 @@
 #include "core/arm/preview.hpp"
 
+#include <cmath>
+
 namespace uavarm::arm {
+
+void WrenchPreview::set_joint_offset(float theta1_rad, float theta2_rad) {
+    if (!(theta1_rad == theta1_rad) || !(theta2_rad == theta2_rad)) return;  // NaN: keep
+    if (std::fabs(theta1_rad - offset_rad_[0]) <= kOffsetStepRad &&
+        std::fabs(theta2_rad - offset_rad_[1]) <= kOffsetStepRad)
+        return;
+    offset_rad_[0] = theta1_rad;
+    offset_rad_[1] = theta2_rad;
+    valid_ = false;  // every sample is for other angles now
+}
 
 bool WrenchPreview::configure(uint32_t step_us, int samples) {
     if (step_us == 0 || samples < 1 || samples > kMaxSamples) return false;
@@ -48,7 +60,10 @@ int WrenchPreview::update(const Trajectory& trajectory, uint64_t now_us, int max
             slot = at(k - 1);
         } else {
             if (computed >= max_new) break;
-            const ArmWrench w = arm_wrench(trajectory.model(), trajectory.sample(t));
+            JointState s = trajectory.sample(t);
+            s.theta_rad[0] += offset_rad_[0];
+            s.theta_rad[1] += offset_rad_[1];
+            const ArmWrench w = arm_wrench(trajectory.model(), s);
             slot.force_b_n = w.force_b_n;
             slot.torque_b_nm = w.torque_b_nm;
             ++computed;

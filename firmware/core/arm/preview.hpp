@@ -7,6 +7,10 @@
 // window. After a replan the whole window is new (~250k instructions, 5 ms at 72 MHz): update()
 // takes at most max_new wrenches per call, so the caller spreads that over several ticks and
 // sends the preview once complete() says every sample belongs to the current plan.
+//
+// The samples are the wrench of the arm as it will hang: the plan plus the servos' standing
+// offsets (set_joint_offset; see app/standing_offset.hpp). A change of the offsets by more than
+// kOffsetStepRad starts the window over, as a replan does.
 #pragma once
 
 #include <cstdint>
@@ -29,6 +33,11 @@ public:
     // Grid step and window length (1..kMaxSamples); false (nothing changed) when invalid.
     // Default: 31 samples at 10 ms = 300 ms ahead.
     bool configure(uint32_t step_us, int samples);
+
+    static constexpr float kOffsetStepRad = 0.002f;  // below: the samples are kept
+    // Standing offsets (rad) added to the planned joint angles of every sample.
+    void set_joint_offset(float theta1_rad, float theta2_rad);
+    float joint_offset_rad(int joint) const { return offset_rad_[joint == 0 ? 0 : 1]; }
 
     // Slides the window to now_us and computes up to max_new of its missing samples, earliest
     // first (samples at rest past the plan's end are copies and do not count). Returns how many
@@ -53,6 +62,7 @@ private:
     int filled_ = 0;  // samples 0..filled_-1 are computed
     uint64_t t0_us_ = 0;
     uint32_t revision_ = 0;
+    float offset_rad_[2] = {0.0f, 0.0f};
     bool valid_ = false;
 };
 

@@ -69,7 +69,7 @@ void FakeXl320::advance_to(uint64_t t_us) {
             position_ = goal;
         }
     }
-    set16(37, static_cast<uint16_t>(position_ + 0.5f));
+    set16(37, static_cast<uint16_t>(position_ + sag_ticks + 0.5f));
     // ticks/ms -> 0.111 rpm units: 1 tick = 0.2933 deg.
     const float rpm = (speed < 0 ? -speed : speed) * 1000.0f * 0.29326f / 360.0f * 60.0f;
     uint16_t raw = static_cast<uint16_t>(rpm / 0.111f + 0.5f);

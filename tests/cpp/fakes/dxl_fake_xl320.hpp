@@ -41,6 +41,7 @@ public:
     uint16_t model = 350;
     uint16_t load_raw = 0;           // Present Load to report
     float ticks_per_ms = 2.0f;
+    float sag_ticks = 0.0f;          // the horn hangs this far off the goal (a held load)
 
     // Raises a hardware error as the servo would: alert bit on every status, Shutdown.
     void raise_hardware_error(uint8_t bits);
