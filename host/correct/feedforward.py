@@ -32,7 +32,12 @@ from uavarm.host.correct.attitude_loop import (
 )
 from uavarm.host.correct.base import Corrector, RawCorrection
 from uavarm.host.correct.config import CorrectionConfig
-from uavarm.host.correct.frames import G_MPS2, euler_additions_for_body_offset, tilt_for_force
+from uavarm.host.correct.frames import (
+    G_MPS2,
+    euler_additions_for_body_offset,
+    tilt_for_force,
+    yaw_torque_of_effective_gravity,
+)
 from uavarm.host.correct.mass import MassState
 from uavarm.host.correct.plan import PlanHistory
 from uavarm.host.correct.tracking import ModelTracker
@@ -182,22 +187,39 @@ class FeedforwardCorrector(Corrector):
         return (now_wrench.as_array(), note) if w is None else (w, note)
 
     def _torque_target(
-        self, snapshot: TelemetrySnapshot, now_wrench: WrenchSample
+        self, snapshot: TelemetrySnapshot, now_wrench: WrenchSample, mass_kg: float
     ) -> tuple[Vec3, str]:
-        """Arm torque the loop's output must meet: the plan torque_lead_s ahead."""
+        """Arm torque the loop's output must meet: the plan torque_lead_s ahead.
+
+        The yaw part includes the arm's weight tilted by its own force (see
+        :func:`yaw_torque_of_effective_gravity`), for the total mass ``mass_kg``.
+        """
         w, note = self._plan_at(snapshot, self.config.torque_lead_s)
         if w is None:
-            return now_wrench.torque_b_nm, "no preview: measured torque, no lead"
-        return (float(w[3]), float(w[4]), float(w[5])), note
+            f, t = now_wrench.force_b_n, now_wrench.torque_b_nm
+            note = "no preview: measured torque, no lead"
+        else:
+            f = (float(w[0]), float(w[1]), float(w[2]))
+            t = (float(w[3]), float(w[4]), float(w[5]))
+        extra = (
+            yaw_torque_of_effective_gravity(f, t, mass_kg)
+            if self._level_model(snapshot, from_preview=w is not None)
+            else 0.0
+        )
+        return (t[0], t[1], t[2] + extra), note
+
+    def _level_model(self, snapshot: TelemetrySnapshot, from_preview: bool) -> bool:
+        """Tell whether the wrench used is the firmware's level-UAV model (not the truth)."""
+        return True
 
     def _torque_offsets(
-        self, snapshot: TelemetrySnapshot, now_wrench: WrenchSample
+        self, snapshot: TelemetrySnapshot, now_wrench: WrenchSample, mass_kg: float
     ) -> tuple[Vec3, str]:
         """Angle offsets of the torque feed-forward (zeros when it is off)."""
         ff = self.torque_ff
         if ff is None:
             return (0.0, 0.0, 0.0), ""
-        target, note = self._torque_target(snapshot, now_wrench)
+        target, note = self._torque_target(snapshot, now_wrench, mass_kg)
         # After a telemetry gap the real integrator has absorbed whatever changed meanwhile.
         if (snapshot.now_us - now_wrench.t_us) * 1e-6 >= self.config.stale_after_s:
             self._torque_gap = True
@@ -256,7 +278,7 @@ class FeedforwardCorrector(Corrector):
         else:
             return RawCorrection(ok=False, note="no mass parameter and no desired thrust")
         droll, dpitch = tilt_for_force(float(w[0]), float(w[1]), thrust, roll0, pitch0)
-        offsets, torque_note = self._torque_offsets(snapshot, now_wrench)
+        offsets, torque_note = self._torque_offsets(snapshot, now_wrench, mass.mass_kg)
         body = (
             offsets[0] if self.tilt_from_loop else 0.0,
             offsets[1] if self.tilt_from_loop else 0.0,

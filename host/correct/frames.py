@@ -71,6 +71,30 @@ def euler_additions_for_body_offset(
     return float(roll_c) - roll_rad, float(pitch_c) - pitch_rad, dyaw
 
 
+def yaw_torque_of_effective_gravity(
+    force_b_n: tuple[float, float, float],
+    torque_b_nm: tuple[float, float, float],
+    total_mass_kg: float,
+) -> float:
+    """Return the yaw torque the firmware's level-UAV wrench leaves out (N m, about z_B).
+
+    The firmware puts the arm's weight along -z_B. But the thrust has no x/y part in B, so
+    the gravity the arm feels in B, less the UAV's acceleration, is tilted by the arm's own
+    horizontal force: ``g_eff_xy = -F_xy / M`` (``M`` = UAV + arm + payload, with ``F`` the
+    level model's force). Whether the UAV recoils or tilts to hold its place, the arm's weight
+    then has a moment about the joint-1 axis: ``dM_z = (r_c x m g_eff)_z``. With the level
+    model's static moments ``m g (r_x, r_y) = (M_y, -M_x)`` that is
+    ``-(M_x F_x + M_y F_y) / (M g)``. For a payload swept about joint 1 it is
+    ``+(m r)^2 theta1'' / M``: the yaw reaction of an arm of inertia J is ``J - (m r)^2 / M``,
+    not J (0.5 kg at 0.15 m under a 2.6 kg UAV: 16 % less).
+    """
+    if not (math.isfinite(total_mass_kg) and total_mass_kg > 0.0):
+        return 0.0
+    fx, fy = force_b_n[0], force_b_n[1]
+    mx, my = torque_b_nm[0], torque_b_nm[1]
+    return -(mx * fx + my * fy) / (total_mass_kg * G_MPS2)
+
+
 def heading_to_world(x_h: float, y_h: float, yaw_rad: float) -> tuple[float, float]:
     """Rotate a horizontal vector from H into W."""
     c, s = math.cos(yaw_rad), math.sin(yaw_rad)

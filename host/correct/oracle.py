@@ -32,6 +32,10 @@ class OracleCorrector(FeedforwardCorrector):
         # A true future when the simulator has one; else the plan, anchored on the truth.
         return snapshot.true_preview if snapshot.true_preview is not None else snapshot.preview
 
+    def _level_model(self, snapshot: TelemetrySnapshot, from_preview: bool) -> bool:
+        # The truth already has every term; only the firmware's plan (no true future) lacks one.
+        return from_preview and snapshot.true_preview is None
+
     def _compute(
         self, snapshot: TelemetrySnapshot, state: UavStateLike, mass: MassState
     ) -> RawCorrection:

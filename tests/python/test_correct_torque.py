@@ -327,3 +327,36 @@ def test_the_plan_is_anchored_on_the_measured_wrench() -> None:
             corr.step(snap(k * STEP_US), UavState(k * STEP_US))
         assert isinstance(corr, FeedforwardCorrector) and corr.torque_ff is not None
         assert corr.torque_ff.held_nm[1] == pytest.approx(held, abs=2e-3)
+
+
+def test_the_yaw_torque_of_a_sweep_counts_the_uavs_recoil() -> None:
+    # The simulator's own multibody arm (sim/armdyn) on a level UAV body that the arm's force
+    # accelerates (the thrust has no x/y part): a joint-1 sweep's true yaw torque is the level
+    # model's plus yaw_torque_of_effective_gravity, not the level model's alone.
+    from uavarm.config import ArmParams
+    from uavarm.host.arm.dynamics import JointState, arm_wrench
+    from uavarm.host.correct.frames import G_MPS2, yaw_torque_of_effective_gravity
+    from uavarm.sim.armdyn import ArmModel, arm_masses
+    from uavarm.sim.rotation import rot_zyx
+
+    arm = ArmParams(m3_kg=0.5)
+    uav_kg = 2.6
+    sim_arm = ArmModel(arm_masses(arm))
+    cases = ((0.3, math.radians(140.0), 1.2, 3.0), (-1.0, 2.6, 0.0, -2.0))
+    for theta1, theta2, rate, accel in cases:
+        acc_w = (0.0, 0.0, 0.0)
+        for _ in range(50):  # the UAV's acceleration and the arm's force, consistent
+            loads = sim_arm.loads(
+                rot_zyx(0.0, 0.0, 0.0), (0.0, 0.0, 0.0), (theta1, theta2, rate, 0.0),
+                acc_w, (0.0, 0.0, 0.0), accel, 0.0, G_MPS2,
+            )
+            acc_w = (-loads.f_b[0] / uav_kg, -loads.f_b[1] / uav_kg, 0.0)
+        true_mz = -loads.n_b[2]
+        level = arm_wrench(arm, JointState((theta1, theta2), (rate, 0.0), (accel, 0.0)))
+        f = (float(level.force_b_n[0]), float(level.force_b_n[1]), float(level.force_b_n[2]))
+        t = (float(level.torque_b_nm[0]), float(level.torque_b_nm[1]), float(level.torque_b_nm[2]))
+        total_kg = uav_kg + level.mass_kg
+        corrected = t[2] + yaw_torque_of_effective_gravity(f, t, total_kg)
+        assert abs(t[2] - true_mz) > 0.1 * abs(true_mz)  # the level model alone: >10 % off
+        assert corrected == pytest.approx(true_mz, rel=0.02)
+    assert yaw_torque_of_effective_gravity((1.0, 1.0, 0.0), (1.0, 1.0, 0.0), math.nan) == 0.0

@@ -349,7 +349,7 @@ void App::task_preview(void* self, uint64_t now_us) {
     if (a.traj_.planning()) return;
     // Only the samples new to the window are computed, a few per run and only while the loop
     // pass has room (kPreviewWrenchesPerRun, kStepBudgetUs).
-    a.preview_.set_joint_offset(a.standing_.offset_rad(0), a.standing_.offset_rad(1));
+    a.preview_.set_joint_offset(a.standing_.joint1_offset_rad(), a.standing_.joint2_sag_rad());
     a.preview_.update(a.traj_, now_us, 0);  // slide
     for (int k = 0; k < kPreviewWrenchesPerRun && a.preview_.missing() > 0 &&
                     a.room_in_step(kPreviewWrenchUs);

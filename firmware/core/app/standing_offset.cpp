@@ -2,6 +2,8 @@
 
 #include <cmath>
 
+#include "core/arm/fastmath.hpp"
+
 namespace uavarm::app {
 
 namespace {
@@ -15,16 +17,18 @@ bool plan_rests(const arm::JointState& s) {
     return true;
 }
 
-float clamp_offset(float v) {
+float clamp_max(float v) {
     if (v > StandingOffset::kMaxRad) return StandingOffset::kMaxRad;
     if (v < -StandingOffset::kMaxRad) return -StandingOffset::kMaxRad;
     return v;
 }
 
+float deadband(float v) { return std::fabs(v) < StandingOffset::kDeadbandRad ? 0.0f : v; }
+
 }  // namespace
 
 void StandingOffset::reset() {
-    raw_rad_[0] = raw_rad_[1] = 0.0f;
+    offset1_rad_ = sag2_rad_ = 0.0f;
     started_ = false;
 }
 
@@ -35,24 +39,21 @@ void StandingOffset::update(const arm::JointState& plan, const float angle_rad[2
         return;
     }
     float gain = 1.0f;
-    if (started_ && t_us > last_t_us_) {
-        const float dt_s = static_cast<float>(t_us - last_t_us_) * 1e-6f;
+    if (started_) {
+        const float dt_s = t_us > last_t_us_ ? static_cast<float>(t_us - last_t_us_) * 1e-6f : 0.0f;
         gain = dt_s < kTauS ? dt_s / kTauS : 1.0f;
-    } else if (started_) {
-        gain = 0.0f;  // the same or an older sample
-    }
-    for (int j = 0; j < 2; ++j) {
-        const float d = angle_rad[j] - plan.theta_rad[j];
-        if (!(d == d)) continue;  // NaN: nothing learnt
-        raw_rad_[j] += gain * (clamp_offset(d) - raw_rad_[j]);
     }
     started_ = true;
     last_t_us_ = t_us;
+    const float d1 = angle_rad[0] - plan.theta_rad[0];
+    if (d1 == d1) offset1_rad_ += gain * (clamp_max(d1) - offset1_rad_);  // NaN: nothing learnt
+    const float d2 = angle_rad[1] - plan.theta_rad[1];
+    const float s2 = arm::sincos_f(plan.theta_rad[1]).s;
+    if (d2 == d2 && std::fabs(s2) >= kMinSin) sag2_rad_ += gain * (clamp_max(d2 / s2) - sag2_rad_);
 }
 
-float StandingOffset::offset_rad(int joint) const {
-    const float v = raw_rad_[joint == 0 ? 0 : 1];
-    return std::fabs(v) < kDeadbandRad ? 0.0f : v;
-}
+float StandingOffset::joint1_offset_rad() const { return deadband(offset1_rad_); }
+
+float StandingOffset::joint2_sag_rad() const { return deadband(sag2_rad_); }
 
 }  // namespace uavarm::app

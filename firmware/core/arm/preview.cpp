@@ -2,15 +2,17 @@
 
 #include <cmath>
 
+#include "core/arm/fastmath.hpp"
+
 namespace uavarm::arm {
 
-void WrenchPreview::set_joint_offset(float theta1_rad, float theta2_rad) {
-    if (!(theta1_rad == theta1_rad) || !(theta2_rad == theta2_rad)) return;  // NaN: keep
+void WrenchPreview::set_joint_offset(float theta1_rad, float theta2_sag_rad) {
+    if (!(theta1_rad == theta1_rad) || !(theta2_sag_rad == theta2_sag_rad)) return;  // NaN: keep
     if (std::fabs(theta1_rad - offset_rad_[0]) <= kOffsetStepRad &&
-        std::fabs(theta2_rad - offset_rad_[1]) <= kOffsetStepRad)
+        std::fabs(theta2_sag_rad - offset_rad_[1]) <= kOffsetStepRad)
         return;
     offset_rad_[0] = theta1_rad;
-    offset_rad_[1] = theta2_rad;
+    offset_rad_[1] = theta2_sag_rad;
     valid_ = false;  // every sample is for other angles now
 }
 
@@ -62,7 +64,7 @@ int WrenchPreview::update(const Trajectory& trajectory, uint64_t now_us, int max
             if (computed >= max_new) break;
             JointState s = trajectory.sample(t);
             s.theta_rad[0] += offset_rad_[0];
-            s.theta_rad[1] += offset_rad_[1];
+            s.theta_rad[1] += offset_rad_[1] * sincos_f(s.theta_rad[1]).s;
             const ArmWrench w = arm_wrench(trajectory.model(), s);
             slot.force_b_n = w.force_b_n;
             slot.torque_b_nm = w.torque_b_nm;

@@ -9,8 +9,9 @@
 // sends the preview once complete() says every sample belongs to the current plan.
 //
 // The samples are the wrench of the arm as it will hang: the plan plus the servos' standing
-// offsets (set_joint_offset; see app/standing_offset.hpp). A change of the offsets by more than
-// kOffsetStepRad starts the window over, as a replan does.
+// offsets (set_joint_offset; see app/standing_offset.hpp): joint 1 a constant, joint 2 a sag
+// times sin(theta2). A change of either by more than kOffsetStepRad starts the window over, as
+// a replan does.
 #pragma once
 
 #include <cstdint>
@@ -35,9 +36,11 @@ public:
     bool configure(uint32_t step_us, int samples);
 
     static constexpr float kOffsetStepRad = 0.002f;  // below: the samples are kept
-    // Standing offsets (rad) added to the planned joint angles of every sample.
-    void set_joint_offset(float theta1_rad, float theta2_rad);
-    float joint_offset_rad(int joint) const { return offset_rad_[joint == 0 ? 0 : 1]; }
+    // Standing offsets added to the planned angles of every sample: theta1 + theta1_rad,
+    // theta2 + theta2_sag_rad * sin(theta2).
+    void set_joint_offset(float theta1_rad, float theta2_sag_rad);
+    float joint1_offset_rad() const { return offset_rad_[0]; }
+    float joint2_sag_rad() const { return offset_rad_[1]; }
 
     // Slides the window to now_us and computes up to max_new of its missing samples, earliest
     // first (samples at rest past the plan's end are copies and do not count). Returns how many
