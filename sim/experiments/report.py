@@ -561,8 +561,10 @@ def _model_gap(summaries: Mapping[str, MethodSummary]) -> str:
 def _floor_text(summaries: Mapping[str, MethodSummary]) -> str:
     vals = [s.floor.get("quiet_rms_pos_m", math.nan) for s in summaries.values()]
     ees = [s.floor.get("quiet_ee_rms_m", math.nan) for s in summaries.values()]
+    yaws = [s.floor.get("quiet_rms_yaw_rad", math.nan) for s in summaries.values()]
     vals = [v for v in vals if math.isfinite(v)]
     ees = [v for v in ees if math.isfinite(v)]
+    yaws = [v for v in yaws if math.isfinite(v)]
     if not vals:
         return ""
     floor = math.sqrt(sum(v * v for v in vals) / len(vals))
@@ -573,10 +575,22 @@ def _floor_text(summaries: Mapping[str, MethodSummary]) -> str:
     if ees:
         text += f" and {_cm(math.sqrt(sum(v * v for v in ees) / len(ees)))} at the end-effector"
     best = min(summaries.values(), key=lambda s: s.rms["rms_pos_m"])
-    return text + (
+    text += (
         f"; the best method ({best.method}) leaves {_cm(best.rms['rms_pos_m'])} UAV position "
-        "RMS over the maneuvers.\n"
+        "RMS over the maneuvers."
     )
+    if yaws:
+        yaw_floor = math.sqrt(sum(v * v for v in yaws) / len(yaws))
+        best_yaw = min(summaries.values(), key=lambda s: s.rms["rms_yaw_rad"])
+        text += (
+            f" In yaw the floor is {math.degrees(yaw_floor):.3f} deg with the arm hanging; "
+            f"the best method ({best_yaw.method}) leaves "
+            f"{math.degrees(best_yaw.rms['rms_yaw_rad']):.3f} deg. With the link tilted out the "
+            "arm's products of inertia also turn the attitude loop's roll and pitch jitter into "
+            "yaw, which no correction through the attitude reference can follow: in a scenario "
+            "whose moves exert no yaw torque every method then scores the same yaw error."
+        )
+    return text + "\n"
 
 
 def _fit(v: Any) -> str:

@@ -11,10 +11,10 @@
 #include <cstdint>
 
 #include "core/app/joint_estimator.hpp"
-#include "core/app/standing_offset.hpp"
 #include "core/app/params.hpp"
 #include "core/app/scheduler.hpp"
 #include "core/app/session.hpp"
+#include "core/app/standing_offset.hpp"
 #include "core/arm/dynamics.hpp"
 #include "core/arm/preview.hpp"
 #include "core/arm/thesis_model.hpp"
