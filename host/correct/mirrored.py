@@ -14,7 +14,7 @@ from uavarm.host.correct.config import CorrectionConfig
 from uavarm.host.correct.frames import heading_to_world
 from uavarm.host.correct.mass import MassState
 from uavarm.host.correct.types import TelemetrySnapshot, UavStateLike
-from uavarm.host.ident.model import DisturbanceModel
+from uavarm.host.ident.model import AxisModel, DisturbanceModel
 
 
 class MirroredCorrector(Corrector):
@@ -24,7 +24,26 @@ class MirroredCorrector(Corrector):
 
     def __init__(self, config: CorrectionConfig, model: DisturbanceModel) -> None:
         super().__init__(config)
-        self._attach_tracker(model, config.mirrored_model, ("x", "y", "z"))
+        form = config.mirrored_model
+        axes = tuple(a for a in ("x", "y", "z") if _has_position_term(model, form, a))
+        # An axis model without a position term predicts a deviation that grows without
+        # bound under a standing force or torque (the UAV's position loop is not in it):
+        # mirrored, that became a 20 cm reference offset. Such axes are left alone.
+        dropped = [
+            a
+            for a in ("x", "y", "z")
+            if a not in axes and _axis_model(model, form, a) is not None
+        ]
+        self._note = (
+            f"{', '.join(dropped)}: no position term in the {form} model, not mirrored"
+            if dropped
+            else ""
+        )
+        if "x" not in axes and "y" not in axes:
+            raise ValueError(
+                f"mirrored mode needs an x or y model with a position term ({form} form)"
+            )
+        self._attach_tracker(model, form, axes)
         self.lead_s = (
             config.mirrored_lead_s if config.mirrored_lead_s is not None else config.lead_s
         )
@@ -44,5 +63,15 @@ class MirroredCorrector(Corrector):
         dy = horizon["y"].at("pos", t_rel) if "y" in horizon else 0.0
         dz = horizon["z"].at("pos", t_rel) if "z" in horizon else 0.0
         ox, oy = heading_to_world(-dx, -dy, state.yaw_rad)
-        note = "" if previewed else "no preview: wrench held"
+        held = "" if previewed else "no preview: wrench held"
+        note = "; ".join(n for n in (self._note, held) if n)
         return RawCorrection(offset_w_m=(ox, oy, -dz), note=note)
+
+
+def _axis_model(model: DisturbanceModel, form: str, axis: str) -> AxisModel | None:
+    return model.thesis_axis(axis) if form == "thesis" else model.axes.get(axis)
+
+
+def _has_position_term(model: DisturbanceModel, form: str, axis: str) -> bool:
+    m = _axis_model(model, form, axis)
+    return m is not None and "pos_err" in m.structure.feedback

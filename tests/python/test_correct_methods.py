@@ -353,3 +353,21 @@ def test_yaw_inversion_of_the_model() -> None:
     # The thesis's eq. 46 form gives the static p7/p6.
     thesis = yaw_inversion(truth_model(), thesis=True)
     assert thesis is not None and thesis.static_gain_rad_per_nm == pytest.approx(0.0944 / -0.4686)
+
+
+def test_mirrored_leaves_an_axis_without_a_position_term_alone() -> None:
+    # The synthetic y model has no position term: under a standing force its predicted
+    # deviation grows without bound, so mirroring it would walk the reference away.
+    cfg = CorrectionConfig(uav_mass_kg=2.0, residual_switch=False, max_offset_m=5.0)
+    out = run(make_corrector("mirrored", cfg, truth_model()), 300, _step_force(0.0, 1.0))
+    ox, oy, _ = out[-1].offset_w_m
+    assert ox == 0.0 and oy == 0.0
+    assert "y: no position term" in out[-1].reason
+    # x has one: a standing x force is mirrored, and settles (the position term bounds it).
+    xs = run(make_corrector("mirrored", cfg, truth_model()), 600, _step_force(1.0, 0.0))
+    assert xs[-1].offset_w_m[0] < 0.0
+    assert xs[-1].offset_w_m[0] == pytest.approx(xs[-100].offset_w_m[0], rel=0.02)
+    # With the thesis forms (no position term at all) mirrored refuses to start.
+    thesis_cfg = CorrectionConfig(uav_mass_kg=2.0, mirrored_model="thesis")
+    with pytest.raises(ValueError, match="position term"):
+        make_corrector("mirrored", thesis_cfg, truth_model())
