@@ -3,7 +3,8 @@
 The model predicts the position deviation the arm causes (eq. 53 from the zero state of eq.
 54, by default with the selected structures, whose position feedback keeps it bounded); its
 mirror image, rotated from H into W, is added to the position reference, read a lead ahead
-through WRENCH_PREVIEW. z joins when the model has an altitude axis. The thesis found this did
+through WRENCH_PREVIEW. z joins when the model has an altitude axis; an axis whose model has
+no position term is left out (its prediction is unbounded). The thesis found this did
 not help behind its MPC tracker, which smoothed the small, short offset away.
 """
 
