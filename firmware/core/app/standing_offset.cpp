@@ -3,19 +3,11 @@
 #include <cmath>
 
 #include "core/arm/fastmath.hpp"
+#include "core/arm/trajectory.hpp"
 
 namespace uavarm::app {
 
 namespace {
-
-constexpr float kRestEps = 1e-6f;
-
-bool plan_rests(const arm::JointState& s) {
-    for (int j = 0; j < 2; ++j)
-        if (std::fabs(s.dtheta_rad_s[j]) > kRestEps || std::fabs(s.ddtheta_rad_s2[j]) > kRestEps)
-            return false;
-    return true;
-}
 
 float clamp_max(float v) {
     if (v > StandingOffset::kMaxRad) return StandingOffset::kMaxRad;
@@ -34,7 +26,7 @@ void StandingOffset::reset() {
 
 void StandingOffset::update(const arm::JointState& plan, const float angle_rad[2],
                             uint64_t t_us) {
-    if (!plan_rests(plan)) {
+    if (!arm::Trajectory::at_rest(plan)) {
         last_t_us_ = t_us;  // hold; the time spent moving is not smoothing time
         return;
     }

@@ -103,6 +103,8 @@ public:
     // still pending.
     bool plan_step(uint64_t now_us, int max_evals);
     bool planning() const { return pending_.active; }
+    // Both joints still: no rate and no acceleration (a sample of a resting plan).
+    static bool at_rest(const JointState& s);
     // Outcome of the last deferred plan put in place: kInfeasible when a stop could not meet
     // the limits exactly (it stopped as well as it could).
     PlanStatus last_deferred_status() const { return last_deferred_; }
@@ -186,9 +188,10 @@ private:
     float evaluate(const Search& s, float dur, Segment& sg) const;
     Segment finish(const Search& s, uint64_t t0_us) const;
     void install_stop(Segment sg, uint64_t t_us);
-    static bool at_rest(const JointState& s);
     JointAngles segment_target(const Segment& s) const;
     PlanStatus check_target(JointAngles target) const;
+    // A move's arguments: a finite duration >= 0 (kNotFinite), then check_target.
+    PlanStatus check_request(JointAngles target, float min_duration_s) const;
     // Shortest feasible duration >= min_duration_s; stop=true: each joint's end point follows
     // from its start state (clamped into its limits). Returns false when infeasible (out then
     // holds the least-violating duration found).
