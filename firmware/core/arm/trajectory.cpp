@@ -73,6 +73,11 @@ JointAngles Trajectory::segment_target(const Segment& s) const {
     return out;
 }
 
+PlanStatus Trajectory::check_request(JointAngles target, float min_duration_s) const {
+    if (!finite(min_duration_s) || min_duration_s < 0.0f) return PlanStatus::kNotFinite;
+    return check_target(target);
+}
+
 PlanStatus Trajectory::check_target(JointAngles target) const {
     if (!finite(target.theta1_rad) || !finite(target.theta2_rad)) return PlanStatus::kNotFinite;
     if (!within_limits(params_, target)) return PlanStatus::kOutsideLimits;
@@ -265,11 +270,7 @@ void Trajectory::push(const Segment& s) {
 PlanResult Trajectory::move_to(JointAngles target, uint64_t now_us, float min_duration_s) {
     PlanResult r;
     r.target = target;
-    if (!finite(min_duration_s) || min_duration_s < 0.0f) {
-        r.status = PlanStatus::kNotFinite;
-        return r;
-    }
-    r.status = check_target(target);
+    r.status = check_request(target, min_duration_s);
     if (r.status != PlanStatus::kOk) return r;
     Segment sg;
     if (!plan(sample(now_us), target, false, min_duration_s, now_us, sg)) {
@@ -287,11 +288,7 @@ PlanResult Trajectory::move_to(JointAngles target, uint64_t now_us, float min_du
 PlanResult Trajectory::append(JointAngles target, uint64_t now_us, float min_duration_s) {
     PlanResult r;
     r.target = target;
-    if (!finite(min_duration_s) || min_duration_s < 0.0f) {
-        r.status = PlanStatus::kNotFinite;
-        return r;
-    }
-    r.status = check_target(target);
+    r.status = check_request(target, min_duration_s);
     if (r.status != PlanStatus::kOk) return r;
     update(now_us);
     if (count_ >= kMaxSegments) {
@@ -375,11 +372,7 @@ PlanResult Trajectory::move_to_deferred(JointAngles target, uint64_t now_us, flo
                                         uint32_t lead_us) {
     PlanResult r;
     r.target = target;
-    if (!finite(min_duration_s) || min_duration_s < 0.0f) {
-        r.status = PlanStatus::kNotFinite;
-        return r;
-    }
-    r.status = check_target(target);
+    r.status = check_request(target, min_duration_s);
     if (r.status != PlanStatus::kOk) return r;
     pending_.active = true;
     pending_.stop = false;
