@@ -13,13 +13,6 @@ namespace arm = uavarm::arm;
 
 namespace {
 
-void torque_on(AppRig& rig) {
-    proto::Torque t;
-    t.enable = 1;
-    rig.send(t);
-    rig.run_for(20000);
-}
-
 // Joint angles the fake servos actually sit at, through the same conversion as the firmware.
 arm::JointAngles servo_joint_angles(AppRig& rig) {
     const auto& m = rig.app.servos().measured();
@@ -66,7 +59,7 @@ TEST_CASE("app: a Cartesian target is reached through Protocol 2.0 within 1 mm")
     static AppRig rig;
     rig.run_for(100000);
     rig.open_session();
-    torque_on(rig);
+    rig.torque_on();
     CHECK(rig.app.mode() == proto::Mode::kHold);
     const arm::ArmParams p = rig.app.trajectory().params();
     const arm::JointAngles goal{0.6f, arm::kPi + 0.5f};
@@ -99,7 +92,7 @@ TEST_CASE("app: bad commands are NACKed with a reason and move nothing") {
     static AppRig rig;
     rig.run_for(100000);
     rig.open_session();
-    torque_on(rig);
+    rig.torque_on();
     const uint32_t goal_writes_before = rig.board.servo1.goal_writes + rig.board.servo2.goal_writes;
     const uint16_t traj_before = static_cast<uint16_t>(rig.app.trajectory().queued());
 
@@ -146,7 +139,7 @@ TEST_CASE("app: a retransmitted command is acknowledged again but runs once") {
     static AppRig rig;
     rig.run_for(100000);
     rig.open_session();
-    torque_on(rig);
+    rig.torque_on();
     proto::SetJointTarget t;
     t.joint_angle_rad[0] = 0.3f;
     t.joint_angle_rad[1] = arm::kPi;
@@ -169,7 +162,7 @@ TEST_CASE("app: lost heartbeat holds, closes the session and stops the preview")
     static AppRig rig;
     rig.run_for(100000);
     rig.open_session();
-    torque_on(rig);
+    rig.torque_on();
     proto::SetJointTarget t;
     t.joint_angle_rad[0] = 1.5f;
     t.joint_angle_rad[1] = arm::kPi;
@@ -199,7 +192,7 @@ TEST_CASE("app: a servo that stops answering latches a fault and blocks motion")
     static AppRig rig;
     rig.run_for(100000);
     rig.open_session();
-    torque_on(rig);
+    rig.torque_on();
     rig.board.servo2.no_reply = true;
     rig.run_for(200000);
     CHECK((rig.app.faults_latched() & proto::FaultBit::kServo2NoReply) != 0);
@@ -217,7 +210,7 @@ TEST_CASE("app: an overload alert latches a hardware-error fault") {
     static AppRig rig;
     rig.run_for(100000);
     rig.open_session();
-    torque_on(rig);
+    rig.torque_on();
     rig.board.servo1.raise_hardware_error(0x01);  // overload bit of Hardware Error Status
     rig.run_for(200000);
     CHECK((rig.app.faults_latched() & proto::FaultBit::kServo1HwError) != 0);
@@ -234,7 +227,7 @@ TEST_CASE("app: garbage on the link is counted and never acted on") {
     CHECK(rig.app.session().rx().rejected() >= 2);
     CHECK(!rig.app.servos().torque_on());
     // Still answering afterwards.
-    torque_on(rig);
+    rig.torque_on();
     CHECK(rig.app.servos().torque_on());
 }
 
@@ -287,7 +280,7 @@ TEST_CASE("app: ENTER_BOOTLOADER needs the magic and torques off first") {
     static AppRig rig;
     rig.run_for(100000);
     rig.open_session();
-    torque_on(rig);
+    rig.torque_on();
     proto::EnterBootloader e;
     e.magic = 0x12345678u;
     rig.send(e);

@@ -12,13 +12,6 @@ namespace arm = uavarm::arm;
 
 namespace {
 
-void torque_on(AppRig& rig) {
-    proto::Torque t;
-    t.enable = 1;
-    rig.send(t);
-    rig.run_for(20000);
-}
-
 // Runs 1 ms at a time until a preview of trajectory_id arrives (or max_us passes); returns
 // how long that took.
 uint64_t wait_for_preview(AppRig& rig, uint16_t trajectory_id, uint64_t max_us) {
@@ -52,7 +45,7 @@ TEST_CASE("app preview: 50 Hz of whole 32-sample windows, soon after every repla
     static AppRig rig;
     rig.run_for(100000);
     rig.open_session();
-    torque_on(rig);
+    rig.torque_on();
     // Holding: one preview (two chunks) every 20 ms.
     const uint16_t id0 = rig.view.last_preview.preview_id;
     const int frames0 = rig.view.previews;

@@ -98,9 +98,7 @@ TEST_CASE("app: a sagging joint-2 servo, and the preview of a joint-1 sweep") {
     rig.board.servo2.sag_ticks = 25.0f;
     rig.run_for(100000);
     rig.open_session();
-    proto::Torque on;
-    on.enable = 1;
-    rig.send(on);
+    rig.torque_on();
     proto::SetJointTarget out;
     out.joint_angle_rad[0] = 0.0f;
     out.joint_angle_rad[1] = arm::kPi - 0.7f;

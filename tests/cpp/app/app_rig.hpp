@@ -172,6 +172,14 @@ public:
         }
     }
 
+    // TORQUE on, and 20 ms for the servo bus to apply it.
+    void torque_on() {
+        proto::Torque t;
+        t.enable = 1;
+        send(t);
+        run_for(20000);
+    }
+
     void open_session() {
         proto::Hello h;
         h.host_schema_hash = proto::kSchemaHash;
