@@ -46,6 +46,11 @@ class CorrectionConfig:
     # torque lag plus the cycle latency).
     torque_feedforward: bool = True
     torque_lead_s: float = 0.03
+    # Part of the torque feed-forward: the arm's yaw reaction to the UAV's roll and pitch
+    # accelerations (products of inertia; see host/correct/coupling.py), predicted from the
+    # attitude command through the loop above and the rotors' first-order lag.
+    inertial_coupling: bool = True
+    motor_time_constant_s: float = 0.0  # the rotors' thrust lag (0: none modelled)
     # The arm follows its plan this much later (servo tracking): previews are read this much
     # earlier than the leads alone ask.
     arm_lag_s: float = 0.0
@@ -144,6 +149,8 @@ class CorrectionConfig:
                 raise ValueError(f"correction.{name} must be positive (or NaN: unknown)")
         if not (math.isfinite(self.torque_lead_s) and self.torque_lead_s >= 0.0):
             raise ValueError("correction.torque_lead_s must be >= 0")
+        if not (math.isfinite(self.motor_time_constant_s) and self.motor_time_constant_s >= 0.0):
+            raise ValueError("correction.motor_time_constant_s must be >= 0")
         if self.yaw_method not in YAW_METHODS:
             raise ValueError(f"correction.yaw_method must be one of {YAW_METHODS}")
         for name in ("thesis_model", "mirrored_model", "yaw_model"):

@@ -25,6 +25,7 @@ from uavarm.host.correct.base import Corrector
 from uavarm.host.correct.config import CorrectionConfig, correction_config_from_table
 from uavarm.host.correct.factory import make_corrector
 from uavarm.host.correct.types import (
+    ArmInertia,
     Correction,
     TelemetrySnapshot,
     UavState,
@@ -52,6 +53,15 @@ def measured_wrench(snap: DaemonSnapshot) -> WrenchSample | None:
         (msg.measured_force_b_n[0], msg.measured_force_b_n[1], msg.measured_force_b_n[2]),
         (msg.measured_torque_b_nm[0], msg.measured_torque_b_nm[1], msg.measured_torque_b_nm[2]),
     )
+
+
+def inertia_of(snap: DaemonSnapshot) -> ArmInertia | None:
+    """Return the firmware's arm and vehicle inertia about r_c (measured joint state)."""
+    w = snap.wrench
+    if w is None:
+        return None
+    msg = w.message
+    return ArmInertia.from_six(msg.measured_arm_inertia_kgm2, msg.measured_combined_inertia_kgm2)
 
 
 def preview_of(p: Preview | None) -> WrenchPreview | None:
@@ -102,6 +112,7 @@ class CorrectorStep:
             state_rx_us=flight.state_rx_us,
             true_wrench=true_wrench,
             true_preview=self.true_preview,
+            inertia=inertia_of(snapshot) if snapshot.link_up else None,
         )
         c = self.corrector.step(snap, state)
         self.last = c

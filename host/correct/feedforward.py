@@ -32,6 +32,7 @@ from uavarm.host.correct.attitude_loop import (
 )
 from uavarm.host.correct.base import Corrector, RawCorrection
 from uavarm.host.correct.config import CorrectionConfig
+from uavarm.host.correct.coupling import AttitudeResponse, yaw_torque_of_base_acceleration
 from uavarm.host.correct.frames import (
     G_MPS2,
     euler_additions_for_body_offset,
@@ -110,6 +111,11 @@ class FeedforwardCorrector(Corrector):
             else None
         )
         self._torque_gap = False
+        self._response = (
+            AttitudeResponse(loop, config.motor_time_constant_s)
+            if loop is not None and self.torque_ff is not None and config.inertial_coupling
+            else None
+        )
         self._offset_torque = (
             OffsetTorque(loop) if loop is not None and self.torque_ff is not None else None
         )
@@ -187,12 +193,19 @@ class FeedforwardCorrector(Corrector):
         return (now_wrench.as_array(), note) if w is None else (w, note)
 
     def _torque_target(
-        self, snapshot: TelemetrySnapshot, now_wrench: WrenchSample, mass_kg: float
+        self,
+        snapshot: TelemetrySnapshot,
+        now_wrench: WrenchSample,
+        mass_kg: float,
+        command_rad: tuple[float, float],
     ) -> tuple[Vec3, str]:
         """Arm torque the loop's output must meet: the plan torque_lead_s ahead.
 
-        The yaw part includes the arm's weight tilted by its own force (see
-        :func:`yaw_torque_of_effective_gravity`), for the total mass ``mass_kg``.
+        The yaw part adds what the firmware's level, non-rotating UAV leaves out: the arm's
+        weight tilted by its own force (:func:`yaw_torque_of_effective_gravity`, for the total
+        mass ``mass_kg``) and the arm's reaction to the UAV's roll and pitch accelerations
+        (:func:`yaw_torque_of_base_acceleration`, predicted from ``command_rad``, the roll and
+        pitch the flight controller is about to follow without the torque offsets).
         """
         w, note = self._plan_at(snapshot, self.config.torque_lead_s)
         if w is None:
@@ -201,25 +214,43 @@ class FeedforwardCorrector(Corrector):
         else:
             f = (float(w[0]), float(w[1]), float(w[2]))
             t = (float(w[3]), float(w[4]), float(w[5]))
-        extra = (
-            yaw_torque_of_effective_gravity(f, t, mass_kg)
-            if self._level_model(snapshot, from_preview=w is not None)
-            else 0.0
-        )
+        extra = 0.0
+        if self._level_model(snapshot, from_preview=w is not None):
+            extra = yaw_torque_of_effective_gravity(f, t, mass_kg) + self._coupling_nm(
+                snapshot, command_rad
+            )
         return (t[0], t[1], t[2] + extra), note
+
+    def _coupling_nm(self, snapshot: TelemetrySnapshot, command_rad: tuple[float, float]) -> float:
+        """Return the yaw torque the roll/pitch acceleration torque_lead_s ahead asks for."""
+        response, inertia = self._response, snapshot.inertia
+        if response is None:
+            return 0.0
+        if inertia is None:
+            response.reset()
+            return 0.0
+        j = inertia.combined_c_kgm2
+        j_xy = (float(j[0, 0]), float(j[1, 1]))
+        response.advance(snapshot.now_us, command_rad, j_xy)
+        alpha = response.acceleration_ahead(self.config.torque_lead_s, j_xy)
+        return yaw_torque_of_base_acceleration(j, alpha)
 
     def _level_model(self, snapshot: TelemetrySnapshot, from_preview: bool) -> bool:
         """Tell whether the wrench used is the firmware's level-UAV model (not the truth)."""
         return True
 
     def _torque_offsets(
-        self, snapshot: TelemetrySnapshot, now_wrench: WrenchSample, mass_kg: float
+        self,
+        snapshot: TelemetrySnapshot,
+        now_wrench: WrenchSample,
+        mass_kg: float,
+        command_rad: tuple[float, float],
     ) -> tuple[Vec3, str]:
         """Angle offsets of the torque feed-forward (zeros when it is off)."""
         ff = self.torque_ff
         if ff is None:
             return (0.0, 0.0, 0.0), ""
-        target, note = self._torque_target(snapshot, now_wrench, mass_kg)
+        target, note = self._torque_target(snapshot, now_wrench, mass_kg, command_rad)
         # After a telemetry gap the real integrator has absorbed whatever changed meanwhile.
         if (snapshot.now_us - now_wrench.t_us) * 1e-6 >= self.config.stale_after_s:
             self._torque_gap = True
@@ -278,7 +309,9 @@ class FeedforwardCorrector(Corrector):
         else:
             return RawCorrection(ok=False, note="no mass parameter and no desired thrust")
         droll, dpitch = tilt_for_force(float(w[0]), float(w[1]), thrust, roll0, pitch0)
-        offsets, torque_note = self._torque_offsets(snapshot, now_wrench, mass.mass_kg)
+        # The UAV really turns to the tilted setpoint (the torque offsets only cancel the arm).
+        command = (roll0 + droll, pitch0 + dpitch)
+        offsets, torque_note = self._torque_offsets(snapshot, now_wrench, mass.mass_kg, command)
         body = (
             offsets[0] if self.tilt_from_loop else 0.0,
             offsets[1] if self.tilt_from_loop else 0.0,

@@ -97,6 +97,33 @@ class WrenchPreview:
         return out
 
 
+def _sym3(v: Sequence[float]) -> FloatArray:
+    xx, yy, zz, xy, xz, yz = (float(e) for e in v)
+    return np.array([[xx, xy, xz], [xy, yy, yz], [xz, yz, zz]], dtype=np.float64)
+
+
+@dataclass(frozen=True)
+class ArmInertia:
+    """The arm's and the whole vehicle's inertia tensors (3x3, kg m^2) about r_c, B axes.
+
+    From the firmware's WRENCH telemetry (measured joint state). Tensor elements: the
+    off-diagonal ones are ``-sum m x y`` etc.
+    """
+
+    arm_c_kgm2: FloatArray
+    combined_c_kgm2: FloatArray
+
+    @classmethod
+    def from_six(cls, arm: Sequence[float], combined: Sequence[float]) -> ArmInertia | None:
+        """From the telemetry's six entries (xx yy zz xy xz yz); None when any is not finite."""
+        if len(arm) != 6 or len(combined) != 6:
+            raise ValueError("inertia: need six entries (xx yy zz xy xz yz) each")
+        values = np.array([*arm, *combined], dtype=np.float64)
+        if not np.isfinite(values).all():
+            return None
+        return cls(_sym3(arm), _sym3(combined))
+
+
 class UavStateLike(Protocol):
     """The UAV state estimate and reference (W) the flight stack reports (host time ``t_us``)."""
 
@@ -175,6 +202,7 @@ class TelemetrySnapshot:
     ``state_rx_us`` is the host time the UAV state arrived (its age counts from there; when None,
     from the state's own ``t_us``, which must then be host time). ``true_wrench`` and
     ``true_preview`` are the simulator's ground truth: only the ``oracle`` method reads them.
+    ``inertia`` is the firmware's mass-properties telemetry (None: not received).
     """
 
     now_us: int
@@ -185,6 +213,7 @@ class TelemetrySnapshot:
     state_rx_us: int | None = None
     true_wrench: WrenchSample | None = None
     true_preview: WrenchPreview | None = None
+    inertia: ArmInertia | None = None
 
 
 class CorrectionStatus(enum.Enum):

@@ -149,7 +149,8 @@ def correction_options(scenario: Scenario) -> dict[str, Any]:
     """Return the ``[correction]`` keys a user would configure for this vehicle and its autopilot.
 
     Configuration, not ground truth: the UAV's mass without the arm and its nominal inertia
-    (what the flight controller is tuned with), and the attitude loop's structure and gains
+    (what the flight controller is tuned with), its rotors' thrust lag (a motor/ESC/propeller
+    figure), and the attitude loop's structure and gains
     from the scenario's ``[controller]`` table (on a real UAV: its PX4/MRS parameters).
     """
     c = scenario.controller
@@ -164,6 +165,7 @@ def correction_options(scenario: Scenario) -> dict[str, Any]:
         "rate_bandwidth_rad_s": c.rate_bandwidth_rad_s,
         "rate_integral_gain": c.rate_integral_gain,
         "rate_integral_limit_nm": c.rate_integral_limit_nm,
+        "motor_time_constant_s": scenario.uav.motor_time_constant_s,
     }
     CorrectionConfig(**options)  # fail here, with the key named, on a bad value
     return options

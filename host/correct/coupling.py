@@ -1,0 +1,149 @@
+"""The arm's yaw reaction to the UAV's own roll and pitch accelerations (products of inertia).
+
+The firmware's wrench is for a UAV that does not rotate. When the UAV rolls with angular
+acceleration ``alpha``, the servos turn the arm with it and the arm pushes back. With the link
+tilted out, the whole vehicle's inertia tensor about its centre of mass has products of
+inertia with z (0.5 kg at 0.15 m out and 0.2 m down: ``|J_xz|`` about 0.016 kg m^2), so every
+roll or pitch acceleration also twists the UAV in yaw: ``-(J_zx alpha_x + J_zy alpha_y)``.
+The attitude loop's own roll/pitch motion, the position controller's tilt commands and the
+correction's tilt make such accelerations all the time; at rest with the link tilted they are
+most of the yaw error left.
+
+The daemon cannot measure ``alpha`` (the gyro it could differentiate is noisy, and late), but
+it knows the attitude command the flight controller follows: :class:`AttitudeResponse` runs
+the configured attitude loop (angle P, rate PI, the rotors' first-order lag) on that command
+and predicts the acceleration a little ahead, when the yaw correction takes effect.
+Superposition: only the response to the command is modelled; the arm's torque and the
+correction's torque offsets cancel each other by design and are left out. What it cannot
+know is the loop's reaction to its own gyro noise.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from uavarm.host.correct.attitude_loop import AttitudeLoop
+from uavarm.host.ident.arrays import FloatArray
+
+# The model's integration step: well below the rotors' lag and the loop's time constants.
+STEP_S = 0.001
+# Longest gap the model integrates across (a telemetry gap restarts it from rest instead).
+MAX_GAP_S = 0.2
+
+
+@dataclass
+class _Axis:
+    """One body axis (roll or pitch): angle, rate, rate integrator and rotor torque."""
+
+    angle_rad: float = 0.0
+    rate_rad_s: float = 0.0
+    integral_nm: float = 0.0
+    torque_nm: float = 0.0
+    accel_rad_s2: float = 0.0
+
+
+def yaw_torque_of_base_acceleration(inertia_c_kgm2: FloatArray, alpha_xy: FloatArray) -> float:
+    """Return the yaw torque the UAV's roll/pitch acceleration asks of the yaw loop (N m).
+
+    ``inertia_c_kgm2`` is the whole vehicle's inertia tensor (UAV + arm, 3x3, about the
+    combined centre of mass r_c, B axes; tensor elements, the off-diagonal ones ``-sum m x z``
+    etc.); ``alpha_xy`` the angular acceleration about x_B and y_B. The vehicle turns about
+    r_c, so its yaw row ``J_zx alpha_x + J_zy alpha_y + J_zz alpha_z = tau_z`` needs
+    ``tau_z = J_zx alpha_x + J_zy alpha_y`` to keep yaw still; the arm's disturbance is the
+    negative of that. The whole tensor, not the arm's: about r_c the UAV's own mass, off the
+    axis by -r_c, adds ``-m_uav r_cx r_cz`` (about 15 % of the arm's part at full tilt).
+    """
+    j = np.asarray(inertia_c_kgm2, dtype=np.float64)
+    return float(-(j[2, 0] * alpha_xy[0] + j[2, 1] * alpha_xy[1]))
+
+
+class AttitudeResponse:
+    """The flight controller's roll and pitch response to its attitude command (a model).
+
+    Parameters
+    ----------
+    loop
+        The attitude loop's structure and gains (what the flight controller is configured with).
+    motor_time_constant_s
+        The rotors' first-order thrust lag (0: none modelled).
+    """
+
+    def __init__(self, loop: AttitudeLoop, motor_time_constant_s: float) -> None:
+        if not (math.isfinite(motor_time_constant_s) and motor_time_constant_s >= 0.0):
+            raise ValueError("attitude response: the motor time constant must be >= 0")
+        self.loop = loop
+        self.motor_time_constant_s = motor_time_constant_s
+        self._axes: tuple[_Axis, _Axis] | None = None
+        self._command: tuple[float, float] = (0.0, 0.0)
+        self._t_us: int | None = None
+        self._carry_s = 0.0
+
+    def reset(self) -> None:
+        """Forget the state (the next command starts it at rest, at that attitude)."""
+        self._axes = None
+        self._t_us = None
+
+    def _step(self, axes: tuple[_Axis, _Axis], inertia_xy: tuple[float, float]) -> None:
+        loop = self.loop
+        tm = self.motor_time_constant_s
+        for i, a in enumerate(axes):
+            j_nom = loop.inertia_kgm2[i]
+            rate_error = (self._command[i] - a.angle_rad) / loop.tau_s[i] - a.rate_rad_s
+            commanded = j_nom * loop.bandwidth_rad_s * rate_error + a.integral_nm
+            a.integral_nm += loop.integral_gain_per_s * loop.bandwidth_rad_s * j_nom * (
+                rate_error * STEP_S
+            )
+            a.torque_nm = (
+                commanded
+                if tm == 0.0
+                else a.torque_nm + (commanded - a.torque_nm) * min(STEP_S / tm, 1.0)
+            )
+            a.accel_rad_s2 = a.torque_nm / inertia_xy[i]
+            a.rate_rad_s += a.accel_rad_s2 * STEP_S
+            a.angle_rad += a.rate_rad_s * STEP_S
+
+    def advance(
+        self, t_us: int, command_rad: tuple[float, float], inertia_xy_kgm2: tuple[float, float]
+    ) -> None:
+        """Integrate up to ``t_us`` with the previous command held, then take the new one.
+
+        ``command_rad`` is the (roll, pitch) attitude the flight controller now follows and
+        ``inertia_xy_kgm2`` the whole vehicle's inertia about x_B and y_B (UAV + arm).
+        """
+        if not all(math.isfinite(v) for v in (*command_rad, *inertia_xy_kgm2)) or min(
+            inertia_xy_kgm2
+        ) <= 0.0:
+            raise ValueError("attitude response: need a finite command and a positive inertia")
+        gap_s = math.inf if self._t_us is None else (t_us - self._t_us) * 1e-6
+        if self._axes is None or not 0.0 <= gap_s <= MAX_GAP_S:
+            # At rest at the commanded attitude: the response to the command so far is done.
+            self._axes = (_Axis(command_rad[0]), _Axis(command_rad[1]))
+            self._carry_s = 0.0
+        else:
+            steps_f = (gap_s + self._carry_s) / STEP_S
+            steps = int(steps_f)
+            self._carry_s = (steps_f - steps) * STEP_S
+            for _ in range(steps):
+                self._step(self._axes, inertia_xy_kgm2)
+        self._t_us = t_us
+        self._command = (float(command_rad[0]), float(command_rad[1]))
+
+    def acceleration_ahead(
+        self, lead_s: float, inertia_xy_kgm2: tuple[float, float]
+    ) -> FloatArray:
+        """Return the predicted (x, y) angular acceleration ``lead_s`` ahead (rad/s^2).
+
+        The current command is held over the lead; zeros before the first :meth:`advance`.
+        """
+        if self._axes is None:
+            return np.zeros(2)
+        axes = (
+            _Axis(**vars(self._axes[0])),
+            _Axis(**vars(self._axes[1])),
+        )
+        for _ in range(max(round(lead_s / STEP_S), 0)):
+            self._step(axes, inertia_xy_kgm2)
+        return np.array([axes[0].accel_rad_s2, axes[1].accel_rad_s2])
