@@ -67,6 +67,9 @@ class CorrectionConfig:
     # Residual switch-off.
     residual_switch: bool = True
     residual_ratio_bound: float = 4.0  # RMS of residual / model's test residual RMS
+    # ... times the residual's own RMS ratio while the arm is quiet (noisier state estimates
+    # than the identification flights had), at least 1 and at most this (1: no such scaling).
+    residual_baseline_max: float = 10.0
     residual_floor_mps2: float = 0.3  # and at least this much (x, y, z)
     residual_floor_radps: float = 0.1  # (yaw)
     preview_force_bound_n: float = 0.8  # RMS of measured - previewed wrench
@@ -149,6 +152,8 @@ class CorrectionConfig:
                 raise ValueError(f"correction.{name} must be positive (or NaN: unknown)")
         if not (math.isfinite(self.torque_lead_s) and self.torque_lead_s >= 0.0):
             raise ValueError("correction.torque_lead_s must be >= 0")
+        if not (math.isfinite(self.residual_baseline_max) and self.residual_baseline_max >= 1.0):
+            raise ValueError("correction.residual_baseline_max must be >= 1")
         if not (math.isfinite(self.motor_time_constant_s) and self.motor_time_constant_s >= 0.0):
             raise ValueError("correction.motor_time_constant_s must be >= 0")
         if self.yaw_method not in YAW_METHODS:

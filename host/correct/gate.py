@@ -5,6 +5,9 @@ Two checks feed :class:`ResidualGate`:
 - the model's one-step residual per axis (:class:`uavarm.host.predict.OneStepResidual`),
   normalised by its held-out RMS: trips when the running RMS ratio exceeds
   ``residual_ratio_bound`` and the running absolute RMS exceeds the floor;
+  the bound scales with the residual the same model leaves while the arm is quiet
+  (:class:`QuietBaseline`), so noisier state estimates than the identification flights had
+  do not read as model error;
 - the WRENCH_PREVIEW check (:class:`PreviewCheck`): the wrench the firmware previewed for
   now, from a preview received at least the lead time ago, against the wrench it measures now.
 
@@ -54,6 +57,37 @@ class RunningRms:
             self.mean_sq += alpha * (value * value - self.mean_sq)
         self._last_t = t_s
         return math.sqrt(self.mean_sq)
+
+
+class QuietBaseline:
+    """Mean square of the normalised model residual while the arm is quiet, as a bound factor.
+
+    With the arm still, the residual is what the state estimate's noise and the UAV's other
+    disturbances leave: nothing the arm model can be blamed for. Its RMS relative to the
+    held-out figure (1 for the identification flights' noise) scales the bound, between 1 and
+    ``max_factor``, so that a noisier UAV does not switch a correct model off, while an arm
+    model that fails during the arm's moves still trips. An expanding mean up to ``tau_s``
+    worth of samples, then an exponential one with that time constant.
+    """
+
+    def __init__(self, tau_s: float, max_factor: float) -> None:
+        self.tau_s = tau_s
+        self.max_factor = max_factor
+        self.mean_sq = 0.0
+        self.count = 0
+
+    def add(self, dt_s: float, value: float) -> None:
+        """Add one normalised residual sampled while the arm was quiet."""
+        if not math.isfinite(value):
+            return
+        self.count += 1
+        k = max(1.0 / self.count, min(1.0, dt_s / self.tau_s))
+        self.mean_sq += k * (value * value - self.mean_sq)
+
+    @property
+    def factor(self) -> float:
+        """The bound's factor: the quiet RMS, at least 1 and at most ``max_factor``."""
+        return min(max(1.0, math.sqrt(self.mean_sq)), self.max_factor)
 
 
 class ResidualGate:

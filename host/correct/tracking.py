@@ -18,7 +18,7 @@ import numpy as np
 
 from uavarm.host.correct.config import CorrectionConfig
 from uavarm.host.correct.frames import G_MPS2
-from uavarm.host.correct.gate import RunningRms
+from uavarm.host.correct.gate import QuietBaseline, RunningRms
 from uavarm.host.correct.types import TelemetrySnapshot, UavStateLike
 from uavarm.host.ident.arrays import FloatArray
 from uavarm.host.ident.model import DisturbanceModel
@@ -26,6 +26,10 @@ from uavarm.host.predict import AxisHorizon, MeasuredSample, OneStepResidual, St
 
 # More missed steps than this is a gap: start over instead of replaying.
 _MAX_CATCH_UP = 5
+# The residual counts toward the quiet baseline once the wrench has been still this long (the
+# UAV's answer to the last move has then died down), and the baseline remembers this long.
+_BASELINE_QUIET_S = 0.5
+_BASELINE_TAU_S = 5.0
 
 
 class QuietDetector:
@@ -76,6 +80,9 @@ class ModelTracker:
         self._torque_eq: tuple[float, float, float] = (0.0, 0.0, 0.0)
         self._ratio = {a: RunningRms(config.residual_tau_s) for a in axes}
         self._abs = {a: RunningRms(config.residual_tau_s) for a in axes}
+        self._baseline = {
+            a: QuietBaseline(_BASELINE_TAU_S, config.residual_baseline_max) for a in axes
+        }
         self.ratios: dict[str, float] = {}
 
     def _horizon_s(self) -> float:
@@ -115,7 +122,8 @@ class ModelTracker:
 
     def _step(self, t_s: float, state: UavStateLike, wrench_b: FloatArray) -> None:
         c = self.config
-        if self._quiet.update(t_s, wrench_b) >= c.reset_quiet_s:
+        quiet_s = self._quiet.update(t_s, wrench_b)
+        if quiet_s >= c.reset_quiet_s:
             self.predictor.reset(wrench_b.tolist())
         self.predictor.update(wrench_b)
         fx_eq, fy_eq = self._applied[0]
@@ -139,8 +147,11 @@ class ModelTracker:
         if r is None:
             return
         for a, ratio in r.normalised.items():
+            base = self._baseline[a]
+            if quiet_s >= _BASELINE_QUIET_S:
+                base.add(self.ts_s, ratio)
             floor = c.residual_floor_radps if a == "yaw" else c.residual_floor_mps2
-            rel = self._ratio[a].update(t_s, ratio) / c.residual_ratio_bound
+            rel = self._ratio[a].update(t_s, ratio) / (c.residual_ratio_bound * base.factor)
             absolute = self._abs[a].update(t_s, r.residual[a]) / floor
             self.ratios[f"model {a}"] = min(rel, absolute)
 

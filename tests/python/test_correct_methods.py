@@ -224,6 +224,58 @@ def test_model_residual_switches_off() -> None:
     assert off and "model x" in off[0].reason
 
 
+def test_a_noisier_uav_than_identified_does_not_switch_a_quiet_model_off() -> None:
+    # 1 cm of white position noise, ~3x the identification flights', with the arm still: the
+    # residual the model leaves then is noise, and the bound scales with it (QuietBaseline).
+    # Without the scaling (residual_baseline_max = 1) the same flight switches off.
+    def noisy(seed: int) -> Callable[[int], UavState]:
+        rng = np.random.default_rng(seed)
+        return lambda t: UavState(t, pos_w_m=(0.01 * rng.normal(), 0.01 * rng.normal(), 0.0))
+
+    def offs(cfg: CorrectionConfig, state: Callable[[int], UavState]) -> int:
+        out = run(make_corrector("thesis", cfg, truth_model()), 600,
+                  lambda t: TelemetrySnapshot(t, wrench(t)), state)  # fmt: skip
+        return sum(o.status is CorrectionStatus.OFF_RESIDUAL for o in out)
+
+    cfg = CorrectionConfig(uav_mass_kg=2.0)
+    assert offs(cfg, noisy(3)) == 0
+    assert offs(CorrectionConfig(uav_mass_kg=2.0, residual_baseline_max=1.0), noisy(3)) > 0
+    # After that noisy quiet spell a motion the arm does not explain still switches it off.
+    corr = make_corrector("thesis", cfg, truth_model())
+    state = noisy(4)
+
+    def later(t: int) -> UavState:
+        s = state(t)
+        shake = 0.3 * math.sin(2 * math.pi * 3.0 * t * 1e-6) if t >= 3_000_000 else 0.0
+        return UavState(t, pos_w_m=(s.pos_w_m[0] + shake, s.pos_w_m[1], 0.0))
+
+    def moving(t: int) -> TelemetrySnapshot:
+        return TelemetrySnapshot(t, wrench(t, fx=0.3 * ((t // 200_000) % 2) if t >= 3e6 else 0.0))
+
+    out = run(corr, 600, moving, later)
+    assert all(o.status is not CorrectionStatus.OFF_RESIDUAL for o in out[:300])
+    off = [o for o in out[300:] if o.status is CorrectionStatus.OFF_RESIDUAL]
+    assert off and "model x" in off[0].reason
+    with pytest.raises(ValueError, match="residual_baseline_max"):
+        CorrectionConfig(uav_mass_kg=2.0, residual_baseline_max=0.5)
+
+
+def test_the_quiet_baseline_is_a_clamped_running_rms() -> None:
+    from uavarm.host.correct.gate import QuietBaseline
+
+    b = QuietBaseline(5.0, 10.0)
+    assert b.factor == 1.0  # nothing seen: the held-out figure
+    for v in (3.0, 4.0, math.nan):
+        b.add(0.01, v)
+    assert b.factor == pytest.approx(math.sqrt((9.0 + 16.0) / 2.0))  # expanding mean, NaN skipped
+    for _ in range(5000):
+        b.add(0.01, 0.2)
+    assert b.factor == 1.0  # quieter than identified: never tighter than the bound
+    for _ in range(5000):
+        b.add(0.01, 50.0)
+    assert b.factor == 10.0
+
+
 def _step_force(fx: float, fy: float, mz: float = 0.0) -> Callable[[int], TelemetrySnapshot]:
     def snap(t: int) -> TelemetrySnapshot:
         on = t >= 200_000
