@@ -10,12 +10,15 @@ correction's tilt make such accelerations all the time; at rest with the link ti
 most of the yaw error left.
 
 The daemon cannot measure ``alpha`` (the gyro it could differentiate is noisy, and late), but
-it knows the attitude command the flight controller follows: :class:`AttitudeResponse` runs
-the configured attitude loop (angle P, rate PI, the rotors' first-order lag) on that command
-and predicts the acceleration a little ahead, when the yaw correction takes effect.
-Superposition: only the response to the command is modelled; the arm's torque and the
-correction's torque offsets cancel each other by design and are left out. What it cannot
-know is the loop's reaction to its own gyro noise.
+it sees the position controller's roll and pitch command, which carries the position noise:
+:class:`AttitudeResponse` runs the configured attitude loop (angle P, rate PI, the rotors'
+first-order lag) on it and predicts the acceleration a little ahead, when the yaw correction
+takes effect. Superposition: only the response to that command is modelled; the arm's torque
+and the correction's torque offsets cancel each other by design. Feeding in the correction's
+tilt as well made things worse in the whole stack (the yaw sweep, two seeds: 13.6 and 12.8
+against 12.3 and 10.8 mdeg RMS yaw; no change on the variants), so it is left out. What no
+daemon can know is the loop's reaction to its own gyro noise, or to the arm's uncancelled
+torque transients.
 """
 
 from __future__ import annotations

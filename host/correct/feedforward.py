@@ -205,7 +205,7 @@ class FeedforwardCorrector(Corrector):
         weight tilted by its own force (:func:`yaw_torque_of_effective_gravity`, for the total
         mass ``mass_kg``) and the arm's reaction to the UAV's roll and pitch accelerations
         (:func:`yaw_torque_of_base_acceleration`, predicted from ``command_rad``, the roll and
-        pitch the flight controller is about to follow without the torque offsets).
+        pitch the position controller commands).
         """
         w, note = self._plan_at(snapshot, self.config.torque_lead_s)
         if w is None:
@@ -309,8 +309,9 @@ class FeedforwardCorrector(Corrector):
         else:
             return RawCorrection(ok=False, note="no mass parameter and no desired thrust")
         droll, dpitch = tilt_for_force(float(w[0]), float(w[1]), thrust, roll0, pitch0)
-        # The UAV really turns to the tilted setpoint (the torque offsets only cancel the arm).
-        command = (roll0 + droll, pitch0 + dpitch)
+        # The roll and pitch the position controller commands (see coupling.py: adding the
+        # correction's own tilt made the prediction worse).
+        command = (roll0, pitch0)
         offsets, torque_note = self._torque_offsets(snapshot, now_wrench, mass.mass_kg, command)
         body = (
             offsets[0] if self.tilt_from_loop else 0.0,
