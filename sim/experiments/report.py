@@ -586,9 +586,11 @@ def _floor_text(summaries: Mapping[str, MethodSummary]) -> str:
             f" In yaw the floor is {math.degrees(yaw_floor):.3f} deg with the arm hanging; "
             f"the best method ({best_yaw.method}) leaves "
             f"{math.degrees(best_yaw.rms['rms_yaw_rad']):.3f} deg. With the link tilted out the "
-            "arm's products of inertia also turn the attitude loop's roll and pitch jitter into "
-            "yaw, which no correction through the attitude reference can follow: in a scenario "
-            "whose moves exert no yaw torque every method then scores the same yaw error."
+            "whole vehicle's products of inertia also turn every roll and pitch acceleration "
+            "into yaw. feedforward cancels what the position controller's commands cause "
+            "(host/correct/coupling.py); what the flight controller's answer to its own gyro "
+            "noise causes no correction through the attitude reference can see, so in a "
+            "scenario whose moves exert no yaw torque the methods stay close to none in yaw."
         )
     return text + "\n"
 
