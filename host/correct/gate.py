@@ -5,9 +5,9 @@ Two checks feed :class:`ResidualGate`:
 - the model's one-step residual per axis (:class:`uavarm.host.predict.OneStepResidual`),
   normalised by its held-out RMS: trips when the running RMS ratio exceeds
   ``residual_ratio_bound`` and the running absolute RMS exceeds the floor;
-  the bound scales with the residual the same model leaves while the arm is quiet
-  (:class:`QuietBaseline`), so noisier state estimates than the identification flights had
-  do not read as model error;
+  the bound scales with the residual the same model leaves while the arm is quiet, or its
+  plan still (:class:`QuietBaseline`), so noisier state estimates than the identification
+  flights had do not read as model error;
 - the WRENCH_PREVIEW check (:class:`PreviewCheck`): the wrench the firmware previewed for
   now, from a preview received at least the lead time ago, against the wrench it measures now.
 

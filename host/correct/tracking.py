@@ -26,8 +26,9 @@ from uavarm.host.predict import AxisHorizon, MeasuredSample, OneStepResidual, St
 
 # More missed steps than this is a gap: start over instead of replaying.
 _MAX_CATCH_UP = 5
-# The residual counts toward the quiet baseline once the wrench has been still this long (the
-# UAV's answer to the last move has then died down), and the baseline remembers this long.
+# The residual counts toward the quiet baseline once the wrench, or the firmware's plan, has
+# been still this long (the UAV's answer to the last move has then died down), and the
+# baseline remembers this long.
 _BASELINE_QUIET_S = 0.5
 _BASELINE_TAU_S = 5.0
 
@@ -84,6 +85,7 @@ class ModelTracker:
             a: QuietBaseline(_BASELINE_TAU_S, config.residual_baseline_max) for a in axes
         }
         self.ratios: dict[str, float] = {}
+        self._still_since_s: float | None = None
 
     def _horizon_s(self) -> float:
         c = self.config
@@ -115,12 +117,31 @@ class ModelTracker:
             self.predictor.reset(wrench_b.tolist())
             self.residual.reset()
             self._next_us = now
+        if self._plan_still(snapshot):
+            if self._still_since_s is None:
+                self._still_since_s = now * 1e-6
+        else:
+            self._still_since_s = None
         while self._next_us <= now:
-            self._step(self._next_us * 1e-6, state, wrench_b)
+            still_s = 0.0 if self._still_since_s is None else now * 1e-6 - self._still_since_s
+            self._step(self._next_us * 1e-6, state, wrench_b, still_s)
             self.last_step_us = self._next_us
             self._next_us += self.ts_us
 
-    def _step(self, t_s: float, state: UavStateLike, wrench_b: FloatArray) -> None:
+    def _plan_still(self, snapshot: TelemetrySnapshot) -> bool:
+        """Tell whether the firmware's plan holds the arm still (a flat, fresh preview).
+
+        The measured wrench is not enough: a UAV shaken by very noisy state estimates shakes
+        the arm on its servos, so the wrench never looks quiet although nothing is commanded.
+        """
+        p = snapshot.preview
+        if p is None or snapshot.now_us - p.received_us > self.config.preview_max_age_s * 1e6:
+            return False
+        return bool(np.all(np.abs(p.wrench_b - p.wrench_b[0]) <= self._quiet.band))
+
+    def _step(
+        self, t_s: float, state: UavStateLike, wrench_b: FloatArray, still_s: float = 0.0
+    ) -> None:
         c = self.config
         quiet_s = self._quiet.update(t_s, wrench_b)
         if quiet_s >= c.reset_quiet_s:
@@ -148,7 +169,7 @@ class ModelTracker:
             return
         for a, ratio in r.normalised.items():
             base = self._baseline[a]
-            if quiet_s >= _BASELINE_QUIET_S:
+            if max(quiet_s, still_s) >= _BASELINE_QUIET_S:
                 base.add(self.ts_s, ratio)
             floor = c.residual_floor_radps if a == "yaw" else c.residual_floor_mps2
             rel = self._ratio[a].update(t_s, ratio) / (c.residual_ratio_bound * base.factor)

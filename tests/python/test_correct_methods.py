@@ -260,6 +260,28 @@ def test_a_noisier_uav_than_identified_does_not_switch_a_quiet_model_off() -> No
         CorrectionConfig(uav_mass_kg=2.0, residual_baseline_max=0.5)
 
 
+def test_a_still_plan_counts_as_quiet_when_the_shaken_arm_does_not() -> None:
+    # Very noisy state estimates shake the UAV, and the arm on its servos: the measured wrench
+    # then never looks quiet. A flat preview (the firmware commands no motion) still lets the
+    # baseline learn the noise; without a preview the same flight switches off.
+    def offs(with_preview: bool) -> int:
+        rng = np.random.default_rng(5)
+        corr = make_corrector("thesis", CorrectionConfig(uav_mass_kg=2.0), truth_model())
+        out = []
+        for k in range(600):
+            t = k * STEP_US
+            jitter = 0.2 * rng.normal()
+            snap = TelemetrySnapshot(
+                t, wrench(t, fx=jitter), flat_preview(t) if with_preview else None
+            )
+            state = UavState(t, pos_w_m=(0.01 * rng.normal(), 0.01 * rng.normal(), 0.0))
+            out.append(corr.step(snap, state))
+        return sum(o.status is CorrectionStatus.OFF_RESIDUAL for o in out)
+
+    assert offs(with_preview=True) == 0
+    assert offs(with_preview=False) > 0
+
+
 def test_the_quiet_baseline_is_a_clamped_running_rms() -> None:
     from uavarm.host.correct.gate import QuietBaseline
 
