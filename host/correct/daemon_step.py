@@ -25,10 +25,10 @@ from uavarm.host.correct.base import Corrector
 from uavarm.host.correct.config import CorrectionConfig, correction_config_from_table
 from uavarm.host.correct.factory import make_corrector
 from uavarm.host.correct.types import (
-    ArmInertia,
     Correction,
     TelemetrySnapshot,
     UavState,
+    VehicleInertia,
     WrenchPreview,
     WrenchSample,
 )
@@ -55,13 +55,13 @@ def measured_wrench(snap: DaemonSnapshot) -> WrenchSample | None:
     )
 
 
-def inertia_of(snap: DaemonSnapshot) -> ArmInertia | None:
-    """Return the firmware's arm and vehicle inertia about r_c (measured joint state)."""
+def inertia_of(snap: DaemonSnapshot) -> VehicleInertia | None:
+    """Return the firmware's UAV + arm inertia about r_c (measured joint state)."""
     w = snap.wrench
     if w is None:
         return None
     msg = w.message
-    return ArmInertia.from_six(msg.measured_arm_inertia_kgm2, msg.measured_combined_inertia_kgm2)
+    return VehicleInertia.from_six(msg.measured_combined_inertia_kgm2)
 
 
 def preview_of(p: Preview | None) -> WrenchPreview | None:

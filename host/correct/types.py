@@ -103,25 +103,23 @@ def _sym3(v: Sequence[float]) -> FloatArray:
 
 
 @dataclass(frozen=True)
-class ArmInertia:
-    """The arm's and the whole vehicle's inertia tensors (3x3, kg m^2) about r_c, B axes.
+class VehicleInertia:
+    """The whole vehicle's (UAV + arm) inertia tensor, 3x3 kg m^2, about r_c, B axes.
 
     From the firmware's WRENCH telemetry (measured joint state). Tensor elements: the
     off-diagonal ones are ``-sum m x y`` etc.
     """
 
-    arm_c_kgm2: FloatArray
     combined_c_kgm2: FloatArray
 
     @classmethod
-    def from_six(cls, arm: Sequence[float], combined: Sequence[float]) -> ArmInertia | None:
+    def from_six(cls, six: Sequence[float]) -> VehicleInertia | None:
         """From the telemetry's six entries (xx yy zz xy xz yz); None when any is not finite."""
-        if len(arm) != 6 or len(combined) != 6:
-            raise ValueError("inertia: need six entries (xx yy zz xy xz yz) each")
-        values = np.array([*arm, *combined], dtype=np.float64)
-        if not np.isfinite(values).all():
+        if len(six) != 6:
+            raise ValueError("inertia: need six entries (xx yy zz xy xz yz)")
+        if not np.isfinite(np.asarray(six, dtype=np.float64)).all():
             return None
-        return cls(_sym3(arm), _sym3(combined))
+        return cls(_sym3(six))
 
 
 class UavStateLike(Protocol):
@@ -213,7 +211,7 @@ class TelemetrySnapshot:
     state_rx_us: int | None = None
     true_wrench: WrenchSample | None = None
     true_preview: WrenchPreview | None = None
-    inertia: ArmInertia | None = None
+    inertia: VehicleInertia | None = None
 
 
 class CorrectionStatus(enum.Enum):

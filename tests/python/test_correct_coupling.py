@@ -20,7 +20,7 @@ from uavarm.host.correct import (
 )
 from uavarm.host.correct.attitude_loop import AttitudeLoop
 from uavarm.host.correct.coupling import AttitudeResponse, yaw_torque_of_base_acceleration
-from uavarm.host.correct.types import ArmInertia
+from uavarm.host.correct.types import VehicleInertia
 from uavarm.host.flightstack.types import AttitudeSetpoint
 from uavarm.sim.armdyn import ArmModel, arm_masses
 from uavarm.sim.control.attitude import AttitudeController
@@ -145,9 +145,9 @@ def test_a_held_command_predicts_no_acceleration_and_bad_input_is_refused() -> N
         model.advance(5_010_000, (0.0, 0.0), (0.1, 0.0))
     with pytest.raises(ValueError):
         AttitudeResponse(loop, -0.01)
-    assert ArmInertia.from_six([1.0] * 5 + [math.nan], [1.0] * 6) is None
+    assert VehicleInertia.from_six([1.0] * 5 + [math.nan]) is None
     with pytest.raises(ValueError):
-        ArmInertia.from_six([1.0] * 5, [1.0] * 6)
+        VehicleInertia.from_six([1.0] * 5)
 
 
 def test_feedforward_cancels_the_yaw_reaction_of_a_commanded_roll() -> None:
@@ -163,7 +163,7 @@ def test_feedforward_cancels_the_yaw_reaction_of_a_commanded_roll() -> None:
     combined = combine_with_uav(ARM, 0.0, math.radians(140.0), 2.0, np.diag(j))
     jc = combined.inertia_c_kgm2
     six = [jc[0, 0], jc[1, 1], jc[2, 2], jc[0, 1], jc[0, 2], jc[1, 2]]
-    inertia = ArmInertia.from_six(six, six)
+    inertia = VehicleInertia.from_six(six)
     assert inertia is not None and abs(jc[2, 0]) > 5e-3
 
     def yaw_offsets(config: CorrectionConfig, with_inertia: bool) -> np.ndarray:
@@ -193,3 +193,25 @@ def test_feedforward_cancels_the_yaw_reaction_of_a_commanded_roll() -> None:
     # offset that meets it has the opposite sign of that torque.
     reaction = -jc[2, 0] * 1.0
     assert np.sign(diff[peak]) == -np.sign(reaction)
+
+
+def test_the_daemon_step_passes_the_wrench_telemetrys_vehicle_inertia() -> None:
+    # From the WRENCH message to the corrector's snapshot: the measured combined tensor, in
+    # the schema's (xx yy zz xy xz yz) order; NaN telemetry gives no inertia, not a bad one.
+    from uavarm.host.correct.daemon_step import inertia_of
+    from uavarm.host.daemon.telemetry import TelemetryStore
+    from uavarm.host.flightstack import FlightStackInput
+    from uavarm.host.link.session import Received
+    from uavarm.protocol.messages import Wrench
+
+    six = (0.07, 0.08, 0.06, 0.001, 0.016, -0.004)
+    store = TelemetryStore()
+    store.add(Received(1_000, 1, Wrench(measured_combined_inertia_kgm2=six), 0, 900.0))
+    got = inertia_of(store.snapshot(2_000, True, FlightStackInput()))
+    assert got is not None
+    j = got.combined_c_kgm2
+    assert j[0, 2] == pytest.approx(0.016) and j[2, 0] == pytest.approx(0.016)
+    assert j[1, 2] == pytest.approx(-0.004) and j[2, 2] == pytest.approx(0.06)
+    bad = TelemetryStore()
+    bad.add(Received(1_000, 1, Wrench(measured_combined_inertia_kgm2=(math.nan,) * 6), 0, 900.0))
+    assert inertia_of(bad.snapshot(2_000, True, FlightStackInput())) is None
