@@ -4,7 +4,9 @@
 WRENCH_PREVIEW of 32 samples every 100 ms, as the firmware sends by default). A step holds
 everything the daemon computes per cycle for the correction: the mass update, the model's
 predictor step, the online residual (Savitzky–Golay kernels on a ring buffer), the horizon
-through the preview, the gate, clamping, rate limiting and fading. ``python
+through the preview, the torque feed-forward through the configured attitude loop with its
+inertial-coupling model (the position controller's setpoint and the vehicle's inertia in every
+snapshot, as in the whole-stack simulation), the gate, clamping, rate limiting and fading. ``python
 bench/host_cycle.py [--model model.json] [--json]`` prints the figures. Not a test: a busy
 machine gives slower numbers, nothing fails.
 """
@@ -29,10 +31,16 @@ from uavarm.host.correct import (
     WrenchSample,
     make_corrector,
 )
+from uavarm.host.correct.types import VehicleInertia
+from uavarm.host.flightstack.types import AttitudeSetpoint
 from uavarm.host.ident import DisturbanceModel, load_model
 from uavarm.host.ident.synthetic import SyntheticFlight, generate, truth_model
 
 BUDGET_P99_US = 1000.0
+UAV_MASS_KG = 2.5
+UAV_INERTIA_KGM2 = (0.03, 0.03, 0.055)
+# The vehicle with 0.5 kg tilted out (xx yy zz xy xz yz): non-zero products, so the coupling runs.
+VEHICLE_INERTIA = VehicleInertia.from_six((0.07, 0.08, 0.065, 0.001, 0.016, -0.004))
 
 
 @dataclass(frozen=True)
@@ -84,9 +92,14 @@ def _snapshots(seconds: float, seed: int) -> list[tuple[TelemetrySnapshot, UavSt
             float(d.ref_yaw[k]),
             tuple(d.ref_vel_w[k]),  # type: ignore[arg-type]
         )
-        out.append(
-            (TelemetrySnapshot(t_us, w, preview, true_wrench=w, true_preview=preview), state)
+        setpoint = AttitudeSetpoint(
+            t_us, state.roll_rad, state.pitch_rad, state.yaw_rad, UAV_MASS_KG * 9.81
         )
+        snap = TelemetrySnapshot(
+            t_us, w, preview, desired=setpoint, true_wrench=w, true_preview=preview,
+            inertia=VEHICLE_INERTIA,
+        )  # fmt: skip
+        out.append((snap, state))
     return out
 
 
@@ -96,7 +109,11 @@ def measure_host_cycle(
     """Time every mode's step over ``seconds`` of synthetic flight."""
     m = model if model is not None else truth_model()
     stream = _snapshots(seconds, seed)
-    cfg = CorrectionConfig(uav_mass_kg=2.5)
+    j = UAV_INERTIA_KGM2
+    cfg = CorrectionConfig(
+        uav_mass_kg=UAV_MASS_KG, uav_jxx_kgm2=j[0], uav_jyy_kgm2=j[1], uav_jzz_kgm2=j[2],
+        motor_time_constant_s=0.03,
+    )  # fmt: skip
     timings: list[ModeTiming] = []
     for mode in MODES:
         corr = make_corrector(mode, cfg, m)
