@@ -3,9 +3,11 @@
 The same tilt and torque offsets as ``feedforward``, but from the ground-truth wrench that only
 the simulator can supply (``TelemetrySnapshot.true_wrench``): the firmware's plan ahead is
 anchored on the truth instead of on the measured wrench (no measurement delay or noise), or a
-true future (``true_preview``) is used when one is given. It bounds what cancelling the arm's
-wrench through the adder can achieve with the plan as the only knowledge of the future; no
-residual gate (there is nothing to distrust). Every output carries ``oracle=True``.
+true future (``true_preview``) is used when one is given. It shows what cancelling the arm's
+true wrench through the adder achieves; no residual gate (there is nothing to distrust). It is
+not a bound in yaw: the true wrench has the arm's reaction to the UAV's own roll and pitch only
+as it happens, while ``feedforward`` predicts it from the attitude command
+(host/correct/coupling.py). Every output carries ``oracle=True``.
 """
 
 from __future__ import annotations

@@ -123,7 +123,7 @@ def thesis_table(summaries: Mapping[str, MethodSummary]) -> str:
         orc_here = _pct_change(orc.ratio_to_none.get(field_name)) if orc else "not run"
         rows.append([what, thesis, f"{method}: {here}", ff_here, orc_here])
     return markdown_table(
-        ("quantity", "thesis (Gazebo)", "here, same method", "here, feedforward", "oracle bound"),
+        ("quantity", "thesis (Gazebo)", "here, same method", "here, feedforward", "oracle"),
         rows,
     )
 
