@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import replace
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -18,28 +19,31 @@ from uavarm.host.correct import (
     WrenchSample,
     make_corrector,
 )
-from uavarm.host.correct.attitude_loop import AttitudeLoop
+from uavarm.host.correct.attitude_loop import AttitudeLoop, attitude_loop_from_config
 from uavarm.host.correct.coupling import AttitudeResponse, yaw_torque_of_base_acceleration
 from uavarm.host.correct.types import VehicleInertia
 from uavarm.host.flightstack.types import AttitudeSetpoint
 from uavarm.sim.armdyn import ArmModel, arm_masses
+from uavarm.sim.config import load_scenario
 from uavarm.sim.control.attitude import AttitudeController
 from uavarm.sim.control.types import AttitudeCommand
 from uavarm.sim.params import ControllerParams, UavParams
 from uavarm.sim.rotation import rot_zyx
+from uavarm.sim.wholestack.compensation import correction_options
 
+REPO = Path(__file__).resolve().parents[2]
 UAV = UavParams()
 ARM = ArmParams(m3_kg=0.5)
 
 
-def loop_of(p: ControllerParams, inertia: tuple[float, float, float]) -> AttitudeLoop:
-    return AttitudeLoop(
-        tau_s=(p.attitude_time_constant_s, p.attitude_time_constant_s, p.yaw_time_constant_s),
-        bandwidth_rad_s=p.rate_bandwidth_rad_s,
-        integral_gain_per_s=p.rate_integral_gain,
-        integral_limit_nm=p.rate_integral_limit_nm,
-        inertia_kgm2=inertia,
-    )
+def loop_of(inertia: tuple[float, float, float]) -> AttitudeLoop:
+    """The attitude loop as the whole-stack simulation configures the daemon with it."""
+    scenario = load_scenario(REPO / "configs" / "thesis_x_swing.toml")
+    options = {**correction_options(scenario), "uav_jxx_kgm2": inertia[0],
+               "uav_jyy_kgm2": inertia[1], "uav_jzz_kgm2": inertia[2]}  # fmt: skip
+    loop = attitude_loop_from_config(CorrectionConfig(**options))
+    assert loop is not None
+    return loop
 
 
 def test_the_yaw_reaction_of_a_rolling_uav_matches_the_multibody_arm() -> None:
@@ -101,8 +105,7 @@ def fly_axis(commands: np.ndarray, j_true: float, motor_s: float) -> np.ndarray:
 def test_the_attitude_response_follows_the_flight_controller() -> None:
     # The model of the configured loop against the simulator's controller on a rigid axis
     # that carries the arm too (its inertia above the nominal one the board is tuned for).
-    p = ControllerParams()
-    loop = loop_of(p, UAV.inertia_kgm2)
+    loop = loop_of(UAV.inertia_kgm2)
     j_true = UAV.inertia_kgm2[0] + 0.03
     t = np.arange(200) * 0.01
     commands = np.where(t >= 0.3, 0.02, 0.0) + 0.01 * np.sin(2.0 * math.pi * 1.5 * t)
@@ -127,7 +130,7 @@ def test_the_attitude_response_follows_the_flight_controller() -> None:
 
 
 def test_a_held_command_predicts_no_acceleration_and_bad_input_is_refused() -> None:
-    loop = loop_of(ControllerParams(), UAV.inertia_kgm2)
+    loop = loop_of(UAV.inertia_kgm2)
     model = AttitudeResponse(loop, 0.03)
     assert np.all(model.acceleration_ahead(0.03, (0.1, 0.1)) == 0.0)  # nothing yet
     for k in range(50):  # a tilted hover: at rest from the start
