@@ -57,7 +57,7 @@ def yaw_torque_of_base_acceleration(inertia_c_kgm2: FloatArray, alpha_xy: FloatA
     r_c, so its yaw row ``J_zx alpha_x + J_zy alpha_y + J_zz alpha_z = tau_z`` needs
     ``tau_z = J_zx alpha_x + J_zy alpha_y`` to keep yaw still; the arm's disturbance is the
     negative of that. The whole tensor, not the arm's: about r_c the UAV's own mass, off the
-    axis by -r_c, adds ``-m_uav r_cx r_cz`` (about 15 % of the arm's part at full tilt).
+    axis by -r_c, adds ``-m_uav r_cx r_cz`` (a fifth of the arm's part with 0.5 kg at 140 deg).
     """
     j = np.asarray(inertia_c_kgm2, dtype=np.float64)
     return float(-(j[2, 0] * alpha_xy[0] + j[2, 1] * alpha_xy[1]))
