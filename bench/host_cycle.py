@@ -31,6 +31,7 @@ from uavarm.host.correct import (
     WrenchSample,
     make_corrector,
 )
+from uavarm.host.correct.frames import G_MPS2
 from uavarm.host.correct.types import VehicleInertia
 from uavarm.host.flightstack.types import AttitudeSetpoint
 from uavarm.host.ident import DisturbanceModel, load_model
@@ -93,7 +94,7 @@ def _snapshots(seconds: float, seed: int) -> list[tuple[TelemetrySnapshot, UavSt
             tuple(d.ref_vel_w[k]),  # type: ignore[arg-type]
         )
         setpoint = AttitudeSetpoint(
-            t_us, state.roll_rad, state.pitch_rad, state.yaw_rad, UAV_MASS_KG * 9.81
+            t_us, state.roll_rad, state.pitch_rad, state.yaw_rad, UAV_MASS_KG * G_MPS2
         )
         snap = TelemetrySnapshot(
             t_us, w, preview, desired=setpoint, true_wrench=w, true_preview=preview,

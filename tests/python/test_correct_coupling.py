@@ -88,17 +88,18 @@ def fly_axis(commands: np.ndarray, j_true: float, motor_s: float) -> np.ndarray:
     angle = rate = torque = 0.0
     commanded = (0.0, 0.0, 0.0)
     out = []
-    for k, roll in enumerate(commands):
+    step = 0
+    for roll in commands:
         cmd = AttitudeCommand(float(roll), 0.0, 0.0, 30.0)
-        for sub in range(5):  # 10 ms per command sample
-            if sub % 2 == 0:
+        for _ in range(5):  # 10 ms per command sample
+            if step % 2 == 0:  # every 4 ms, across command samples
                 commanded = ctrl.update(0.004, cmd, (angle, 0.0, 0.0), (rate, 0.0, 0.0))
+            step += 1
             torque += alpha_m * (commanded[0] - torque)
             acc = torque / j_true
             rate += acc * dt
             angle += rate * dt
         out.append(acc)
-        del k
     return np.array(out)
 
 
