@@ -9,6 +9,9 @@ every method, the same seeds):
 - sensor noise: position, velocity, attitude and gyro noise times 0-10;
 - attitude response time constant (the attitude loop's bandwidth).
 
+The gyro-noise study (sim/experiments/gyro.py) flies the default and the variant scenarios at
+several gyro-noise levels: the yaw target's dependence on it.
+
 The pick-up experiment (thesis fig. 22 analogue) flies ``configs/exp_pickup.toml`` with the
 mass parameter left at the take-off mass and with the daemon's mass update.
 """
@@ -22,6 +25,8 @@ from dataclasses import dataclass, field
 from uavarm.sim.config import Scenario, load_scenario
 from uavarm.sim.experiments.aggregate import MethodSummary, summarize
 from uavarm.sim.experiments.cache import REPO_ROOT
+from uavarm.sim.experiments.compare import DEFAULT_SCENARIOS, load_scenarios
+from uavarm.sim.experiments.gyro import GyroSet, make_gyro_set
 from uavarm.sim.experiments.identification import ModelInfo
 from uavarm.sim.experiments.methods import METHODS, MethodSpec
 from uavarm.sim.experiments.metrics import RunMetrics
@@ -70,6 +75,7 @@ class LimitsPlan:
     pickup: Scenario
     pickup_methods: tuple[MethodSpec, ...] = PICKUP_METHODS
     variants: tuple[Scenario, ...] = ()
+    gyro: tuple[GyroSet, ...] = ()
 
 
 FULL_VALUES: Mapping[str, tuple[float, ...]] = {
@@ -111,12 +117,17 @@ def limits_plan(
     values = QUICK_VALUES if quick else FULL_VALUES
     sweeps = tuple(make_sweep(n, b, values[n]) for n in _SWEEPS)
     variants = tuple(load_scenario(p) for p in VARIANT_SCENARIOS)
+    gyro = (
+        make_gyro_set("defaults", "compare", load_scenarios(list(DEFAULT_SCENARIOS)), quick),
+        make_gyro_set("variants", "variants", variants, quick),
+    )
     return LimitsPlan(
         sweeps,
         tuple(methods or (MethodSpec(m) for m in METHODS)),
         tuple(seeds),
         load_scenario(PICKUP_SCENARIO),
         variants=variants,
+        gyro=gyro,
     )
 
 

@@ -28,6 +28,7 @@ from uavarm.sim.experiments.compare import (
     load_scenarios,
 )
 from uavarm.sim.experiments.figures import altitude_figure, shrink_png, sweep_figure
+from uavarm.sim.experiments.gyro import GyroPoint, collect_gyro, gyro_specs
 from uavarm.sim.experiments.identification import ModelInfo
 from uavarm.sim.experiments.limits import (
     LimitsPlan,
@@ -60,6 +61,7 @@ class LimitsOutput:
     outcomes: tuple[RunOutcome, ...]
     unavailable: dict[str, str]
     written: bool = True  # False: runs failed and the document was left as it was
+    gyro: tuple[GyroPoint, ...] = ()
 
     def to_json(self) -> dict[str, Any]:
         """JSON summary (``--json``)."""
@@ -85,6 +87,15 @@ class LimitsOutput:
             "pickup": {
                 label: [r.to_dict() for r in runs] for label, runs in self.pickup.by_label.items()
             },
+            "gyro": [
+                {
+                    "set": p.set_name,
+                    "factor": p.factor,
+                    "density_rad_s_sqrt_hz": _finite(p.density),
+                    "methods": {m: s.to_dict() for m, s in p.result.methods.items()},
+                }
+                for p in self.gyro
+            ],
             "unavailable": self.unavailable,
             "flights": len(self.outcomes),
             "cached": sum(o.cached for o in self.outcomes),
@@ -219,6 +230,7 @@ def run_limits(
     specs += compare_specs(plan.variants, runnable, plan.seeds, model, group="variants")
     specs += sweep_specs(plan, model, set(unavailable))
     specs += pickup_specs(plan, set(unavailable))
+    specs += gyro_specs(plan.gyro, runnable, plan.seeds, model)
     outcomes = tuple(run_all(specs, cache, code_version, pool, console))
 
     def group(g: str) -> list[RunOutcome]:
@@ -229,10 +241,11 @@ def run_limits(
     names = [m.name for m in runnable]
     sweeps = tuple(collect_sweep(s, outcomes, names) for s in plan.sweeps)
     pickup = collect_pickup(outcomes)
+    gyro = collect_gyro(plan.gyro, outcomes, runnable, plan.seeds, model, unavailable)
 
     doc, fig_dir = doc_paths(out)
     if any(not o.ok for o in outcomes) and not write_on_failure:
-        return LimitsOutput(doc, (), comp, var, sweeps, pickup, outcomes, unavailable, False)
+        return LimitsOutput(doc, (), comp, var, sweeps, pickup, outcomes, unavailable, False, gyro)
     fig_dir.mkdir(parents=True, exist_ok=True)
     _clear_figures(fig_dir)
     figures = write_compare_figures(comp, cache, fig_dir)
@@ -251,6 +264,7 @@ def run_limits(
         sweeps=sweeps,
         pickup=pickup,
         pickup_final_mass_kg=final_mass,
+        gyro=gyro,
         model=model,
         figures=rel,
         flights=len(outcomes),
@@ -260,4 +274,6 @@ def run_limits(
     )  # fmt: skip
     doc.parent.mkdir(parents=True, exist_ok=True)
     doc.write_text(render(inputs))
-    return LimitsOutput(doc, tuple(figures), comp, var, sweeps, pickup, outcomes, unavailable)
+    return LimitsOutput(
+        doc, tuple(figures), comp, var, sweeps, pickup, outcomes, unavailable, gyro=gyro
+    )

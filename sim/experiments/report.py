@@ -15,6 +15,7 @@ from typing import Any
 from uavarm.sim.config import Scenario
 from uavarm.sim.experiments.aggregate import MethodSummary
 from uavarm.sim.experiments.compare import CompareResult, definitions
+from uavarm.sim.experiments.gyro import PX4_GAZEBO_GYRO_DENSITY, GyroPoint
 from uavarm.sim.experiments.identification import ModelInfo
 from uavarm.sim.experiments.limits import PickupResult, SweepResult
 from uavarm.sim.experiments.metrics import SETTLE_Z_M
@@ -50,6 +51,7 @@ class ReportInputs:
     cached: int
     unavailable: Mapping[str, str] = field(default_factory=dict)
     failed: Sequence[str] = ()
+    gyro: Sequence[GyroPoint] = ()
 
 
 def _cm(v: float | None) -> str:
@@ -86,11 +88,12 @@ def definitions_section() -> str:
     return "\n".join(lines) + "\n"
 
 
-def _target_text(summaries: Mapping[str, MethodSummary]) -> str:
+def target_check(summaries: Mapping[str, MethodSummary]) -> tuple[bool, list[str]] | None:
+    """Check issue 8's target (feedforward vs none): (met, one part per quantity), or None."""
     ff = summaries.get("feedforward")
     none = summaries.get("none")
     if ff is None or none is None:
-        return "The target (feedforward vs none) cannot be checked: a method did not run.\n"
+        return None
     parts = []
     met = True
     for field_name, label in (("rms_x_m", "x"), ("rms_y_m", "y"), ("rms_yaw_rad", "yaw")):
@@ -104,6 +107,14 @@ def _target_text(summaries: Mapping[str, MethodSummary]) -> str:
         f"settling {ff.settle_s:.2f} s vs {none.settle_s:.2f} s "
         f"({'not longer' if settle_ok else 'LONGER'})"
     )
+    return met, parts
+
+
+def _target_text(summaries: Mapping[str, MethodSummary]) -> str:
+    check = target_check(summaries)
+    if check is None:
+        return "The target (feedforward vs none) cannot be checked: a method did not run.\n"
+    met, parts = check
     verdict = "**met**" if met else "**not met**"
     return (
         f"Target of issue 8 (feedforward at least {TARGET_REDUCTION * 100:.0f} % less RMS error in "
@@ -443,11 +454,85 @@ def limits_section(inputs: ReportInputs) -> str:
     for sw in inputs.sweeps:
         out += [f"### {sw.sweep.title}\n", sweep_table(sw), "", limit_explanation(sw), ""]
         out.append(_fig(inputs, f"limits_{sw.sweep.name}", f"Sweep: {sw.sweep.title}"))
+    gyro = gyro_section(inputs)
+    if gyro:
+        out += ["### Yaw and the gyro noise\n", gyro]
     out += ["### Model error\n", model_gap]
     summary = limits_summary(inputs)
     if summary:
         out += ["### Where the limits come from (measured)\n", summary]
     return "\n".join(out) + "\n"
+
+
+def _deg_fine(v: float) -> str:
+    return "-" if not math.isfinite(v) else f"{math.degrees(v):.4f}"
+
+
+def _gyro_verdict(points: Sequence[GyroPoint]) -> str:
+    """Say up to which gyro-noise level the target holds for one set (points by factor)."""
+    judged: list[tuple[float, bool]] = []
+    for p in points:
+        check = target_check(p.result.methods)
+        if check is not None:
+            judged.append((p.factor, check[0]))
+    if not judged:
+        return ""
+    name = points[0].set_name
+    met = [f for f, ok in judged if ok]
+    missed = [f for f, ok in judged if not ok]
+    if not missed:
+        return f"On the {name} the target holds at every level flown."
+    if not met:
+        return f"On the {name} the target holds at none of the levels flown."
+    if max(met) < min(missed):
+        return (
+            f"On the {name} the target holds up to {max(met):g}x the default gyro noise and "
+            f"not from {min(missed):g}x on."
+        )
+    return (
+        f"On the {name} the target holds at {', '.join(f'{f:g}x' for f in met)} and not at "
+        f"{', '.join(f'{f:g}x' for f in missed)}."
+    )
+
+
+def gyro_section(inputs: ReportInputs) -> str:
+    """Render the yaw target against the gyro noise (sim/experiments/gyro.py)."""
+    if not inputs.gyro:
+        return ""
+    rows = []
+    for p in inputs.gyro:
+        ms = p.result.methods
+        none, ff = ms.get("none"), ms.get("feedforward")
+        check = target_check(ms)
+        density = "-" if not math.isfinite(p.density) else f"{p.density:.2e}"
+        rows.append([
+            p.set_name, f"{p.factor:g}x", density,
+            _deg_fine(none.rms["rms_yaw_rad"]) if none else "not run",
+            _deg_fine(ff.rms["rms_yaw_rad"]) if ff else "not run",
+            *(_pct_change(ff.ratio_to_none.get(f)) if ff else "not run"
+              for f in ("rms_yaw_rad", "rms_x_m", "rms_y_m")),
+            "-" if check is None else ("met" if check[0] else "not met"),
+        ])  # fmt: skip
+    table = markdown_table(
+        ("scenarios", "gyro noise", "density rad/s/sqrt(Hz)", "none RMS yaw deg",
+         "feedforward RMS yaw deg", "yaw vs none", "x vs none", "y vs none", "target"),
+        rows,
+    )  # fmt: skip
+    sets = list(dict.fromkeys(p.set_name for p in inputs.gyro))
+    verdicts = [_gyro_verdict([p for p in inputs.gyro if p.set_name == n]) for n in sets]
+    return (
+        "The default and the variant scenarios again with only the gyro noise scaled "
+        "(position, velocity and attitude noise, biases and delays unchanged), none and "
+        "feedforward on the same seeds. The flight controller answers its gyro noise with real "
+        "motion, in yaw directly and, with the link tilted out, through the vehicle's products "
+        "of inertia from its roll and pitch; the gyro reads about zero while the loop moves the "
+        "body, so no correction through the attitude reference can see it. For scale: the "
+        f"PX4 / RotorS Gazebo IMU model uses {PX4_GAZEBO_GYRO_DENSITY:.2e} rad/s/sqrt(Hz).\n\n"
+        + table
+        + "\n\n"
+        + " ".join(v for v in verdicts if v)
+        + "\n"
+    )
 
 
 def _sweep(inputs: ReportInputs, name: str) -> SweepResult | None:

@@ -71,6 +71,14 @@ def with_noise_factor(base: Scenario, factor: float) -> Scenario:
     return _checked(replace(base, sensors=sensors, name=f"{base.name}@noise={factor:g}x"))
 
 
+def with_gyro_noise_factor(base: Scenario, factor: float) -> Scenario:
+    """Return the base with only the attitude loop's gyro noise scaled (``factor`` >= 0)."""
+    if factor == 1.0:
+        return base
+    sensors = replace(base.sensors, gyro_noise_rad_s=base.sensors.gyro_noise_rad_s * factor)
+    return _checked(replace(base, sensors=sensors, name=f"{base.name}@gyro={factor:g}x"))
+
+
 def with_attitude_time_constant(base: Scenario, tau_s: float) -> Scenario:
     """Return the base with another attitude response time constant (loop bandwidth)."""
     if tau_s == base.controller.attitude_time_constant_s:
