@@ -505,8 +505,11 @@ def gyro_section(inputs: ReportInputs) -> str:
         none, ff = ms.get("none"), ms.get("feedforward")
         check = target_check(ms)
         density = "-" if not math.isfinite(p.density) else f"{p.density:.2e}"
+        level = f"{p.factor:g}x"
+        if math.isclose(p.density, PX4_GAZEBO_GYRO_DENSITY, rel_tol=2e-3):
+            level += " (PX4 Gazebo)"
         rows.append([
-            p.set_name, f"{p.factor:g}x", density,
+            p.set_name, level, density,
             _deg_fine(none.rms["rms_yaw_rad"]) if none else "not run",
             _deg_fine(ff.rms["rms_yaw_rad"]) if ff else "not run",
             *(_pct_change(ff.ratio_to_none.get(f)) if ff else "not run"

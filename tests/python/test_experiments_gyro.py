@@ -1,13 +1,16 @@
 """The yaw target against the gyro noise (sim/experiments/gyro.py and its report section)."""
 
+import dataclasses
 import math
 
 import pytest
 from test_experiments_compare import synthetic
 
 from uavarm.sim.config import scenario_from_table
+from uavarm.sim.experiments.compare import collect
 from uavarm.sim.experiments.gyro import (
     PX4_GAZEBO_GYRO_DENSITY,
+    GyroPoint,
     collect_gyro,
     gyro_noise_density,
     gyro_specs,
@@ -79,3 +82,6 @@ def test_report_says_up_to_which_gyro_noise_the_target_holds() -> None:
     assert "| variants | 0x | 0.00e+00 | 0.0573 | 0.0115 | -80 % | -80 % | -80 % | met |" in text
     assert "| variants | 1x |" in text and "| -70 % | -70 % | -70 % | not met |" in text
     assert f"{PX4_GAZEBO_GYRO_DENSITY:.2e}" in text
+    px4 = GyroPoint("defaults", 0.758, PX4_GAZEBO_GYRO_DENSITY, collect([], methods, (1, 2)))
+    text = gyro_section(dataclasses.replace(inputs, gyro=(px4,)))
+    assert "| defaults | 0.758x (PX4 Gazebo) | 3.39e-04 | not run | not run |" in text
