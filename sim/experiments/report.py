@@ -122,6 +122,14 @@ def _target_text(summaries: Mapping[str, MethodSummary]) -> str:
     )
 
 
+def _gyro_pointer(inputs: ReportInputs) -> str:
+    if not inputs.gyro:
+        return ""
+    return (
+        'Section 4 ("Yaw and the gyro noise") checks the same target at other gyro-noise levels.\n'
+    )
+
+
 def thesis_table(summaries: Mapping[str, MethodSummary]) -> str:
     """Render the thesis's published changes next to ours."""
     rows = []
@@ -150,7 +158,7 @@ def compare_section(inputs: ReportInputs) -> str:
         "All scenarios pooled:\n",
         markdown_summary(c.methods),
         "",
-        _target_text(c.methods),
+        _target_text(c.methods) + _gyro_pointer(inputs),
         _floor_text(c.methods),
         "Against the thesis's published results (its Gazebo simulation, section 8.3.2):\n",
         thesis_table(c.methods),
@@ -186,7 +194,7 @@ def variants_section(inputs: ReportInputs) -> str:
         "",
         markdown_summary(v.methods),
         "",
-        _target_text(v.methods),
+        _target_text(v.methods) + _gyro_pointer(inputs),
     ]
     for name, per in v.scenarios.items():
         out += [f"Scenario `{name}`:\n", markdown_summary(per), ""]

@@ -56,7 +56,7 @@ def test_the_study_adds_the_px4_gazebo_level_and_flies_no_factor_one() -> None:
 
 def test_report_says_up_to_which_gyro_noise_the_target_holds() -> None:
     from uavarm.sim.experiments.limits import PickupResult
-    from uavarm.sim.experiments.report import ReportInputs, gyro_section, target_check
+    from uavarm.sim.experiments.report import ReportInputs, gyro_section, render, target_check
 
     base = scenario_from_table({"name": "s"})
     gs = make_gyro_set("variants", "variants", (base,), quick=True)
@@ -82,6 +82,8 @@ def test_report_says_up_to_which_gyro_noise_the_target_holds() -> None:
     assert "| variants | 0x | 0.00e+00 | 0.0573 | 0.0115 | -80 % | -80 % | -80 % | met |" in text
     assert "| variants | 1x |" in text and "| -70 % | -70 % | -70 % | not met |" in text
     assert f"{PX4_GAZEBO_GYRO_DENSITY:.2e}" in text
+    assert 'Section 4 ("Yaw and the gyro noise")' in render(inputs)
+    assert "Yaw and the gyro noise" not in render(dataclasses.replace(inputs, gyro=()))
     px4 = GyroPoint("defaults", 0.758, PX4_GAZEBO_GYRO_DENSITY, collect([], methods, (1, 2)))
     text = gyro_section(dataclasses.replace(inputs, gyro=(px4,)))
     assert "| defaults | 0.758x (PX4 Gazebo) | 3.39e-04 | not run | not run |" in text
