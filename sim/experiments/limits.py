@@ -76,6 +76,7 @@ class LimitsPlan:
     pickup_methods: tuple[MethodSpec, ...] = PICKUP_METHODS
     variants: tuple[Scenario, ...] = ()
     gyro: tuple[GyroSet, ...] = ()
+    defaults: tuple[Scenario, ...] = ()  # the comparison's scenarios (group "compare")
 
 
 FULL_VALUES: Mapping[str, tuple[float, ...]] = {
@@ -117,8 +118,9 @@ def limits_plan(
     values = QUICK_VALUES if quick else FULL_VALUES
     sweeps = tuple(make_sweep(n, b, values[n]) for n in _SWEEPS)
     variants = tuple(load_scenario(p) for p in VARIANT_SCENARIOS)
+    defaults = load_scenarios(list(DEFAULT_SCENARIOS))
     gyro = (
-        make_gyro_set("defaults", "compare", load_scenarios(list(DEFAULT_SCENARIOS)), quick),
+        make_gyro_set("defaults", "compare", defaults, quick),
         make_gyro_set("variants", "variants", variants, quick),
     )
     return LimitsPlan(
@@ -128,6 +130,7 @@ def limits_plan(
         load_scenario(PICKUP_SCENARIO),
         variants=variants,
         gyro=gyro,
+        defaults=defaults,
     )
 
 

@@ -21,11 +21,9 @@ from rich.console import Console
 
 from uavarm.sim.experiments.cache import REPO_ROOT, RunCache
 from uavarm.sim.experiments.compare import (
-    DEFAULT_SCENARIOS,
     CompareResult,
     collect,
     compare_specs,
-    load_scenarios,
 )
 from uavarm.sim.experiments.figures import altitude_figure, shrink_png, sweep_figure
 from uavarm.sim.experiments.gyro import GyroPoint, collect_gyro, gyro_specs
@@ -225,8 +223,7 @@ def run_limits(
             if m.method != "none":
                 unavailable.setdefault(m.name, "no model (identification failed or skipped)")
     runnable = tuple(m for m in methods if m.name not in unavailable)
-    defaults = load_scenarios(list(DEFAULT_SCENARIOS))
-    specs = compare_specs(defaults, runnable, plan.seeds, model, group="compare")
+    specs = compare_specs(plan.defaults, runnable, plan.seeds, model, group="compare")
     specs += compare_specs(plan.variants, runnable, plan.seeds, model, group="variants")
     specs += sweep_specs(plan, model, set(unavailable))
     specs += pickup_specs(plan, set(unavailable))
