@@ -531,6 +531,7 @@ def gyro_section(inputs: ReportInputs) -> str:
     )  # fmt: skip
     sets = list(dict.fromkeys(p.set_name for p in inputs.gyro))
     verdicts = [_gyro_verdict([p for p in inputs.gyro if p.set_name == n]) for n in sets]
+    per_scenario = _gyro_scenario_table(inputs.gyro)
     return (
         "The default and the variant scenarios again with only the gyro noise scaled "
         "(position, velocity and attitude noise, biases and delays unchanged), none and "
@@ -543,7 +544,50 @@ def gyro_section(inputs: ReportInputs) -> str:
         + "\n\n"
         + " ".join(v for v in verdicts if v)
         + "\n"
+        + (
+            "\nPer scenario, without gyro noise and at the default level. What feedforward leaves "
+            "at 0x is the part the gyro noise does not explain; the floor is the RMS yaw error "
+            "before the arm moves, the same for every method.\n\n" + per_scenario + "\n"
+            if per_scenario
+            else ""
+        )
     )
+
+
+def _gyro_scenario_table(points: Sequence[GyroPoint]) -> str:
+    """Per scenario: none and feedforward yaw at the lowest factor and at 1x ("" without both)."""
+    rows = []
+    f_low = min((p.factor for p in points), default=1.0)
+    for name in dict.fromkeys(p.set_name for p in points):
+        low = next((p for p in points if p.set_name == name and p.factor == f_low), None)
+        full = next((p for p in points if p.set_name == name and p.factor == 1.0), None)
+        if low is None or full is None or low is full:
+            continue
+        at_low = {k.split("@")[0]: v for k, v in low.result.scenarios.items()}
+        for scenario, at_full in full.result.scenarios.items():
+            cells = []
+            for per in (at_low.get(scenario), at_full):
+                none = None if per is None else per.get("none")
+                ff = None if per is None else per.get("feedforward")
+                cells += [
+                    _deg_fine(none.rms["rms_yaw_rad"]) if none else "not run",
+                    _deg_fine(ff.rms["rms_yaw_rad"]) if ff else "not run",
+                    _pct_change(ff.ratio_to_none.get("rms_yaw_rad")) if ff else "-",
+                ]
+            ff_full = at_full.get("feedforward")
+            floor = (
+                math.nan if ff_full is None else ff_full.floor.get("quiet_rms_yaw_rad", math.nan)
+            )
+            rows.append([name, scenario, *cells, _deg_fine(floor)])
+    if not rows:
+        return ""
+    f0 = f"{f_low:g}x"
+    return markdown_table(
+        ("scenarios", "scenario", f"none yaw deg, {f0}", f"feedforward yaw deg, {f0}",
+         f"yaw vs none, {f0}", "none yaw deg, 1x", "feedforward yaw deg, 1x", "yaw vs none, 1x",
+         "floor deg, 1x"),
+        rows,
+    )  # fmt: skip
 
 
 def _sweep(inputs: ReportInputs, name: str) -> SweepResult | None:

@@ -62,7 +62,9 @@ def test_report_says_up_to_which_gyro_noise_the_target_holds() -> None:
     gs = make_gyro_set("variants", "variants", (base,), quick=True)
     good = {"none": 1.0, "feedforward": 0.2, "thesis": 0.5}
     bad = {"none": 1.0, "feedforward": 0.3}
-    outcomes = synthetic(good, "gyro:variants:0") + synthetic(bad, "variants")
+    outcomes = synthetic(good, "gyro:variants:0", scenario_name="s@gyro=0x") + synthetic(
+        bad, "variants"
+    )
     methods = tuple(MethodSpec(m) for m in ("none", "thesis", "feedforward"))
     points = collect_gyro((gs,), outcomes, methods, (1, 2))
     assert [(p.set_name, p.factor) for p in points] == [("variants", 0.0), ("variants", 1.0)]
@@ -84,6 +86,11 @@ def test_report_says_up_to_which_gyro_noise_the_target_holds() -> None:
     assert f"{PX4_GAZEBO_GYRO_DENSITY:.2e}" in text
     assert 'Section 4 ("Yaw and the gyro noise")' in render(inputs)
     assert "Yaw and the gyro noise" not in render(dataclasses.replace(inputs, gyro=()))
+    # Per scenario: the 0x runs (named s@gyro=0x) line up with the 1x runs of scenario s.
+    assert "| variants | s | 0.0573 | 0.0115 | -80 % | 0.0573 | 0.0172 | -70 % | - |" in text
+    assert "feedforward yaw deg, 0x" in text
+    alone = gyro_section(dataclasses.replace(inputs, gyro=points[1:]))
+    assert "Per scenario" not in alone  # one level only: nothing to set side by side
     px4 = GyroPoint("defaults", 0.758, PX4_GAZEBO_GYRO_DENSITY, collect([], methods, (1, 2)))
     text = gyro_section(dataclasses.replace(inputs, gyro=(px4,)))
     assert "| defaults | 0.758x (PX4 Gazebo) | 3.39e-04 | not run | not run |" in text
