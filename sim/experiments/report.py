@@ -555,13 +555,12 @@ def gyro_section(inputs: ReportInputs) -> str:
 
 
 def _gyro_scenario_table(points: Sequence[GyroPoint]) -> str:
-    """Per scenario: none and feedforward yaw at the lowest factor and at 1x ("" without both)."""
+    """Per scenario: none and feedforward yaw without gyro noise and at 1x ("" without both)."""
     rows = []
-    f_low = min((p.factor for p in points), default=1.0)
     for name in dict.fromkeys(p.set_name for p in points):
-        low = next((p for p in points if p.set_name == name and p.factor == f_low), None)
+        low = next((p for p in points if p.set_name == name and p.factor == 0.0), None)
         full = next((p for p in points if p.set_name == name and p.factor == 1.0), None)
-        if low is None or full is None or low is full:
+        if low is None or full is None:
             continue
         at_low = {k.split("@")[0]: v for k, v in low.result.scenarios.items()}
         for scenario, at_full in full.result.scenarios.items():
@@ -581,10 +580,9 @@ def _gyro_scenario_table(points: Sequence[GyroPoint]) -> str:
             rows.append([name, scenario, *cells, _deg_fine(floor)])
     if not rows:
         return ""
-    f0 = f"{f_low:g}x"
     return markdown_table(
-        ("scenarios", "scenario", f"none yaw deg, {f0}", f"feedforward yaw deg, {f0}",
-         f"yaw vs none, {f0}", "none yaw deg, 1x", "feedforward yaw deg, 1x", "yaw vs none, 1x",
+        ("scenarios", "scenario", "none yaw deg, 0x", "feedforward yaw deg, 0x",
+         "yaw vs none, 0x", "none yaw deg, 1x", "feedforward yaw deg, 1x", "yaw vs none, 1x",
          "floor deg, 1x"),
         rows,
     )  # fmt: skip
