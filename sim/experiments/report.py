@@ -476,6 +476,11 @@ def _deg_fine(v: float) -> str:
     return "-" if not math.isfinite(v) else f"{math.degrees(v):.4f}"
 
 
+def _yaw_cell(summary: MethodSummary | None) -> str:
+    """RMS yaw of one method in degrees ("not run" without it)."""
+    return _deg_fine(summary.rms["rms_yaw_rad"]) if summary else "not run"
+
+
 def _gyro_verdict(points: Sequence[GyroPoint]) -> str:
     """Say up to which gyro-noise level the target holds for one set (points by factor)."""
     judged: list[tuple[float, bool]] = []
@@ -518,8 +523,8 @@ def gyro_section(inputs: ReportInputs) -> str:
             level += " (PX4 Gazebo)"
         rows.append([
             p.set_name, level, density,
-            _deg_fine(none.rms["rms_yaw_rad"]) if none else "not run",
-            _deg_fine(ff.rms["rms_yaw_rad"]) if ff else "not run",
+            _yaw_cell(none),
+            _yaw_cell(ff),
             *(_pct_change(ff.ratio_to_none.get(f)) if ff else "not run"
               for f in ("rms_yaw_rad", "rms_x_m", "rms_y_m")),
             "-" if check is None else ("met" if check[0] else "not met"),
@@ -569,8 +574,8 @@ def _gyro_scenario_table(points: Sequence[GyroPoint]) -> str:
                 none = None if per is None else per.get("none")
                 ff = None if per is None else per.get("feedforward")
                 cells += [
-                    _deg_fine(none.rms["rms_yaw_rad"]) if none else "not run",
-                    _deg_fine(ff.rms["rms_yaw_rad"]) if ff else "not run",
+                    _yaw_cell(none),
+                    _yaw_cell(ff),
                     _pct_change(ff.ratio_to_none.get("rms_yaw_rad")) if ff else "-",
                 ]
             ff_full = at_full.get("feedforward")
