@@ -71,7 +71,8 @@ def _rot(t1: float, t2: float) -> FloatArray:
 def steiner(mass_kg: float, r_m: FloatArray) -> FloatArray:
     """Parallel-axis term of eq. 30: ``m (|r|^2 1 - r r^T)``."""
     r = np.asarray(r_m, dtype=float)
-    return mass_kg * (float(r @ r) * np.eye(3) - np.outer(r, r))
+    term: FloatArray = mass_kg * (float(r @ r) * np.eye(3) - np.outer(r, r))
+    return term
 
 
 def _link_body_inertia(arm: ArmParams) -> FloatArray:
