@@ -13,23 +13,53 @@ BUILD     := build
 STAMPS    := $(BUILD)/stamps
 
 # ---------------------------------------------------------------- set-up
-DEB_PACKAGES := gcc-arm-none-eabi libnewlib-arm-none-eabi libstdc++-arm-none-eabi-newlib \
-                qemu-system-arm clang libclang-rt-14-dev
+# Debian packages: installed by name, the versions tested are in the file (a notice, not an
+# error, when the installed one differs).
+DEB_LIST := tools/debian-packages.txt
+# Python: every package, runtime and dev, pip and setuptools included, at the exact version and
+# hashes of the lock; pyproject.toml keeps the ranges. Only `make lock` moves the lock.
+LOCK     := requirements/lock.txt
 
 .PHONY: setup
 setup: $(STAMPS)/venv $(STAMPS)/debs $(STAMPS)/pio
 
-$(STAMPS)/debs: scripts/install-debs.sh
+$(STAMPS)/debs: scripts/install-debs.sh $(DEB_LIST)
 	@mkdir -p $(STAMPS)
-	@bash scripts/install-debs.sh $(DEB_PACKAGES)
+	@bash scripts/install-debs.sh $(DEB_LIST)
 	@touch $@
 
-$(STAMPS)/venv: pyproject.toml
+# Installing exact pins also moves an existing venv's other versions to the lock's.
+$(STAMPS)/venv: $(LOCK) pyproject.toml
 	@mkdir -p $(STAMPS)
 	@test -x $(PY) || python3 -m venv $(VENV)
-	@$(PIP) install -q --upgrade pip
-	@$(PIP) install -q -e '.[dev]'
+	@$(PIP) install -q --require-hashes --no-deps -r $(LOCK)
+	@$(PIP) install -q --no-deps --no-build-isolation -e .
+	@out=$$($(PIP) check) || { echo "$$out" >&2; exit 1; }
 	@touch $@
+
+# The lock, made by uv (pinned with hashes in requirements/uv.txt, installed into its own venv)
+# for CPython 3.11 on x86_64 glibc Linux; the hashes cover every file of each release.
+#   make lock                 every package to the newest release pyproject.toml allows
+#   make lock UPGRADE=numpy   only these packages move (UPGRADE= : only what pyproject.toml
+#                             changes force)
+UV_VENV      := $(BUILD)/uv-venv
+UV           := $(UV_VENV)/bin/uv
+UPGRADE      ?= all
+UV_COMPILE   := $(UV) pip compile --quiet --generate-hashes --python-version 3.11 \
+                --python-platform x86_64-manylinux_2_36
+
+$(UV): requirements/uv.txt
+	@test -x $(UV_VENV)/bin/python || python3 -m venv $(UV_VENV)
+	@$(UV_VENV)/bin/pip install -q --require-hashes --no-deps -r requirements/uv.txt
+	@touch $@
+
+.PHONY: lock
+lock: $(UV)
+	@$(UV_COMPILE) $(if $(filter all,$(UPGRADE)),--upgrade,$(addprefix --upgrade-package ,$(UPGRADE))) \
+	    pyproject.toml requirements/build.in --extra dev -o $(LOCK)
+	@$(UV_COMPILE) requirements/uv.in -o requirements/uv.txt
+	@echo "$(LOCK) written; installing it"
+	@$(MAKE) --no-print-directory setup
 
 # PlatformIO from PyPI with the project's local platform and a tool-scons made from PyPI's scons.
 $(STAMPS)/pio: $(STAMPS)/venv $(STAMPS)/debs scripts/setup-pio.py $(wildcard tools/pio/platform/*) $(wildcard tools/pio/platform/builder/*)
@@ -166,6 +196,7 @@ demo: setup native
 help:
 	@echo "make demo   simulated flight of the whole stack (does all set-up itself)"
 	@echo "make test   every test (does all set-up itself)"
+	@echo "make lock   refresh requirements/lock.txt (the only way the pinned versions move), then install it"
 	@echo "other steps: setup protocol firmware native test-cpp-host test-cpp-m3 lint test-python fuzz"
 clean:
 	rm -rf $(BUILD) .pio
