@@ -1,13 +1,16 @@
 """Properties of the OpenCM 9.04 build: layout for the ROBOTIS bootloader, size budget, no heap.
 
-`make test` builds both PlatformIO environments before pytest runs.
+`make test` builds both PlatformIO environments before pytest runs; run alone, this module
+builds them itself (once per session) when an output is missing or older than its sources.
 """
 
 from __future__ import annotations
 
+import os
 import re
 import shutil
 import subprocess
+import sys
 from pathlib import Path
 
 import pytest
@@ -16,6 +19,51 @@ ROOT = Path(__file__).resolve().parents[2]
 ELF = ROOT / ".pio" / "build" / "opencm904" / "firmware.elf"
 BIN = ROOT / ".pio" / "build" / "opencm904" / "firmware.bin"
 NATIVE = ROOT / ".pio" / "build" / "native" / "program"
+
+# What the PlatformIO builds read: the firmware, the generated protocol headers, the local
+# platform and the project file (a superset for each environment, which only costs a rebuild).
+BUILD_INPUTS = (ROOT / "firmware", ROOT / "protocol" / "generated" / "cpp",
+                ROOT / "tools" / "pio" / "platform", ROOT / "platformio.ini")
+OUTPUTS = {"opencm904": (ELF, BIN), "native": (NATIVE,)}
+
+
+def _newest_input_mtime() -> float:
+    newest = 0.0
+    for top in BUILD_INPUTS:
+        files = [top] if top.is_file() else [p for p in top.rglob("*") if p.is_file()]
+        for path in files:
+            newest = max(newest, path.stat().st_mtime)
+    return newest
+
+
+def _stale_environments() -> list[str]:
+    newest = _newest_input_mtime()
+    return [env for env, outputs in OUTPUTS.items()
+            if any(not out.is_file() or out.stat().st_mtime < newest for out in outputs)]
+
+
+@pytest.fixture(scope="session")
+def pio_builds() -> None:
+    """Build the PlatformIO environments whose outputs are missing or out of date.
+
+    The same way `make firmware` / `make native` do: the venv's ``pio`` with the project's
+    offline core dir, after scripts/setup-pio.py (idempotent) has registered it.
+    """
+    stale = _stale_environments()
+    if not stale:
+        return
+    pio = Path(sys.executable).with_name("pio")
+    if not pio.is_file():
+        pytest.fail(f"{pio} missing: `make setup` installs PlatformIO into the venv")
+    env = dict(os.environ, PLATFORMIO_CORE_DIR=str(ROOT / ".platformio"))
+    steps = [[sys.executable, str(ROOT / "scripts" / "setup-pio.py")]]
+    steps += [[str(pio), "run", "-e", name] for name in stale]
+    for cmd in steps:
+        done = subprocess.run(cmd, cwd=ROOT, env=env, capture_output=True, text=True,
+                              check=False)
+        if done.returncode != 0:
+            log = (done.stdout + done.stderr)[-4000:]
+            pytest.fail(f"`{' '.join(cmd)}` failed ({done.returncode}):\n{log}")
 
 FLASH_BUDGET_B = 64 * 1024
 RAM_BUDGET_B = 12 * 1024
@@ -33,12 +81,14 @@ def _sections(elf: Path) -> dict[str, tuple[int, int]]:
     return found
 
 
+@pytest.mark.usefixtures("pio_builds")
 def test_both_environments_were_built() -> None:
-    assert ELF.is_file(), "run `pio run -e opencm904` (make firmware) first"
+    assert ELF.is_file(), "`pio run -e opencm904` made no firmware.elf"
     assert BIN.is_file()
-    assert NATIVE.is_file(), "run `pio run -e native` (make native) first"
+    assert NATIVE.is_file(), "`pio run -e native` made no program"
 
 
+@pytest.mark.usefixtures("pio_builds")
 def test_vector_table_at_application_base() -> None:
     sections = _sections(ELF)
     assert sections[".isr_vector"][1] == 0x08003000
@@ -50,6 +100,7 @@ def test_vector_table_at_application_base() -> None:
     assert 0x08003000 <= (reset & ~1) < 0x08003000 + 114 * 1024
 
 
+@pytest.mark.usefixtures("pio_builds")
 def test_size_budget() -> None:
     sections = _sections(ELF)
     flash = sum(
