@@ -4,8 +4,10 @@
 PlatformIO normally downloads its SCons ("tool-scons") and the platform's toolchains from
 its registry, which these machines cannot reach. We register a tool-scons package built
 from PyPI's scons (already in the venv) inside the project's PlatformIO core dir
-(``.platformio``, set in platformio.ini), turn off telemetry and update checks, and install
-the local platform ``tools/pio/platform`` so ``pio run`` never needs the network.
+(``.platformio``, set in platformio.ini) and turn off telemetry and update checks. The
+platform is the local ``tools/pio/platform`` (``symlink://`` in platformio.ini, linked by the
+first ``pio run``; it uses Debian's toolchains and names no packages), so ``pio run`` never
+needs the network. platformio and scons themselves are pinned in requirements/lock.txt.
 """
 
 from __future__ import annotations
@@ -28,12 +30,24 @@ def pio_required_scons() -> str:
     return str(get_core_dependencies()["tool-scons"])
 
 
+def scons_release(tool_version: str) -> str | None:
+    """Return the SCons release a tool-scons version packages ("4.41101.0" -> "4.11.1")."""
+    parts = tool_version.split(".")
+    if len(parts) < 2 or len(parts[1]) != 5 or not parts[1].isdigit():
+        return None
+    return f"{parts[0]}.{int(parts[1][1:3])}.{int(parts[1][3:5])}"
+
+
 def register_tool_scons() -> None:
     """Create ``.platformio/packages/tool-scons`` that runs the venv's SCons."""
     import SCons
 
     requirement = pio_required_scons()
     version = requirement.lstrip("~^=<> ")
+    wanted = scons_release(version)
+    if wanted and wanted != SCons.__version__:
+        print(f"note: PlatformIO expects SCons {wanted} (tool-scons {requirement}); "
+              f"the venv has {SCons.__version__} (requirements/lock.txt pins both)")
     pkg = CORE_DIR / "packages" / "tool-scons"
     manifest = {
         "name": "tool-scons",
