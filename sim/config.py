@@ -22,9 +22,16 @@ Other kinds: ``cartesian`` (``target_m = [x, y, z]`` in frame M, ``duration``),
 ``payload`` (``mass_kg``, 0 = release; ``radius_m``), ``goal`` (``pos_m = [x, y, z]`` world,
 ``yaw_deg``), ``random`` (``until``, ``theta1_deg = [lo, hi]`` and/or ``theta2_deg = [lo, hi]``,
 ``min_interval``, ``max_interval``, ``max_hold``, ``seed``).
-Unknown keys and out-of-range values are errors (:class:`uavarm.config.ConfigError`); tables
-of other tools in the same file (``[daemon]``, ``[link]``, ...) are left to them, unless
-their name looks like a typo of one of ours.
+Unknown keys (in every table, nested ones included), unknown sections, values of the wrong
+type and out-of-range values are errors (:class:`uavarm.config.ConfigError`, one line that
+names the key; :func:`load_scenario` puts the file in front). The daemon's tables
+(``[daemon]``, ``[link]``, ``[correction]``: one file may configure both) are left to it.
+
+Scenarios that cannot fly are refused at load as well: a joint target or random range beyond
+the joint's limits (the firmware would refuse the move in flight), and a vehicle whose rotors
+cannot lift its heaviest state (UAV + arm + the heaviest payload of the flight) with the
+tilt reserve of :func:`lift_reserve_problem`. Cartesian targets are only checked to be
+finite numbers here; what is out of reach is the goal driver's and the firmware's business.
 """
 
 from __future__ import annotations
@@ -43,10 +50,14 @@ from uavarm.sim.maneuvers import (
     PayloadEvent,
     RandomExcitation,
     UavGoal,
+    joint_limit_problems,
 )
-from uavarm.sim.params import ControllerParams, SensorParams, SimParams, UavParams
+from uavarm.sim.params import G_MPS2, ControllerParams, SensorParams, SimParams, UavParams
 
 _TOP_KEYS = {"name", "arm", "uav", "controller", "sensors", "sim", "maneuver"}
+# The daemon's sections (host/daemon/config.py): a file may hold a scenario and a daemon
+# configuration, each tool reads its own tables. Any other section is an error.
+_OTHER_TOOLS_SECTIONS = {"daemon", "link", "correction"}
 _SIM_EXTRA = {"duration_s", "theta1_deg", "theta2_deg"}
 
 
@@ -89,11 +100,22 @@ def _dataclass_from(cls: Any, table: Any, where: str) -> Any:
             if not math.isfinite(value):
                 raise ConfigError(f"[{where}] {key}: must be finite")
         elif isinstance(current, tuple):
-            if not isinstance(value, list) or len(value) != len(current):
-                raise ConfigError(f"[{where}] {key}: expected {len(current)} numbers")
+            if not (
+                isinstance(value, list)
+                and len(value) == len(current)
+                and all(_is_finite_number(v) for v in value)
+            ):
+                raise ConfigError(
+                    f"[{where}] {key}: expected a list of {len(current)} finite numbers, "
+                    f"got {value!r}"
+                )
             value = tuple(float(v) for v in value)
         values[key] = value
     return replace(default, **values)
+
+
+def _is_finite_number(value: Any) -> bool:
+    return not isinstance(value, bool) and isinstance(value, int | float) and math.isfinite(value)
 
 
 def _num(table: dict[str, Any], key: str, where: str, default: float | None = None) -> float:
@@ -102,7 +124,7 @@ def _num(table: dict[str, Any], key: str, where: str, default: float | None = No
             raise ConfigError(f"{where}: missing '{key}'")
         return default
     v = table[key]
-    if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v):
+    if not _is_finite_number(v):
         raise ConfigError(f"{where}: '{key}' must be a finite number, got {v!r}")
     return float(v)
 
@@ -112,22 +134,20 @@ def _opt_num(table: dict[str, Any], key: str, where: str) -> float | None:
 
 
 def _vec3(table: dict[str, Any], key: str, where: str) -> tuple[float, float, float]:
-    v = table.get(key)
-    if not isinstance(v, list) or len(v) != 3:
-        raise ConfigError(f"{where}: '{key}' must be a list of 3 numbers")
-    try:
-        out = tuple(float(x) for x in v)
-    except (TypeError, ValueError) as exc:
-        raise ConfigError(f"{where}: '{key}' must be numbers") from exc
-    return (out[0], out[1], out[2])
+    if key not in table:
+        raise ConfigError(f"{where}: missing '{key}'")
+    v = table[key]
+    if not (isinstance(v, list) and len(v) == 3 and all(_is_finite_number(x) for x in v)):
+        raise ConfigError(f"{where}: '{key}' must be a list of 3 finite numbers, got {v!r}")
+    return (float(v[0]), float(v[1]), float(v[2]))
 
 
 def _range_deg(table: dict[str, Any], key: str, where: str) -> tuple[float, float] | None:
     if key not in table:
         return None
     v = table[key]
-    if not isinstance(v, list) or len(v) != 2:
-        raise ConfigError(f"{where}: '{key}' must be [low, high] in degrees")
+    if not (isinstance(v, list) and len(v) == 2 and all(_is_finite_number(x) for x in v)):
+        raise ConfigError(f"{where}: '{key}' must be [low, high] in degrees, got {v!r}")
     lo, hi = float(v[0]), float(v[1])
     if not lo <= hi:
         raise ConfigError(f"{where}: '{key}' low must not exceed high")
@@ -153,15 +173,18 @@ _KIND_KEYS = {
 
 def parse_maneuver(entry: Any, index: int) -> Maneuver:
     """One ``[[maneuver]]`` table."""
-    where = f"maneuver #{index + 1}"
+    where = f"[[maneuver]] {index + 1}"
     if not isinstance(entry, dict):
         raise ConfigError(f"{where}: must be a table")
     kind = entry.get("kind")
-    if kind not in _KIND_KEYS:
-        raise ConfigError(f"{where}: kind must be one of {', '.join(sorted(_KIND_KEYS))}")
+    if not isinstance(kind, str) or kind not in _KIND_KEYS:
+        raise ConfigError(
+            f"{where}: kind must be one of {', '.join(sorted(_KIND_KEYS))}, got {kind!r}"
+        )
+    where = f"{where} ({kind})"
     unknown = sorted(set(entry) - _KIND_KEYS[kind] - {"kind", "t"})
     if unknown:
-        raise ConfigError(f"{where} ({kind}): unknown key(s) {', '.join(unknown)}")
+        raise ConfigError(f"{where}: unknown key(s) {', '.join(unknown)}")
     t = _num(entry, "t", where)
     if t < 0.0:
         raise ConfigError(f"{where}: t must be >= 0")
@@ -207,16 +230,20 @@ def parse_maneuver(entry: Any, index: int) -> Maneuver:
 
 
 def _check_top_level(table: dict[str, Any]) -> None:
-    # Other tools keep their own tables in the same file (the daemon's [daemon], [link]...):
-    # those pass; a value that is not a table, or a table named like a typo of ours, does not.
+    # Our sections and the daemon's pass (the daemon checks its own); anything else is a
+    # typo or a leftover that would be silently ignored, so it is refused.
     for key, value in table.items():
         if key in _TOP_KEYS:
             continue
-        if not isinstance(value, dict):
-            raise ConfigError(f"unknown top-level key '{key}'")
-        close = difflib.get_close_matches(key, sorted(_TOP_KEYS), n=1, cutoff=0.75)
-        if close:
-            raise ConfigError(f"unknown section [{key}]; did you mean [{close[0]}]?")
+        if key in _OTHER_TOOLS_SECTIONS and isinstance(value, dict):
+            continue
+        what = f"section [{key}]" if isinstance(value, dict) else f"top-level key '{key}'"
+        if isinstance(value, list) and value and all(isinstance(v, dict) for v in value):
+            what = f"section [[{key}]]"
+        known = sorted(_TOP_KEYS | _OTHER_TOOLS_SECTIONS)
+        close = difflib.get_close_matches(key, known, n=1, cutoff=0.75)
+        hint = f"; did you mean '{close[0]}'?" if close else f" (known: {', '.join(known)})"
+        raise ConfigError(f"unknown {what}{hint}")
 
 
 def scenario_from_table(table: dict[str, Any], default_name: str = "default") -> Scenario:
@@ -254,7 +281,13 @@ def scenario_from_table(table: dict[str, Any], default_name: str = "default") ->
 
 
 def validate_scenario(s: Scenario) -> None:
-    """Range checks across sections (rates, masses, limits)."""
+    """Range checks across sections (rates, masses, limits) and what cannot fly.
+
+    Raises
+    ------
+    uavarm.config.ConfigError
+        With a one-line message naming the section or maneuver and the numbers.
+    """
     u = s.uav
     if not u.mass_kg > 0.0 or u.body_mass_kg <= 0.0:
         raise ConfigError("[uav] mass_kg must exceed the motors' and booms' mass")
@@ -262,9 +295,6 @@ def validate_scenario(s: Scenario) -> None:
         raise ConfigError("[uav] need rotor_count >= 3 and rotor_radius_m > hub_radius_m")
     if u.motor_time_constant_s <= 0.0:
         raise ConfigError("[uav] motor_time_constant_s must be positive")
-    weight = (u.mass_kg + s.arm.m1_kg + s.arm.m2_kg + s.arm.m3_kg) * 9.81
-    if u.max_thrust_n <= weight:
-        raise ConfigError("[uav] the rotors cannot lift the vehicle and the arm")
     sim = s.sim
     rate = sim.physics_rate_hz
     if rate < 500.0:
@@ -284,7 +314,11 @@ def validate_scenario(s: Scenario) -> None:
         raise ConfigError("[sim] duration_s must be positive")
     for i, joint in enumerate((s.arm.joint1, s.arm.joint2)):
         if not joint.min_rad <= s.start_theta_rad[i] <= joint.max_rad:
-            raise ConfigError(f"[sim] theta{i + 1}_deg is outside the joint's limits")
+            raise ConfigError(
+                f"[sim] theta{i + 1}_deg {math.degrees(s.start_theta_rad[i]):.6g} is outside "
+                f"joint {i + 1}'s limits {math.degrees(joint.min_rad):.6g} to "
+                f"{math.degrees(joint.max_rad):.6g} deg"
+            )
     c = s.controller
     positive = (
         c.attitude_time_constant_s,
@@ -298,9 +332,88 @@ def validate_scenario(s: Scenario) -> None:
     )
     if any(not v > 0.0 for v in positive):
         raise ConfigError("controller time constants, bandwidths and limits must be positive")
+    if not 0.0 < c.max_tilt_deg < 90.0:
+        raise ConfigError(f"[controller] max_tilt_deg must be in (0, 90), got {c.max_tilt_deg:g}")
+    for i, maneuver in enumerate(s.maneuvers):
+        problems = joint_limit_problems(s.arm, maneuver)
+        if problems:
+            raise ConfigError(f"{_maneuver_where(i, maneuver)}: {'; '.join(problems)}")
+    lift = lift_reserve_problem(s)
+    if lift is not None:
+        raise ConfigError(lift)
+
+
+_KIND_OF = {
+    JointMove: "joint",
+    CartesianMove: "cartesian",
+    PayloadEvent: "payload",
+    UavGoal: "goal",
+    RandomExcitation: "random",
+}
+
+
+def _maneuver_where(index: int, maneuver: Maneuver) -> str:
+    return f"[[maneuver]] {index + 1} ({_KIND_OF[type(maneuver)]} at t = {maneuver.t_s:g} s)"
+
+
+def lift_reserve_problem(s: Scenario) -> str | None:
+    """Say why the rotors cannot carry the scenario's heaviest state, or None when they can.
+
+    The heaviest state is the UAV, the arm and the heaviest payload it holds at any time
+    (``[arm] m3_kg`` at the start, then each pick-up). Hovering must need at most
+    ``max_thrust * cos(max_tilt_deg)``: the position controller tilts up to
+    ``[controller] max_tilt_deg`` (30 deg by default) to hold its position, and at that tilt
+    the thrust must still carry the weight, ``m g / cos(tilt)``. A vehicle with less reserve
+    cannot correct the drift this project is about without sinking (at 30 deg the
+    margin is 13 % of the full thrust, which is also the headroom the attitude loop's torques
+    come from). The servos' holding torque is not checked here: a payload the arm cannot
+    hold still flies, and that limit is measured, not refused.
+
+    Parameters
+    ----------
+    s
+        The scenario.
+
+    Returns
+    -------
+    str or None
+        A one-line message naming the maneuver (or ``[arm] m3_kg``) and the numbers.
+    """
+    u = s.uav
+    heaviest_kg = s.arm.m3_kg
+    source = "[arm] m3_kg"
+    for i, maneuver in enumerate(s.maneuvers):
+        if isinstance(maneuver, PayloadEvent) and maneuver.mass_kg > heaviest_kg:
+            heaviest_kg = maneuver.mass_kg
+            source = _maneuver_where(i, maneuver)
+    total_kg = u.mass_kg + s.arm.m1_kg + s.arm.m2_kg + heaviest_kg
+    hover_n = total_kg * G_MPS2
+    tilt_rad = math.radians(s.controller.max_tilt_deg)
+    usable_n = u.max_thrust_n * math.cos(tilt_rad)
+    if hover_n <= usable_n:
+        return None
+    arm_kg = s.arm.m1_kg + s.arm.m2_kg
+    return (
+        f"{source}: {total_kg:.4g} kg (UAV {u.mass_kg:g} + arm {arm_kg:.3g} + payload "
+        f"{heaviest_kg:g}) needs {hover_n:.4g} N to hover; the {u.rotor_count} x "
+        f"{u.max_thrust_per_rotor_n:g} N rotors give {u.max_thrust_n:g} N, {usable_n:.4g} N "
+        f"with the reserve for {s.controller.max_tilt_deg:g} deg of tilt "
+        f"(payload at most {usable_n / G_MPS2 - u.mass_kg - arm_kg:.3g} kg)"
+    )
 
 
 def load_scenario(path: str | Path) -> Scenario:
-    """Read a scenario file."""
+    """Read a scenario file.
+
+    Raises
+    ------
+    uavarm.config.ConfigError
+        For a missing or malformed file, or a scenario that cannot fly; the message is one
+        line and starts with the file's path.
+    """
     p = Path(path)
-    return scenario_from_table(load_toml(p), p.stem)
+    table = load_toml(p)
+    try:
+        return scenario_from_table(table, p.stem)
+    except ConfigError as exc:
+        raise ConfigError(f"{p}: {exc}") from exc

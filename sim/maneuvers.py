@@ -127,6 +127,58 @@ def inverse_kinematics(
     return min(inside, key=lambda c: abs(c[0] - current_rad[0]) + abs(c[1] - current_rad[1]))
 
 
+def joint_limit_problems(arm: ArmParams, maneuver: Maneuver) -> list[str]:
+    """Describe every joint target or random range of ``maneuver`` beyond the joint limits.
+
+    Parameters
+    ----------
+    arm
+        The arm whose joint limits apply (``[arm] joint1`` / ``joint2``).
+    maneuver
+        Any maneuver; only joint moves and random excitation name joint angles.
+
+    Returns
+    -------
+    list of str
+        One sentence per problem (empty when every angle is reachable), for example
+        ``joint 1 target 300 deg is beyond its limit 150 deg (limits -150 to 150 deg)``.
+    """
+    joints = (arm.joint1, arm.joint2)
+    problems: list[str] = []
+    if isinstance(maneuver, JointMove):
+        for k, target_rad in enumerate((maneuver.theta1_rad, maneuver.theta2_rad)):
+            if target_rad is not None and not _within(joints[k], target_rad):
+                problems.append(
+                    f"joint {k + 1} target {_deg(target_rad)} deg is beyond its limit "
+                    f"{_deg(_nearest_limit_rad(joints[k], target_rad))} deg "
+                    f"({_limits_deg(joints[k])})"
+                )
+    elif isinstance(maneuver, RandomExcitation):
+        ranges = (maneuver.theta1_range_rad, maneuver.theta2_range_rad)
+        for k, range_rad in enumerate(ranges):
+            if range_rad is None:
+                continue
+            lo_rad, hi_rad = range_rad
+            if not (_within(joints[k], lo_rad) and _within(joints[k], hi_rad)):
+                problems.append(
+                    f"joint {k + 1} range {_deg(lo_rad)} to {_deg(hi_rad)} deg goes beyond "
+                    f"its {_limits_deg(joints[k])}"
+                )
+    return problems
+
+
+def _nearest_limit_rad(joint: JointParams, angle_rad: float) -> float:
+    return joint.max_rad if angle_rad > joint.max_rad else joint.min_rad
+
+
+def _limits_deg(joint: JointParams) -> str:
+    return f"limits {_deg(joint.min_rad)} to {_deg(joint.max_rad)} deg"
+
+
+def _deg(angle_rad: float) -> str:
+    return f"{math.degrees(angle_rad):.6g}"
+
+
 def _wrap(a: float) -> float:
     return math.remainder(a, 2.0 * math.pi)
 
