@@ -58,7 +58,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    """Fly; 0 on success, 2 on bad input, 3 when the whole stack is not available."""
+    """Fly; 0 on success, 1 for a move refused in flight, 2 on bad input, 3: no whole stack."""
     try:
         scenario = load_scenario(args.config)
     except ConfigError as exc:
@@ -104,6 +104,14 @@ def report(result: FlightResult, out: Path | None, as_json: bool) -> int:
         print(json.dumps(summary))
     else:
         _print_table(summary)
+    if result.rejected_moves:
+        # The flight did not fly the scenario as written: a failure, not a result.
+        which = "; ".join(result.rejected) or "see rejected_moves in --json"
+        print(
+            f"uavarm sim: {result.rejected_moves} move(s)/command(s) refused in flight: {which}",
+            file=sys.stderr,
+        )
+        return 1
     return 0
 
 

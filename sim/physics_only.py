@@ -16,7 +16,7 @@ import numpy as np
 
 from uavarm.sim.config import Scenario
 from uavarm.sim.goal_driver import GoalDriver
-from uavarm.sim.maneuvers import CartesianMove, JointMove, RandomExcitation
+from uavarm.sim.maneuvers import CartesianMove, JointMove, RandomExcitation, inverse_kinematics
 from uavarm.sim.oracle import OracleCompensation
 from uavarm.sim.recorder import ErrorSummary, Recorder, summarize
 from uavarm.sim.world import World
@@ -40,6 +40,9 @@ class FlightResult:
     wall_s: float
     goal_write_errors: int
     rejected_moves: int
+    # One line per refused move or command: when, what, why (the count above is its length
+    # wherever the refusals were named).
+    rejected: tuple[str, ...] = ()
 
     @property
     def realtime_factor(self) -> float:
@@ -60,6 +63,7 @@ class FlightResult:
             "realtime_factor": self.realtime_factor,
             "goal_write_errors": self.goal_write_errors,
             "rejected_moves": self.rejected_moves,
+            "rejected": list(self.rejected),
         }
 
 
@@ -74,20 +78,65 @@ def joint_moves(scenario: Scenario, seed: int) -> list[JointMove | CartesianMove
     return moves
 
 
+class _RefusalNames:
+    """Runs the goal driver and names the moves it refuses (the driver only counts them).
+
+    The driver refuses a Cartesian move whose target has no joint solution inside the
+    limits; the inverse kinematics is asked again here, from the goals the driver started
+    the move from, to say which move it was.
+    """
+
+    def __init__(self, driver: GoalDriver, moves: list[JointMove | CartesianMove]) -> None:
+        self.driver = driver
+        self.moves = sorted(moves, key=lambda m: m.t_s)  # the driver's order
+        self.next = 0
+        self.names: list[str] = []
+
+    def __call__(self, world: World) -> None:
+        t_s = world.t_s
+        goal_rad = (self.driver.goal_rad[0], self.driver.goal_rad[1])
+        before = self.driver.rejected_moves
+        self.driver.update(t_s)
+        due: list[JointMove | CartesianMove] = []
+        while self.next < len(self.moves) and self.moves[self.next].t_s <= t_s + 1e-9:
+            due.append(self.moves[self.next])
+            self.next += 1
+        refused = self.driver.rejected_moves - before
+        if refused <= 0:
+            return
+        named = 0
+        for move in due:
+            if not isinstance(move, CartesianMove):
+                continue
+            try:
+                inverse_kinematics(self.driver.arm, move.target_m_m, goal_rad)
+            except ValueError as exc:
+                self.names.append(f"cartesian move at t = {move.t_s:g} s refused: {exc}")
+                named += 1
+        for _ in range(refused - named):
+            self.names.append(f"a move at t = {t_s:g} s refused by the goal driver")
+
+
 def attach_goal_driver(world: World, seed: int) -> GoalDriver:
     """Add the physics-only goal writer to a world (its moves from the world's scenario)."""
+    return _attach(world, seed).driver
+
+
+def _attach(world: World, seed: int) -> _RefusalNames:
     sc = world.scenario
+    moves = joint_moves(sc, seed)
     driver = GoalDriver(
         sc.arm,
         world.servos,
-        joint_moves(sc, seed),
+        moves,
         sc.start_theta_rad,
         sc.sim.joint_max_speed_rad_s,
         sc.sim.joint_max_accel_rad_s2,
     )
+    watch = _RefusalNames(driver, moves)
     div = round(sc.sim.physics_rate_hz / sc.sim.goal_rate_hz)
-    world.on_step(div, lambda w: driver.update(w.t_s))
-    return driver
+    world.on_step(div, watch)
+    return watch
 
 
 def run_physics_only(
@@ -130,7 +179,8 @@ def run_physics_only(
     if not duration > 0.0:
         raise ValueError("duration must be positive")
     world = World(scenario, seed)
-    driver = attach_goal_driver(world, seed)
+    watch = _attach(world, seed)
+    driver = watch.driver
     if compensation == "oracle":
         world.on_control(OracleCompensation())
     recorder = Recorder()
@@ -152,4 +202,5 @@ def run_physics_only(
         wall_s=wall,
         goal_write_errors=driver.write_errors,
         rejected_moves=driver.rejected_moves,
+        rejected=tuple(watch.names),
     )

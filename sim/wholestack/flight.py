@@ -89,6 +89,8 @@ class Mission:
     next_move: int = 0
     target_rad: list[float] = field(default_factory=list)
     refused: int = 0
+    # One line per command the firmware did not accept: when it was sent, what, the outcome.
+    refusals: list[str] = field(default_factory=list)
     pending: dict[int, str] = field(default_factory=dict)
 
     def update(self, loop: DaemonLoop, t_us: int) -> None:
@@ -99,6 +101,12 @@ class Mission:
                 name = self.pending.pop(result.seq)
                 if result.outcome is not Outcome.ACKED:
                     self.refused += 1
+                    why = result.outcome.name
+                    if result.nack_code is not None:
+                        why += f" {_nack_name(result.nack_code)} (detail {result.nack_detail})"
+                    self.refusals.append(
+                        f"{name} sent at t = {result.sent_us * 1e-6:g} s not accepted: {why}"
+                    )
                     loop.event(t_us, "mission", f"{name} not accepted: {result.outcome.name}")
         loop.command_results.clear()
         if not link.is_up:
@@ -136,7 +144,26 @@ class Mission:
 
     def _send(self, link: Any, msg: m.Message, t_us: int) -> None:
         seq = link.send_command(msg, t_us)
-        self.pending[seq] = msg.NAME
+        self.pending[seq] = _describe(msg)
+
+
+def _describe(msg: m.Message) -> str:
+    if isinstance(msg, m.SetJointTarget):
+        j1, j2 = (math.degrees(a) for a in msg.joint_angle_rad)
+        return f"{msg.NAME} (joint 1 {j1:.6g} deg, joint 2 {j2:.6g} deg)"
+    if isinstance(msg, m.SetCartesianTarget):
+        x, y, z = msg.point_m_m
+        return f"{msg.NAME} ([{x:g}, {y:g}, {z:g}] m)"
+    if isinstance(msg, m.SetParam):
+        return f"{msg.NAME} (param {msg.param_id} = {msg.value:g})"
+    return msg.NAME
+
+
+def _nack_name(code: int) -> str:
+    try:
+        return m.NackCode(code).name
+    except ValueError:
+        return f"code {code}"
 
 
 def _setpoint(world: World) -> AttitudeSetpoint:
@@ -257,7 +284,7 @@ def fly(
         scenario=scenario.name, seed=seed, mode="whole-stack", compensation=compensation,
         duration_s=duration, physics_rate_hz=scenario.sim.physics_rate_hz,
         summary=summarize(series, eval_from_s), series=series, wall_s=wall,
-        goal_write_errors=0, rejected_moves=mission.refused,
+        goal_write_errors=0, rejected_moves=mission.refused, rejected=tuple(mission.refusals),
     )
 
 
