@@ -161,20 +161,20 @@ void App::begin() {
 void App::set_rates() {
     // The values the periodic tasks read, looked up once per parameter change (each lookup
     // searches the parameter table).
-    hot_.joint_state_hz = params_.rate_hz(ParamId::kJointStateHz);
-    hot_.wrench_hz = params_.rate_hz(ParamId::kWrenchHz);
-    hot_.status_hz = params_.rate_hz(ParamId::kStatusHz);
+    hot_.joint_state_hz = params_.joint_state_hz();
+    hot_.wrench_hz = params_.wrench_hz();
+    hot_.status_hz = params_.status_hz();
     hot_.wrench_model = params_.wrench_model();
     hot_.uav_mass_kg = params_.uav_mass_kg();
     hot_.uav_inertia_b = params_.uav_inertia_b();
     sched_.set_period(task_index_[2], period_us(hot_.joint_state_hz));
     sched_.set_period(task_index_[3], period_us(hot_.wrench_hz));
-    const uint32_t preview_hz = params_.rate_hz(ParamId::kPreviewHz);
+    const uint32_t preview_hz = params_.preview_hz();
     sched_.set_period(task_index_[4], preview_hz == 0 ? kOffPeriodUs : kTrajectoryUs);
     preview_period_us_ = preview_hz == 0 ? 0 : period_us(preview_hz);
-    int n = static_cast<int>(params_.rate_hz(ParamId::kPreviewSamples));
+    int n = static_cast<int>(params_.preview_samples());
     if (n > arm::WrenchPreview::kMaxSamples) n = arm::WrenchPreview::kMaxSamples;
-    const uint32_t dt_us = params_.rate_hz(ParamId::kPreviewDtMs) * 1000u;
+    const uint32_t dt_us = params_.preview_dt_us();
     if (preview_.step_us() != dt_us || preview_samples_ != n) {
         preview_.configure(dt_us, n);
         preview_samples_ = n;
@@ -542,7 +542,7 @@ void App::apply_fault_policy(uint64_t now_us) {
 }
 
 void App::log(proto::LogLevel level, const char* text, uint64_t now_us) {
-    session_.log(level, text, now_us, params_.rate_hz(ParamId::kLogMaxPerS));
+    session_.log(level, text, now_us, params_.log_max_per_s());
 }
 
 // ----------------------------------------------------------------------------- commands

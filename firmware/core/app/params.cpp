@@ -160,6 +160,4 @@ uint32_t ParamTable::heartbeat_timeout_us() const {
     return static_cast<uint32_t>(by_id(ParamId::kHeartbeatTimeoutMs)) * 1000u;
 }
 
-uint32_t ParamTable::rate_hz(ParamId id) const { return static_cast<uint32_t>(by_id(id)); }
-
 }  // namespace uavarm::app

@@ -52,13 +52,24 @@ public:
     proto::FaultPolicy fault_policy() const;
     uint32_t heartbeat_timeout_us() const;
     // Telemetry rates in Hz (0 = off).
-    uint32_t rate_hz(proto::ParamId id) const;
+    uint32_t joint_state_hz() const { return whole(proto::ParamId::kJointStateHz); }
+    uint32_t wrench_hz() const { return whole(proto::ParamId::kWrenchHz); }
+    uint32_t preview_hz() const { return whole(proto::ParamId::kPreviewHz); }
+    uint32_t status_hz() const { return whole(proto::ParamId::kStatusHz); }
+    // Samples per preview window (not clamped to the preview's capacity) and the time
+    // between two samples.
+    uint32_t preview_samples() const { return whole(proto::ParamId::kPreviewSamples); }
+    uint32_t preview_dt_us() const { return whole(proto::ParamId::kPreviewDtMs) * 1000u; }
+    // LOG lines allowed per second (0 = LOG off).
+    uint32_t log_max_per_s() const { return whole(proto::ParamId::kLogMaxPerS); }
 
     // Bumps whenever a value changes, so modules reconfigure only when needed.
     uint32_t generation() const { return generation_; }
 
 private:
     float by_id(proto::ParamId id) const;
+    // An integer-typed parameter as stored (the table validates it as a whole number).
+    uint32_t whole(proto::ParamId id) const { return static_cast<uint32_t>(by_id(id)); }
     float values_[proto::kParamCount] = {};
     uint32_t generation_ = 0;
 };
