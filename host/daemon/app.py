@@ -12,8 +12,10 @@ from typing import Any
 
 from uavarm.config import ConfigError
 from uavarm.host.daemon.config import DaemonConfig
+from uavarm.host.daemon.control import ControlServer, default_control_socket
 from uavarm.host.daemon.loop import DaemonLoop, EventSink
 from uavarm.host.daemon.runner import monotonic_us, run_realtime, stop_on_signals
+from uavarm.host.daemon.sdnotify import SystemdNotifier
 from uavarm.host.daemon.step import CorrectionStep, build_step
 from uavarm.host.flightstack import FlightStackAdapter, FlightStackSpecError, open_flight_stack
 from uavarm.host.link.ports import serial_opener
@@ -112,18 +114,36 @@ def close_loop(loop: DaemonLoop, reason: str, clock: Callable[[], int] = monoton
 
 def run_daemon(config: DaemonConfig, stop: threading.Event | None = None) -> int:
     """Run until SIGINT/SIGTERM (or ``stop``); the exit code of ``uavarm daemon``."""
+    control: ControlServer | None = None  # the control socket: a live one is a ConfigError
     try:
+        control = ControlServer(config.control_socket or default_control_socket())
         loop = build_loop(config, on_event=print_event)
     except (ConfigError, OSError) as exc:
+        if control is not None:
+            control.close()
         print(f"uavarm daemon: {exc}", file=sys.stderr)
         return 1
     stop_event = stop or threading.Event()
     assert loop.log is not None
     print(f"uavarm daemon: logging to {loop.log.directory}", file=sys.stderr, flush=True)
+    assert control is not None
+    ctl = control  # (a name the closures below see as set)
+    print(f"uavarm daemon: control socket {ctl.path}", file=sys.stderr, flush=True)
+    notifier = SystemdNotifier.from_env()  # READY=1, WATCHDOG=1 while cycling, STOPPING=1
+
+    def after_cycle(now_us: int) -> None:
+        ctl.poll(loop, now_us)
+        notifier.cycle(now_us, "running")
+
+    def stopping() -> None:
+        notifier.stopping("stopping: applying the stop policy")
+        ctl.close()
+
     try:
         with stop_on_signals(stop_event):
-            summary = run_realtime(loop, stop_event)
+            summary = run_realtime(loop, stop_event, after_cycle=after_cycle, stopping=stopping)
     except SchemaMismatchError as exc:
+        stopping()
         close_loop(loop, "schema mismatch")
         print(f"uavarm daemon: refusing to operate: {exc}", file=sys.stderr)
         return 2

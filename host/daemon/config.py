@@ -44,6 +44,8 @@ class DaemonConfig:
     max_tilt_deg: float = 10.0
     max_yaw_deg: float = 20.0
     link_log_hz: float = 10.0
+    # The control socket (`uavarm arm move` etc.); None: control.default_control_socket().
+    control_socket: str | None = None
     heartbeat_hz: float = 20.0
     command_timeout_ms: float = 50.0
     command_retries: int = 3
@@ -84,6 +86,7 @@ _SECTIONS = {
         "max_tilt_deg",
         "max_yaw_deg",
         "link_log_hz",
+        "control_socket",
     ),
     "link": ("heartbeat_hz", "command_timeout_ms", "command_retries"),
 }
@@ -132,7 +135,7 @@ def config_from_table(table: Mapping[str, Any], base: Path | None = None) -> Dae
         raise ConfigError("[correction] must be a table")
     values["correction"] = dict(correction)
     if base is not None:
-        for key in ("model", "log_dir"):
+        for key in ("model", "log_dir", "control_socket"):
             if key in values and not Path(values[key]).is_absolute():
                 values[key] = str(base / values[key])
     return DaemonConfig(**values)

@@ -38,8 +38,13 @@ def run_realtime(
     loop: DaemonLoop,
     stop: threading.Event,
     clock: Callable[[], int] = monotonic_us,
+    after_cycle: Callable[[int], None] | None = None,
+    stopping: Callable[[], None] | None = None,
 ) -> RunSummary:
     """Run until ``stop`` is set, then apply the stop policy; returns how it went.
+
+    ``after_cycle(now_us)`` runs after every cycle (the control socket, systemd's watchdog);
+    ``stopping()`` once when the loop ends, before the stop policy.
 
     Raises
     ------
@@ -68,8 +73,12 @@ def run_realtime(
                 overruns += 1
             loop.cycle(now)
             last_cycle = now
+            if after_cycle is not None:
+                after_cycle(now)
             # Following the wrench stream, the grid is only the fallback for a late wrench.
             next_tick = now + (period_us + period_us // 2 if on_wrench else period_us)
+    if stopping is not None:
+        stopping()
     return RunSummary(loop.stats().cycles, overruns, apply_stop_policy(loop, clock))
 
 

@@ -16,6 +16,7 @@ from typing import Any
 
 import numpy as np
 
+from uavarm.commands.arm_move import MOVE_ACTIONS, add_move_arguments, run_move
 from uavarm.config import ArmParams, ConfigError, load_arm_params
 from uavarm.host.arm import (
     IkError,
@@ -139,6 +140,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         + ")",
     )
     _common(wr, suppress=True)
+    add_move_arguments(sub)  # move, stop, torque, status: through the running daemon
 
 
 def _fail(args: argparse.Namespace, status: str, message: str, code: int) -> int:
@@ -271,6 +273,8 @@ def _wrench(args: argparse.Namespace, arm: ArmParams) -> int:
 
 def run(args: argparse.Namespace) -> int:
     """Run one ``arm`` action; returns the exit code."""
+    if args.arm_command in MOVE_ACTIONS:
+        return run_move(args)
     try:
         arm = load_arm_params(args.config)
     except ConfigError as exc:
