@@ -317,3 +317,53 @@ TEST_CASE("dxl manager: LED colour goes out by sync write") {
     CHECK_EQ(rig.s1.get8(25), 2);
     CHECK_EQ(rig.s2.get8(25), 2);
 }
+
+TEST_CASE("dxl manager: reconfigure returns to the state of a new manager with the config") {
+    Rig rig;
+    ServoManager m(rig.bus, default_servo_config());
+    REQUIRE(boot(rig, m));
+    REQUIRE(torque_on(rig, m));
+    const float goal[2] = {0.5f, kPi};
+    REQUIRE(m.set_goals(goal, 2) == GoalResult::kOk);
+    rig.s2.no_reply = true;
+    run_for(rig, m, 8 * 2500);
+    REQUIRE(m.faults() != 0u);
+    REQUIRE(m.stats().cycles > 0u);
+    rig.s2.no_reply = false;
+    REQUIRE(m.master().stats().transactions > 0u);
+
+    ServoManagerConfig cfg = default_servo_config();
+    cfg.joint[0].servo_id = 2;
+    cfg.joint[1].servo_id = 1;
+    cfg.fault_action = FaultAction::kTorqueOff;
+    m.reconfigure(cfg);
+    const ServoManager fresh(rig.bus, cfg);
+    CHECK(!m.ready() && !fresh.ready());
+    CHECK(!m.torque_on());
+    CHECK_EQ(m.faults(), fresh.faults());
+    CHECK(!m.motion_blocked());
+    CHECK_EQ(m.config().joint[0].servo_id, 2);
+    CHECK(m.config().fault_action == FaultAction::kTorqueOff);
+    CHECK_EQ(m.stats().cycles, 0u);
+    CHECK_EQ(m.stats().goal_writes, 0u);
+    CHECK_EQ(m.stats().missed_replies, 0u);
+    CHECK_EQ(m.master().stats().transactions, 0u);
+    CHECK_EQ(m.master().parser_stats().packets, 0u);
+    CHECK(!m.master().busy());
+    CHECK(m.master().result() == TxnResult::kNone);
+    CHECK_EQ(m.master().config().return_delay_us, fresh.master().config().return_delay_us);
+    CHECK(!m.boot_report().done);
+    CHECK_EQ(m.boot_report().count, 0);
+    CHECK_EQ(m.measured().seq, 0u);
+    CHECK(!m.measured().joint[0].valid && !m.measured().joint[1].valid);
+    CHECK_EQ(m.next_event_us(), fresh.next_event_us());
+    CHECK(m.set_goals(goal, 2) == GoalResult::kNotReady);
+    CHECK(!m.set_torque(true));
+    // Off until begin(); then it boots the servos under their new ids.
+    run_for(rig, m, 5000);
+    CHECK_EQ(m.master().stats().transactions, 0u);
+    REQUIRE(boot(rig, m));
+    CHECK(m.boot_report().servo[0].id == 2 && m.boot_report().servo[0].answered);
+    CHECK(m.boot_report().servo[1].id == 1 && m.boot_report().servo[1].answered);
+    CHECK_EQ(m.faults(), 0u);
+}

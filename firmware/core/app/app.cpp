@@ -1,7 +1,6 @@
 #include "core/app/app.hpp"
 
 #include <cmath>
-#include <new>
 
 namespace uavarm::app {
 
@@ -140,9 +139,8 @@ void App::begin() {
     task_index_[6] = sched_.add("housekeeping", kHousekeepingUs, &App::task_housekeeping, this);
     task_index_[7] = sched_.add("planner", kTickUs, &App::task_planner, this);  // runs last
 
-    // Rebuild the servo manager with the loaded parameters, then start its boot sequence.
-    servos_.~ServoManager();
-    new (&servos_) dxl::ServoManager(board_.servo_bus(), servo_config(params_));
+    // The servo manager takes the loaded parameters; its boot sequence starts below.
+    servos_.reconfigure(servo_config(params_));
     traj_.configure(params_.arm(), params_.motion_limits());
     traj_.reset(arm::JointAngles{}, now);
     params_generation_ = params_.generation();
@@ -189,8 +187,7 @@ void App::apply_params(uint64_t now_us) {
     const dxl::ServoManagerConfig cfg = servo_config(params_);
     if (!servo_params_equal(cfg, servos_.config())) {
         // Only reached with torque off (cmd_set_param refuses servo changes otherwise).
-        servos_.~ServoManager();
-        new (&servos_) dxl::ServoManager(board_.servo_bus(), cfg);
+        servos_.reconfigure(cfg);
         servos_.begin(now_us);
         mode_ = Mode::kBoot;
     }

@@ -14,6 +14,27 @@ constexpr int kReadRounds = 8;
 
 }  // namespace
 
+void Master::reset(const MasterConfig& config) {
+    config_ = config;
+    parser_ = StatusParser{};
+    for (auto& b : tx_) b = 0;
+    tx_len_ = 0;
+    for (auto& r : replies_) r = Reply{};
+    expected_ = 0;
+    reply_len_ = 0;
+    state_ = State::kIdle;
+    result_ = TxnResult::kNone;
+    attempts_left_ = 0;
+    extended_ = false;
+    started_us_ = 0;
+    send_deadline_us_ = 0;
+    tx_done_us_ = 0;
+    tx_expected_done_us_ = 0;
+    deadline_us_ = 0;
+    last_duration_us_ = 0;
+    stats_ = MasterStats{};
+}
+
 bool Master::start(size_t tx_len, const uint8_t* ids, uint8_t count, uint16_t reply_len,
                    uint64_t now_us) {
     if (tx_len == 0 || count > kMaxServos || reply_len > kMaxReadLen) {

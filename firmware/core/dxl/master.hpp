@@ -51,7 +51,11 @@ struct MasterStats {
 
 class Master {
 public:
-    Master(hal::ServoBus& bus, const MasterConfig& config) : bus_(bus), config_(config) {}
+    Master(hal::ServoBus& bus, const MasterConfig& config) : bus_(bus) { reset(config); }
+
+    // Back to the state of a master just constructed with config: idle, no result, no
+    // replies, counters at zero. A transaction still running is abandoned, not waited for.
+    void reset(const MasterConfig& config);
 
     // Each returns false (and does nothing) while a transaction is running or when the
     // request is malformed; otherwise the transaction is started at now_us.
@@ -98,6 +102,7 @@ private:
     uint8_t received_count() const;
 
     hal::ServoBus& bus_;
+    // reset() sets every member below: a new one goes there too.
     MasterConfig config_;
     StatusParser parser_;
     uint8_t tx_[kTxCapacity] = {};

@@ -39,8 +39,36 @@ ServoManagerConfig default_servo_config() {
 }
 
 ServoManager::ServoManager(hal::ServoBus& bus, const ServoManagerConfig& config)
-    : config_(config), master_(bus, config.master) {
+    : master_(bus, config.master) {
+    reconfigure(config);
+}
+
+void ServoManager::reconfigure(const ServoManagerConfig& config) {
+    config_ = config;
     if (config_.count > kMaxServos) config_.count = kMaxServos;
+    master_.reset(config_.master);
+    phase_ = Phase::kOff;
+    step_ = Step::kNone;
+    sub_ = 0;
+    attempts_ = 0;
+    waiting_ = false;
+    next_cycle_us_ = 0;
+    cycle_start_us_ = 0;
+    boot_ = BootReport{};
+    measured_ = Measured{};
+    stats_ = ManagerStats{};
+    faults_ = 0;
+    for (auto& m : misses_) m = 0;
+    for (auto& a : alert_) a = false;
+    reboot_mask_ = 0;
+    for (auto& t : goal_tick_) t = 0;
+    goals_dirty_ = false;
+    torque_on_ = false;
+    torque_request_ = false;
+    torque_pending_ = false;
+    led_ = 0;
+    led_pending_ = false;
+    reaction_pending_ = false;
 }
 
 uint32_t ServoManager::severe_mask() const {

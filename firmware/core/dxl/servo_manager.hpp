@@ -102,6 +102,12 @@ class ServoManager {
 public:
     ServoManager(hal::ServoBus& bus, const ServoManagerConfig& config);
 
+    // Takes a new configuration and returns to the state of a manager just constructed with
+    // it: off (begin() starts the boot sequence), nothing measured, no faults, torque
+    // recorded as off, counters at zero, the master reset. A bus transaction still running
+    // is abandoned.
+    void reconfigure(const ServoManagerConfig& config);
+
     // Starts (or restarts) the boot sequence; torque is left off.
     void begin(uint64_t now_us);
     // Runs the boot sequence, then a bus cycle every cycle_period_us.
@@ -158,6 +164,7 @@ private:
     void note_error(size_t servo, uint8_t error);
     uint8_t present_ids(uint8_t* ids, uint8_t* index) const;
 
+    // reconfigure() sets every member below: a new one goes there too.
     ServoManagerConfig config_;
     Master master_;
     Phase phase_ = Phase::kOff;
