@@ -17,8 +17,17 @@ import sys
 from pathlib import Path
 from typing import Any
 
+from uavarm.cliutil import (
+    EXIT_UNAVAILABLE,
+    Steps,
+    UsageError,
+    Verbosity,
+    check_input_file,
+    check_output_dir,
+    verbosity,
+)
 from uavarm.config import ConfigError
-from uavarm.sim.config import load_scenario
+from uavarm.sim.config import Scenario, load_scenario
 from uavarm.sim.physics_only import PHYSICS_ONLY_COMPENSATIONS, FlightResult, run_physics_only
 from uavarm.sim.recorder import write_csv
 
@@ -59,6 +68,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Fly; 0 on success, 1 for a move refused in flight, 2 on bad input, 3: no whole stack."""
+    _check_paths(args)
     try:
         scenario = load_scenario(args.config)
     except ConfigError as exc:
@@ -87,10 +97,61 @@ def run(args: argparse.Namespace) -> int:
                     "uavarm sim: the whole-stack mode is not available yet; use --physics-only",
                     file=sys.stderr,
                 )
-                return 3
+                return EXIT_UNAVAILABLE
             raise
-        result = module.run_flight(scenario, args)
+        result = _fly_whole_stack(module, scenario, args, verbosity(args))
     return report(result, args.out, args.json)
+
+
+def _check_paths(args: argparse.Namespace) -> None:
+    """Check every file the flight reads or writes before it starts (UsageError if bad)."""
+    check_input_file(args.config, "--config")
+    if args.model is not None:
+        from uavarm.host.ident import ModelFileError, load_model
+
+        check_input_file(args.model, "--model")
+        try:
+            load_model(args.model)
+        except ModelFileError as exc:
+            reason = str(exc).removeprefix(f"{args.model}: ")
+            raise UsageError(f"--model {args.model}: {reason}") from None
+    if args.out is not None:
+        check_output_dir(args.out, "--out")
+    if args.log_dir is not None and args.mode != "physics-only":
+        check_output_dir(args.log_dir, "--log-dir", fresh=True)
+
+
+def _fly_whole_stack(
+    module: Any, scenario: Scenario, args: argparse.Namespace, level: Verbosity
+) -> FlightResult:
+    """Fly with the firmware and the daemon in lockstep, with progress in simulated seconds."""
+    from uavarm.sim.wholestack.compensation import make_step_factory
+
+    try:
+        factory = make_step_factory(args.compensation, args.model)
+    except ValueError as exc:
+        raise UsageError(str(exc)) from None
+    duration_s = scenario.duration_s if args.duration is None else args.duration
+    with Steps("sim", level) as steps:
+        label = f"{scenario.name}: {args.compensation}, {duration_s:g} s simulated"
+        with steps.step(label, total=duration_s) as step:
+            shown_s = [0.0]
+
+            def show(world: Any) -> None:
+                if world.t_s - shown_s[0] >= 0.1:
+                    shown_s[0] = world.t_s
+                    step.update(min(world.t_s, duration_s))
+
+            def observed(world: Any, sc: Scenario) -> Any:
+                world.on_control(show)
+                return factory(world, sc)
+
+            result: FlightResult = module.fly(
+                scenario, duration_s=args.duration, seed=args.seed,
+                compensation=args.compensation, eval_from_s=args.eval_from,
+                step_factory=observed, log_dir=args.log_dir,
+            )  # fmt: skip
+    return result
 
 
 def report(result: FlightResult, out: Path | None, as_json: bool) -> int:

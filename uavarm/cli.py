@@ -3,6 +3,10 @@
 Each subcommand lives in ``uavarm.commands.<name>`` and provides
 ``add_arguments(parser)`` and ``run(args) -> int``. Modules are imported only when
 their subcommand runs, so a slow import (pymunk, matplotlib) never slows ``--help``.
+
+Every subcommand takes ``-v/--verbose`` and ``-q/--quiet``; bad input (a
+:class:`uavarm.cliutil.UsageError`, a :class:`uavarm.config.ConfigError`, an ``OSError`` about
+a path the user gave) ends in one line on stderr and exit code 2 (docs/cli.md).
 """
 
 from __future__ import annotations
@@ -15,6 +19,7 @@ from dataclasses import dataclass
 from types import ModuleType
 
 from uavarm import __version__
+from uavarm.cliutil import EXIT_UNAVAILABLE, EXIT_USAGE, common_parser, run_guarded
 
 
 @dataclass(frozen=True)
@@ -58,8 +63,11 @@ def build_parser(argv: Sequence[str]) -> argparse.ArgumentParser:
     parser.add_argument("--version", action="version", version=f"uavarm {__version__}")
     subparsers = parser.add_subparsers(dest="command", metavar="COMMAND")
     wanted = next((a for a in argv if not a.startswith("-")), None)
+    common = common_parser()
     for sub in SUBCOMMANDS:
-        sp = subparsers.add_parser(sub.name, help=sub.summary, description=sub.summary)
+        sp = subparsers.add_parser(
+            sub.name, help=sub.summary, description=sub.summary, parents=[common]
+        )
         if sub.name == wanted:
             module = _load(sub.name)
             if module is not None:
@@ -78,17 +86,19 @@ def main(argv: Sequence[str] | None = None) -> int:
         if any(sub.name == name for sub in SUBCOMMANDS):
             module = _load(name)
             if module is not None and hasattr(module, "run_argv"):
-                return int(module.run_argv(args_list[1:]))
+                run_argv = module.run_argv
+                rest = args_list[1:]
+                return run_guarded(name, lambda: int(run_argv(rest)))
     parser = build_parser(args_list)
     args = parser.parse_args(args_list)
     if args.command is None:
         parser.print_help()
-        return 2
+        return EXIT_USAGE
     module = getattr(args, "_module", None)
     if module is None:
         print(f"uavarm {args.command}: not implemented yet", file=sys.stderr)
-        return 3
-    return int(module.run(args))
+        return EXIT_UNAVAILABLE
+    return run_guarded(args.command, lambda: int(module.run(args)), args, parser)
 
 
 if __name__ == "__main__":

@@ -12,7 +12,7 @@ import math
 import tomllib
 from dataclasses import dataclass, field, fields, replace
 from pathlib import Path
-from typing import Any
+from typing import Any, get_args, get_origin, get_type_hints
 
 
 class ConfigError(ValueError):
@@ -68,20 +68,50 @@ class ArmParams:
     )
 
 
-def _build(cls: Any, table: dict[str, Any], where: str) -> Any:
+def _is_number(value: Any) -> bool:
+    return isinstance(value, int | float) and not isinstance(value, bool)
+
+
+def _checked(hint: Any, value: Any, where: str) -> Any:
+    """Return ``value`` converted to the field type ``hint``; ConfigError when it is not one.
+
+    Numbers are TOML integers or floats (never booleans, never strings) and finite; an
+    ``int`` field takes integers only; a tuple of numbers is an array of that length.
+    """
+    if hint is float:
+        if not _is_number(value):
+            raise ConfigError(f"{where}: expected a number, got {value!r}")
+        if not math.isfinite(value):
+            raise ConfigError(f"{where}: expected a finite number, got {value!r}")
+        return float(value)
+    if hint is int:
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise ConfigError(f"{where}: expected an integer, got {value!r}")
+        return value
+    if get_origin(hint) is tuple:
+        items = get_args(hint)
+        if not isinstance(value, list) or len(value) != len(items):
+            raise ConfigError(f"{where}: expected an array of {len(items)} numbers, got {value!r}")
+        pairs = enumerate(zip(items, value, strict=True))
+        return tuple(_checked(h, v, f"{where}[{i}]") for i, (h, v) in pairs)
+    return value
+
+
+def _build(cls: Any, table: dict[str, Any], where: str, base: Any = None) -> Any:
+    """Return ``base`` (default: ``cls()``) with the values of ``table``, type-checked."""
     known = {f.name: f for f in fields(cls)}
     unknown = sorted(set(table) - set(known))
     if unknown:
         raise ConfigError(f"{where}: unknown key(s) {', '.join(unknown)}")
+    hints = get_type_hints(cls)
     values: dict[str, Any] = {}
     for key, value in table.items():
         if isinstance(value, dict):
             raise ConfigError(f"{where}.{key}: expected a value, got a table")
-        if isinstance(value, list):
-            value = tuple(float(v) for v in value)
-        values[key] = value
+        values[key] = _checked(hints[key], value, f"{where}.{key}")
+    start = cls() if base is None else base
     try:
-        return replace(cls(), **values) if values else cls()
+        return replace(start, **values) if values else start
     except TypeError as exc:
         raise ConfigError(f"{where}: {exc}") from exc
 
@@ -97,11 +127,7 @@ def arm_params_from_table(table: dict[str, Any]) -> ArmParams:
             if not isinstance(joint_table, dict):
                 raise ConfigError(f"arm.{name}: expected a table")
             default: JointParams = getattr(base, name)
-            known = {f.name for f in fields(JointParams)}
-            unknown = sorted(set(joint_table) - known)
-            if unknown:
-                raise ConfigError(f"arm.{name}: unknown key(s) {', '.join(unknown)}")
-            joint = replace(default, **joint_table)
+            joint = _build(JointParams, joint_table, f"arm.{name}", default)
             arm = replace(arm, joint1=joint) if name == "joint1" else replace(arm, joint2=joint)
     _validate_arm(arm)
     return arm

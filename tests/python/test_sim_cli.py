@@ -10,6 +10,7 @@ from pathlib import Path
 
 import pytest
 
+from uavarm.cliutil import run_guarded
 from uavarm.sim import flight_cli
 from uavarm.sim.recorder import COLUMNS
 
@@ -19,7 +20,8 @@ CONFIG = Path(__file__).resolve().parents[2] / "configs" / "thesis_x_swing.toml"
 def _run(argv: list[str]) -> int:
     parser = argparse.ArgumentParser()
     flight_cli.add_arguments(parser)
-    return flight_cli.run(parser.parse_args(argv))
+    args = parser.parse_args(argv)
+    return run_guarded("sim", lambda: flight_cli.run(args), args, parser)
 
 
 def test_json_summary_is_deterministic(capsys: pytest.CaptureFixture[str]) -> None:
@@ -56,7 +58,7 @@ def test_bad_requests_fail_cleanly(tmp_path: Path, capsys: pytest.CaptureFixture
     assert _run([*base, "--config", str(CONFIG), "--compensation", "thesis"]) == 2
     assert _run(["--physics-only", "--config", str(CONFIG), "--duration", "-3"]) == 2
     err = capsys.readouterr().err
-    assert "not found" in err and "whole stack" in err
+    assert "--config" in err and "no such file" in err and "whole stack" in err
 
 
 @pytest.mark.skipif(

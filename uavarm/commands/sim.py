@@ -10,6 +10,8 @@ import argparse
 import importlib
 import sys
 
+from uavarm.cliutil import EXIT_UNAVAILABLE, add_verbosity, run_guarded
+
 # Part name -> module providing add_arguments(parser) and run(args) -> int.
 _PARTS = {
     "servos": "uavarm.sim.servos.serve",
@@ -32,8 +34,11 @@ def run_argv(argv: list[str]) -> int:
     except ModuleNotFoundError as exc:
         if exc.name is not None and (wanted == exc.name or wanted.startswith(exc.name + ".")):
             print(f"uavarm sim {part}: not implemented yet", file=sys.stderr)
-            return 3
+            return EXIT_UNAVAILABLE
         raise
     parser = argparse.ArgumentParser(prog=f"uavarm sim {part}")
     module.add_arguments(parser)
-    return int(module.run(parser.parse_args(rest)))
+    add_verbosity(parser)
+    args = parser.parse_args(rest)
+    command = "sim" if part == "flight" else f"sim {part}"
+    return run_guarded(command, lambda: int(module.run(args)), args, parser)

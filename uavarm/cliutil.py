@@ -1,0 +1,456 @@
+"""What every ``uavarm`` subcommand shares: exit codes, bad input, -v/-q, --json, progress.
+
+See docs/cli.md for the conventions; this module implements them, with the TOML output of
+``--print-config``.
+
+Bad input ends in one line on stderr, ``uavarm <command>: <what is wrong>``, and exit code 2,
+never a traceback. A command raises :class:`UsageError` (or :class:`uavarm.config.ConfigError`)
+and :func:`run_guarded` turns it into that line; it does the same for an ``OSError`` about a
+path the user gave (a missing file, a directory where a file belongs, no permission). Output
+paths are checked with :func:`check_output_file` / :func:`check_output_dir` before a command
+starts its work, so a long run never fails at its end on an unwritable path, and nothing is
+created or overwritten by the check itself.
+"""
+
+from __future__ import annotations
+
+import argparse
+import errno
+import json
+import math
+import os
+import sys
+import tempfile
+import time
+from collections.abc import Callable, Iterator, Mapping, Sequence
+from contextlib import contextmanager
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from uavarm.config import ConfigError
+
+EXIT_OK = 0
+EXIT_FAILED = 1  # the operation ran and failed: a run failed, the link did not come up
+EXIT_USAGE = 2  # usage or input error: bad flag value, unreadable input, unwritable output
+EXIT_UNAVAILABLE = 3  # a part is not available here
+EXIT_REFUSED = 4  # the daemon only: refused to operate (schema mismatch with the firmware)
+
+# OSError kinds that, about a path the user gave, are input errors rather than bugs.
+_PATH_ERRORS = (PermissionError, IsADirectoryError, NotADirectoryError, FileNotFoundError,
+                FileExistsError)  # fmt: skip
+
+
+class UsageError(ValueError):
+    """Bad input to a command: the message names the flag or file and what is wrong."""
+
+
+# ----------------------------------------------------------------------------- exit codes
+
+
+def _reason(exc: OSError) -> str:
+    text = exc.strerror or str(exc)
+    return text[:1].lower() + text[1:]
+
+
+def _as_paths(value: object) -> list[Path]:
+    if isinstance(value, (str, Path)):
+        return [Path(value)] if str(value) else []
+    if isinstance(value, (list, tuple)):
+        return [Path(v) for v in value if isinstance(v, (str, Path)) and str(v)]
+    return []
+
+
+def _related(a: Path, b: Path) -> bool:
+    """Tell whether ``a`` is ``b``, inside it, or one of its parent directories."""
+    return a == b or b in a.parents or a in b.parents
+
+
+def flag_names(parser: argparse.ArgumentParser | None) -> dict[str, str]:
+    """Map each destination of ``parser`` (and its sub-parsers) to its longest option string."""
+    names: dict[str, str] = {}
+    if parser is None:
+        return names
+    for action in parser._actions:
+        if isinstance(action, argparse._SubParsersAction):
+            for sub in action.choices.values():
+                names.update(flag_names(sub))
+        elif action.option_strings:
+            names[action.dest] = max(action.option_strings, key=len)
+    return names
+
+
+def path_error_message(
+    exc: OSError, args: argparse.Namespace | None, flags: Mapping[str, str]
+) -> str | None:
+    """Describe an OSError about a path the user gave, or return None when it is not one.
+
+    The path is the user's when the error's file name is one of the path-like values in
+    ``args``, lies inside one, or is a parent directory of one (a directory that could not be
+    created for it). Errors about any other path are bugs or missing parts and stay visible.
+    """
+    if args is None or not (isinstance(exc, _PATH_ERRORS) or exc.errno == errno.EROFS):
+        return None
+    named = [Path(os.path.abspath(os.fsdecode(f))) for f in (exc.filename, exc.filename2)
+             if isinstance(f, (str, bytes, os.PathLike)) and f]  # fmt: skip
+    for dest, value in vars(args).items():
+        for given in _as_paths(value):
+            absolute = Path(os.path.abspath(given))
+            for f in named:
+                if _related(f, absolute):
+                    flag = flags.get(dest)
+                    where = f"{flag} {given}" if flag else str(given)
+                    detail = "" if f == absolute else f" ({f})"
+                    return f"{where}: {_reason(exc)}{detail}"
+    return None
+
+
+def run_guarded(
+    command: str,
+    run: Callable[[], int],
+    args: argparse.Namespace | None = None,
+    parser: argparse.ArgumentParser | None = None,
+) -> int:
+    """Run a command; bad input becomes one line on stderr and exit code 2.
+
+    Handled: :class:`UsageError`, :class:`uavarm.config.ConfigError`, and an ``OSError``
+    about a path in ``args`` (see :func:`path_error_message`). Every other exception
+    propagates with its traceback: it is a bug, not the user's mistake.
+
+    Parameters
+    ----------
+    command
+        The words after ``uavarm`` that name the command (``"sim servos"``).
+    run
+        The command's work; returns its exit code.
+    args, parser
+        The parsed arguments and their parser, to tell the user's paths and name their flags.
+    """
+    try:
+        return int(run())
+    except (UsageError, ConfigError) as exc:
+        print(f"uavarm {command}: {exc}", file=sys.stderr)
+        return EXIT_USAGE
+    except OSError as exc:
+        message = path_error_message(exc, args, flag_names(parser))
+        if message is None:
+            raise
+        print(f"uavarm {command}: {message}", file=sys.stderr)
+        return EXIT_USAGE
+
+
+# ----------------------------------------------------------------------------- input checks
+
+
+def _label(flag: str | None, path: Path) -> str:
+    return f"{flag} {path}" if flag else str(path)
+
+
+def check_input_file(path: str | Path, flag: str | None = None) -> Path:
+    """Return ``path`` when it is an existing, readable regular file; else raise UsageError."""
+    p = Path(path)
+    where = _label(flag, p)
+    if not p.exists():
+        raise UsageError(f"{where}: no such file")
+    if p.is_dir():
+        raise UsageError(f"{where}: is a directory, not a file")
+    if not p.is_file():
+        raise UsageError(f"{where}: not a regular file")
+    if not os.access(p, os.R_OK):
+        raise UsageError(f"{where}: not readable (permission denied)")
+    return p
+
+
+def check_input_dir(path: str | Path, flag: str | None = None) -> Path:
+    """Return ``path`` when it is an existing, readable directory; else raise UsageError."""
+    p = Path(path)
+    where = _label(flag, p)
+    if not p.exists():
+        raise UsageError(f"{where}: no such directory")
+    if not p.is_dir():
+        raise UsageError(f"{where}: not a directory")
+    if not os.access(p, os.R_OK | os.X_OK):
+        raise UsageError(f"{where}: not readable (permission denied)")
+    return p
+
+
+# ----------------------------------------------------------------------------- output checks
+
+
+def _nearest_existing(p: Path) -> Path:
+    for candidate in (p, *p.parents):
+        if candidate.exists() or candidate.is_symlink():
+            return candidate
+    return Path(p.anchor or ".")
+
+
+def _probe_writable(directory: Path, where: str) -> None:
+    """Raise UsageError unless a file can be created in ``directory``.
+
+    The probe is an unnamed temporary file (``O_TMPFILE`` where the file system has it, else
+    a named one removed at once): nothing is left behind. Asking the file system is the only
+    reliable test: permission bits do not bind root, and /proc or a read-only mount refuse
+    what ``os.access`` allows.
+    """
+    try:
+        with tempfile.TemporaryFile(dir=directory):
+            pass
+    except OSError as exc:
+        why = _reason(exc)
+        raise UsageError(f"{where}: {directory} does not accept new files ({why})") from None
+
+
+def check_output_file(
+    path: str | Path,
+    flag: str | None = None,
+    *,
+    suffixes: Sequence[str] = (),
+    create_parents: bool = False,
+) -> Path:
+    """Check that the file ``path`` can be written, before any work; create nothing.
+
+    Parameters
+    ----------
+    path
+        The file the command will write (an existing regular file is replaced).
+    flag
+        The option that named it, for the message.
+    suffixes
+        Allowed file name endings (``".png"``); empty: any.
+    create_parents
+        The command creates missing parent directories; otherwise the parent must exist.
+
+    Raises
+    ------
+    UsageError
+        When the path is a directory or not a regular file, has the wrong ending, or its
+        directory is missing (unless ``create_parents``) or refuses new files.
+    """
+    p = Path(path)
+    where = _label(flag, p)
+    if p.is_dir():
+        raise UsageError(f"{where}: is a directory (a file name is needed)")
+    if p.exists() and not p.is_file():
+        raise UsageError(f"{where}: exists and is not a regular file")
+    if suffixes and p.suffix.lower() not in suffixes:
+        raise UsageError(f"{where}: the file name must end in {', '.join(suffixes)}")
+    if p.exists() and not os.access(p, os.W_OK):
+        raise UsageError(f"{where}: not writable (permission denied)")
+    parent = p.absolute().parent
+    base = _nearest_existing(parent)
+    if base != parent and not create_parents:
+        raise UsageError(f"{where}: directory {p.parent} does not exist")
+    if not base.is_dir():
+        raise UsageError(f"{where}: {base} is not a directory")
+    _probe_writable(base, where)
+    return p
+
+
+def check_output_dir(path: str | Path, flag: str | None = None, *, fresh: bool = False) -> Path:
+    """Check that the directory ``path`` can be created (with its parents) or written in.
+
+    Parameters
+    ----------
+    path
+        The directory the command will create or write into.
+    flag
+        The option that named it, for the message.
+    fresh
+        The command needs a new directory (a flight log is never written over): an existing
+        path is refused.
+
+    Raises
+    ------
+    UsageError
+        When the path is a file, exists although ``fresh``, or cannot be created or written.
+    """
+    p = Path(path)
+    where = _label(flag, p)
+    if p.exists():
+        if not p.is_dir():
+            raise UsageError(f"{where}: exists and is not a directory")
+        if fresh:
+            raise UsageError(f"{where}: already exists (give a new directory)")
+        _probe_writable(p, where)
+        return p
+    base = _nearest_existing(p.absolute())
+    if not base.is_dir():
+        raise UsageError(f"{where}: {base} is not a directory")
+    _probe_writable(base, where)
+    return p
+
+
+def check_positive(value: float, flag: str) -> float:
+    """Return ``value`` when it is a finite number above zero; else raise UsageError."""
+    if not (math.isfinite(value) and value > 0.0):
+        raise UsageError(f"{flag} must be a positive number, got {value:g}")
+    return value
+
+
+# ----------------------------------------------------------------------------- -v/-q, --json
+
+
+def add_verbosity(parser: argparse.ArgumentParser, *, suppress: bool = False) -> None:
+    """Add the shared ``-v/--verbose`` and ``-q/--quiet`` (mutually exclusive).
+
+    ``suppress`` leaves the value set by an outer parser when this one does not see the
+    option (for the actions of ``uavarm arm`` and ``uavarm log``, which take it on both sides).
+    """
+    default: Any = argparse.SUPPRESS if suppress else False
+    group = parser.add_mutually_exclusive_group()
+    group.add_argument(
+        "-v", "--verbose", action="store_true", default=default,
+        help="more detail (one line per step or run)",
+    )  # fmt: skip
+    group.add_argument(
+        "-q", "--quiet", action="store_true", default=default,
+        help="no progress and no informational messages (errors and results only)",
+    )  # fmt: skip
+
+
+def common_parser() -> argparse.ArgumentParser:
+    """Return a parent parser holding the options every subcommand takes."""
+    parent = argparse.ArgumentParser(add_help=False)
+    add_verbosity(parent)
+    return parent
+
+
+@dataclass(frozen=True)
+class Verbosity:
+    """How much a command prints besides its result."""
+
+    quiet: bool = False
+    verbose: bool = False
+
+
+def verbosity(args: argparse.Namespace) -> Verbosity:
+    """Return the verbosity asked for in ``args`` (absent options: normal)."""
+    return Verbosity(bool(getattr(args, "quiet", False)), bool(getattr(args, "verbose", False)))
+
+
+def add_json(parser: argparse.ArgumentParser, what: str = "the result") -> None:
+    """Add ``--json``: print one JSON object on stdout instead of tables."""
+    parser.add_argument("--json", action="store_true", help=f"print {what} as one JSON object")
+
+
+def print_json(content: Mapping[str, Any]) -> None:
+    """Print one JSON object on one line of stdout (NaN and infinities are refused)."""
+    print(json.dumps(content, allow_nan=False, default=str))
+
+
+# ----------------------------------------------------------------------------- progress
+
+
+def _columns() -> tuple[Any, ...]:
+    from rich.progress import (
+        BarColumn,
+        ProgressColumn,
+        SpinnerColumn,
+        Task,
+        TextColumn,
+        TimeElapsedColumn,
+    )
+    from rich.text import Text
+
+    class CountColumn(ProgressColumn):
+        """``done/total`` for a step with a known amount of work, nothing otherwise."""
+
+        def render(self, task: Task) -> Text:
+            if task.total is None or not task.fields.get("counted"):
+                return Text("")
+            return Text(f"{task.completed:.0f}/{task.total:.0f}")
+
+    return (
+        SpinnerColumn(finished_text="[green]done[/green]"),
+        TextColumn("[bold]{task.description}"),
+        BarColumn(),
+        CountColumn(),
+        TimeElapsedColumn(),
+    )
+
+
+class Step:
+    """One step under way; :meth:`update` moves its bar (no effect when progress is silent)."""
+
+    def __init__(self, progress: Any, task: Any) -> None:
+        self._progress = progress
+        self._task = task
+
+    def update(self, completed: float, total: float | None = None) -> None:
+        """Set how much of the step is done (and, when known, of how much)."""
+        if total is not None:
+            self._progress.update(self._task, total=total, counted=True)
+        self._progress.update(self._task, completed=completed)
+
+
+class Steps:
+    """Progress of a command's long steps on stderr, drawn with rich.
+
+    Live bars only on a terminal and without ``-q``; otherwise silent, except that with
+    ``-v`` each finished step prints one line (``uavarm identify: reading the logs: 1.2 s``).
+    Use it as a context manager; informational lines go through :meth:`print` so that they
+    appear above live bars and obey ``-q``/``-v``.
+    """
+
+    def __init__(self, command: str, level: Verbosity, console: Any | None = None) -> None:
+        from rich.console import Console
+        from rich.progress import Progress
+
+        self.command = command
+        self.level = level
+        self.console: Console = console if console is not None else Console(stderr=True)
+        self.live = not level.quiet and self.console.is_terminal
+        self.progress = Progress(
+            *_columns(), console=self.console, disable=not self.live, transient=False
+        )
+
+    def __enter__(self) -> Steps:
+        self.progress.start()
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.progress.stop()
+
+    def print(self, text: str, *, detail: bool = False) -> None:
+        """Print an informational line on stderr (none with -q; ``detail`` ones only with -v)."""
+        if self.level.quiet or (detail and not self.level.verbose):
+            return
+        from rich.markup import escape
+
+        self.console.print(escape(text), highlight=False, soft_wrap=True)
+
+    @contextmanager
+    def step(self, description: str, total: float | None = None) -> Iterator[Step]:
+        """Show ``description`` while the block runs (``total``: units of work, if known)."""
+        task = self.progress.add_task(description, total=total, counted=total is not None)
+        t0 = time.monotonic()
+        yield Step(self.progress, task)
+        state = next(t for t in self.progress.tasks if t.id == task)
+        end = state.total if state.total is not None else 1.0
+        self.progress.update(task, total=end, completed=end)
+        if self.level.verbose and not self.live:
+            took_s = time.monotonic() - t0
+            print(f"uavarm {self.command}: {description}: done in {took_s:.1f} s", file=sys.stderr)
+
+
+# ----------------------------------------------------------------------------- TOML
+
+
+def _drop_none(table: Mapping[str, Any]) -> dict[str, Any]:
+    out: dict[str, Any] = {}
+    for key, value in table.items():
+        if value is None:
+            continue
+        out[key] = _drop_none(value) if isinstance(value, Mapping) else value
+    return out
+
+
+def toml_text(table: Mapping[str, Any]) -> str:
+    """Render a table as TOML (``--print-config``); keys holding None are left out.
+
+    TOML has no null: an unset optional setting is written by not writing it, which is
+    also how a config file says "not set".
+    """
+    import tomli_w
+
+    return tomli_w.dumps(_drop_none(table))
