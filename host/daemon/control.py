@@ -437,6 +437,8 @@ def _refuse_live_or_remove_stale(path: Path) -> None:
 class _Client:
     sock: socket.socket
     peer: tuple[int, int] | None
+    active_us: int  # last request or reply
+    busy: bool = False  # over max_clients: its request is answered "busy"
     pending: _Pending | None = None
 
 
@@ -458,9 +460,12 @@ class ControlServer:
         Where to listen. Its directory is created (mode 0700) when missing and must not be
         writable by others; a stale socket there is replaced, a live one refused.
     max_clients
-        Connections served at once; more are answered ``busy`` and closed.
+        Connections served at once; as many again get their request answered ``busy``,
+        further ones wait in the listen queue.
     max_accepts_per_poll, max_requests_per_poll
         Bounds on one poll's work.
+    idle_timeout_us
+        A connection with no request in flight is closed after this long without one.
     safety_timeout_us
         A command unanswered by the link this long after sending is reported ``timed_out``
         by the daemon itself (the link normally ends it much sooner).
@@ -479,8 +484,10 @@ class ControlServer:
         max_accepts_per_poll: int = 4,
         max_requests_per_poll: int = 8,
         safety_timeout_us: int = 2_000_000,
+        idle_timeout_us: int = 10_000_000,
     ) -> None:
         self.path = Path(path)
+        self._idle_timeout_us = idle_timeout_us
         self._max_clients = max_clients
         self._max_accepts = max_accepts_per_poll
         self._max_requests = max_requests_per_poll
@@ -526,7 +533,7 @@ class ControlServer:
             return
         self._collect_results(loop, now_us)
         self._expire(loop, now_us)
-        self._accept()
+        self._accept(now_us)
         self._read(loop, now_us)
 
     def _collect_results(self, loop: DaemonLoop, now_us: int) -> None:
@@ -549,9 +556,13 @@ class ControlServer:
                     break
 
     def _expire(self, loop: DaemonLoop, now_us: int) -> None:
-        for client in list(self._clients.values()):
+        for fd, client in list(self._clients.items()):
             p = client.pending
-            if p is None or now_us < p.deadline_us:
+            if p is None:
+                if now_us - client.active_us > self._idle_timeout_us:
+                    self._drop(fd)
+                continue
+            if now_us < p.deadline_us:
                 continue
             client.pending = None
             self._log(loop, now_us, p, "no outcome from the link: reported timed_out")
@@ -565,9 +576,12 @@ class ControlServer:
                 ),
             )
 
-    def _accept(self) -> None:
+    def _accept(self, now_us: int) -> None:
         assert self._sock is not None
         for _ in range(self._max_accepts):
+            served = sum(1 for c in self._clients.values() if not c.busy)
+            if len(self._clients) >= 2 * self._max_clients:
+                return  # the rest wait in the listen queue
             try:
                 conn, _addr = self._sock.accept()
             except (BlockingIOError, InterruptedError):
@@ -575,13 +589,8 @@ class ControlServer:
             except OSError:
                 return  # e.g. EMFILE: try again next poll
             conn.setblocking(False)
-            if len(self._clients) >= self._max_clients:
-                self.rejected += 1
-                with contextlib.suppress(OSError):
-                    conn.send(encode_reply(error_reply(None, None, "busy", "too many clients")))
-                conn.close()
-                continue
-            self._clients[conn.fileno()] = _Client(conn, _peer(conn))
+            busy = served >= self._max_clients
+            self._clients[conn.fileno()] = _Client(conn, _peer(conn), now_us, busy)
 
     def _read(self, loop: DaemonLoop, now_us: int) -> None:
         budget = self._max_requests
@@ -601,6 +610,12 @@ class ControlServer:
                 self._drop(fd)  # the client hung up
                 continue
             budget -= 1
+            client.active_us = now_us
+            if client.busy:  # answered only once its request is read: no reset on close
+                self.rejected += 1
+                self._send(client, error_reply(None, None, "busy", "too many clients"))
+                self._drop(fd)
+                continue
             self.requests += 1
             self._handle(loop, now_us, client, data)
 
