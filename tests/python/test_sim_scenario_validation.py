@@ -250,6 +250,10 @@ def test_the_daemon_sections_may_share_the_file() -> None:
         ({"sim": {"start_trimmed": 1}}, "start_trimmed"),
         ({"sim": {"duration_s": "long"}}, "duration_s"),
         ({"sim": {"theta2_deg": [180.0]}}, "theta2_deg"),
+        ({"arm": {"m3_kg": "heavy"}}, "m3_kg"),  # [arm] is uavarm.config's
+        ({"arm": {"m3_kg": -0.5}}, "m3_kg"),
+        ({"arm": {"m3_kg": math.nan}}, "m3_kg"),
+        ({"arm": {"joint1": {"min_rad": "low"}}}, "min_rad"),
         ({"name": 5}, "name"),
         ({"maneuver": [{"kind": 5, "t": 1.0}]}, "kind"),
         ({"maneuver": [{"kind": ["joint"], "t": 1.0}]}, "kind"),
