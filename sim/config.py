@@ -207,8 +207,9 @@ def parse_maneuver(entry: Any, index: int) -> Maneuver:
     if kind == "payload":
         mass = _num(entry, "mass_kg", where)
         radius = _num(entry, "radius_m", where, 0.0)
-        if mass < 0.0 or radius < 0.0:
-            raise ConfigError(f"{where}: mass_kg and radius_m must be >= 0")
+        for key, value in (("mass_kg", mass), ("radius_m", radius)):
+            if value < 0.0:
+                raise ConfigError(f"{where}: '{key}' must be >= 0, got {value:g}")
         return PayloadEvent(t, mass, radius)
     if kind == "goal":
         yaw = _opt_num(entry, "yaw_deg", where)
