@@ -34,7 +34,8 @@ $(STAMPS)/venv: $(LOCK) pyproject.toml
 	@test -x $(PY) || python3 -m venv $(VENV)
 	@$(PIP) install -q --require-hashes --no-deps -r $(LOCK)
 	@$(PIP) install -q --no-deps --no-build-isolation -e .
-	@out=$$($(PIP) check) || { echo "$$out" >&2; exit 1; }
+	@out=$$($(PIP) check) || { echo "$$out" >&2; echo "(a dependency pyproject.toml names is not" \
+	    "in $(LOCK)? \`make lock UPGRADE=\` adds it and moves nothing else)" >&2; exit 1; }
 	@touch $@
 
 # The lock, made by uv (pinned with hashes in requirements/uv.txt, installed into its own venv)
