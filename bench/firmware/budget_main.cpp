@@ -242,10 +242,12 @@ int main() {
     for (size_t i = 0; i < sched.count(); ++i) {
         const auto& t = sched.timing(i);
         std::printf("{\"name\": \"%s\", \"runs\": %lu, \"total_instructions\": %llu, "
-                    "\"worst_instructions\": %lu}, ",
+                    "\"worst_instructions\": %lu, \"budget_us\": %lu, \"over_budget\": %lu}, ",
                     sched.name(i), static_cast<unsigned long>(t.runs),
                     static_cast<unsigned long long>(t.total_cycles),
-                    static_cast<unsigned long>(t.worst_cycles));
+                    static_cast<unsigned long>(t.worst_cycles),
+                    static_cast<unsigned long>(sched.row(i).budget_us),
+                    static_cast<unsigned long>(t.over_budget));
     }
     const auto& io = app.servo_io_timing();
     std::printf("{\"name\": \"servo_io\", \"runs\": %lu, \"total_instructions\": %llu, "

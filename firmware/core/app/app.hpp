@@ -1,6 +1,11 @@
 // The firmware application: commands from the host, the trajectory, the servo bus, the
 // wrench and its preview, telemetry, and the failsafes, on a fixed-rate schedule.
 //
+// One class in four files: app.cpp (the loop, the task table, modes and policy),
+// app_commands.cpp (frames in, commands, replies), app_telemetry.cpp (JOINT_STATE, WRENCH,
+// WRENCH_PREVIEW, STATUS), app_faults.cpp (fault evaluation and latching; the fault bit
+// groups are in fault_masks.hpp).
+//
 // Modes: BOOT (servos being pinged) -> IDLE (torque off) -> HOLD (torque on, still) <->
 // MOVING; FAULT while a severe fault is latched (the fault policy was applied: decelerate
 // and hold, or torque off) until CLEAR_FAULTS. Motion commands need an open session (a
@@ -10,6 +15,7 @@
 
 #include <cstdint>
 
+#include "core/app/fault_masks.hpp"
 #include "core/app/joint_estimator.hpp"
 #include "core/app/params.hpp"
 #include "core/app/scheduler.hpp"
@@ -25,19 +31,23 @@
 
 namespace uavarm::app {
 
-// Faults that stop motion and apply the fault policy when they latch.
-constexpr uint32_t kSevereFaults =
-    proto::FaultBit::kHeartbeatTimeout | proto::FaultBit::kServo1NoReply |
-    proto::FaultBit::kServo2NoReply | proto::FaultBit::kServo1HwError |
-    proto::FaultBit::kServo2HwError | proto::FaultBit::kJoint1Limit |
-    proto::FaultBit::kJoint2Limit | proto::FaultBit::kTrackingError |
-    proto::FaultBit::kStopButton;
-
 // Firmware version reported in HELLO_REPLY.
 constexpr uint8_t kFwVersion[3] = {0, 1, 0};
 
+constexpr uint32_t kTickUs = 1000;  // the 1 kHz tick: STATUS.loop_period_us
+// Every move is planned by the planner task (the last of each loop pass, one evaluation when
+// the pass has room: 1 for a move from rest, 3-8 from a moving state, up to ~13 when it must
+// brake first) and takes over this long after the command from the state the plan has then.
+constexpr uint32_t kReplanLeadUs = 10000;
+
 class App {
 public:
+    static constexpr size_t kTaskRows = 8;
+    using Row = TaskRow<App>;
+    using Schedule = Scheduler<App, kTaskRows>;
+    // The task table (app.cpp), run in this order in every loop pass.
+    static const Row kTaskTable[kTaskRows];  // defined constexpr
+
     explicit App(hal::Board& board);
 
     // Loads the parameters, configures every module and starts the servo boot sequence.
@@ -55,25 +65,48 @@ public:
     const dxl::ServoManager& servos() const { return servos_; }
     const Session& session() const { return session_; }
     const ParamTable& params() const { return params_; }
-    const Scheduler& scheduler() const { return sched_; }
+    const Schedule& scheduler() const { return sched_; }
     // Cycle profile of the servo bus work done outside the scheduler (for the budget).
     const TaskTiming& servo_io_timing() const { return servo_io_; }
 
 private:
-    // Scheduled tasks (static trampolines for the scheduler's function pointers).
-    static void task_link(void* self, uint64_t now_us);
-    static void task_trajectory(void* self, uint64_t now_us);
-    static void task_joint_state(void* self, uint64_t now_us);
-    static void task_wrench(void* self, uint64_t now_us);
-    static void task_preview(void* self, uint64_t now_us);
-    static void task_status(void* self, uint64_t now_us);
-    static void task_housekeeping(void* self, uint64_t now_us);
-    static void task_planner(void* self, uint64_t now_us);
-    // Advances a pending plan (logs a plan that could not meet the limits exactly).
-    void plan_step(uint64_t now_us, int max_evals);
+    // ---- the loop (app.cpp)
+    uint32_t period_of(const Row& row) const;  // from the row and the parameters
+    void set_rates();
+    void apply_params(uint64_t now_us);
     // The current loop pass can still spend cost_us within its budget.
     bool room_in_step(uint32_t cost_us) const;
+    void note_task_time(proto::Task task, uint32_t us);
+    void update_measured(uint64_t now_us);
+    arm::JointState measured_state() const;
+    void log(proto::LogLevel level, const char* text, uint64_t now_us);
 
+    // ---- tasks: the rows of kTaskTable
+    void task_link(uint64_t now_us);          // app_commands.cpp
+    void task_trajectory(uint64_t now_us);    // app.cpp
+    void task_joint_state(uint64_t now_us);   // app_telemetry.cpp
+    void task_wrench(uint64_t now_us);        // app_telemetry.cpp
+    void task_preview(uint64_t now_us);       // app_telemetry.cpp
+    void task_status(uint64_t now_us);        // app_telemetry.cpp
+    void task_housekeeping(uint64_t now_us);  // app.cpp
+    void task_planner(uint64_t now_us);       // app.cpp
+    // Advances a pending plan (logs a plan that could not meet the limits exactly).
+    void plan_step(uint64_t now_us, int max_evals);
+
+    // ---- modes and policy (app.cpp)
+    // Asks the servos for torque on/off and remembers the request (the bus applies it a
+    // cycle later; modes and refusals follow the request, not the stale bus state).
+    bool set_torque(bool on);
+    proto::NackCode motion_allowed() const;
+    void apply_fault_policy(uint64_t now_us);
+    // FAULT ends once no severe fault is latched: back to HOLD or IDLE as torque was asked.
+    void leave_fault_mode_if_clear();
+
+    // ---- faults (app_faults.cpp)
+    void update_faults(uint64_t now_us);
+    void raise_fault(uint32_t bits, uint64_t now_us);
+
+    // ---- commands (app_commands.cpp)
     void on_frame(const proto::FrameView& f, uint64_t now_us);
     void on_reject(const proto::RejectInfo& r);
     // Executes a command (never called for a duplicate); returns kAccepted or the NACK code,
@@ -89,26 +122,15 @@ private:
     proto::NackCode cmd_get_param(const proto::GetParam& m, uint16_t seq, uint16_t& detail);
     proto::NackCode cmd_params_store(const proto::ParamsStore& m, uint64_t now_us);
     proto::NackCode cmd_clear_faults(const proto::ClearFaults& m, uint64_t now_us);
+    proto::NackCode cmd_enter_bootloader(const proto::EnterBootloader& m);
     void handle_hello(const proto::FrameView& f, uint64_t now_us);
     void handle_heartbeat(const proto::FrameView& f, uint64_t now_us);
-    proto::NackCode motion_allowed() const;
-    // Asks the servos for torque on/off and remembers the request (the bus applies it a
-    // cycle later; modes and refusals follow the request, not the stale bus state).
-    bool set_torque(bool on);
-
-    void apply_params(uint64_t now_us);
-    void set_rates();
-    void update_measured(uint64_t now_us);
-    void update_faults(uint64_t now_us);
-    void raise_fault(uint32_t bits, uint64_t now_us);
-    void apply_fault_policy(uint64_t now_us);
     void send_param_value(uint16_t seq, size_t index);
-    void log(proto::LogLevel level, const char* text, uint64_t now_us);
-    arm::JointState measured_state() const;
+
+    // ---- telemetry (app_telemetry.cpp)
     void fill_wrench(const arm::JointState& s, float* force, float* torque, float* arm_com,
                      float* combined_com, float* arm_inertia, float* combined_inertia);
-    void note_task_time(proto::Task task, uint32_t us);
-    uint16_t task_id(proto::Task task) const { return static_cast<uint16_t>(task); }
+    void send_preview(uint64_t now_us);  // both frames of a whole window, when due
 
     hal::Board& board_;
     hal::Clock& clock_;
@@ -131,7 +153,7 @@ private:
     arm::JointState last_plan_{};  // setpoint of the last trajectory tick
     uint64_t last_plan_t_us_ = 0;
     dxl::ServoManager servos_;
-    Scheduler sched_;
+    Schedule sched_;
     JointEstimator est_[2];
     StandingOffset standing_;  // servo sag under load, for the preview
 
@@ -151,7 +173,6 @@ private:
     // Loop timing since the last STATUS.
     uint64_t last_step_us_ = 0;
     uint64_t step_start_us_ = 0;  // start of the current loop pass
-    bool phases_pending_ = false;  // the first pass has not run yet (see begin())
     uint32_t loop_count_ = 0;
     uint32_t loop_overruns_ = 0;
     uint32_t overruns_seen_ = 0;
@@ -159,7 +180,6 @@ private:
     uint16_t loop_busy_max_us_ = 0;
     uint16_t task_worst_us_[proto::kTaskCount] = {};
 
-    int task_index_[8] = {};
     TaskTiming servo_io_;
 };
 

@@ -1,0 +1,353 @@
+// Frames in, commands executed, replies out: the link task and everything a host frame can
+// ask for. Whether motion is allowed, and what a fault does, is policy (app.cpp).
+#include <cmath>
+
+#include "core/app/app.hpp"
+
+namespace uavarm::app {
+
+using proto::FaultBit;
+using proto::Mode;
+using proto::MsgId;
+using proto::NackCode;
+using proto::ParamId;
+
+namespace {
+
+constexpr size_t kRxBytesPerTick = 1024;  // bounds the time one tick spends decoding
+// Minimum-jerk peak speed is 1.875 x the mean speed (see core/arm/quintic.hpp).
+constexpr float kQuinticPeakToMean = 1.875f;
+
+arm::IkBranch map_branch(proto::IkBranch b) {
+    switch (b) {
+        case proto::IkBranch::kPrimary: return arm::IkBranch::kPrimary;
+        case proto::IkBranch::kSecondary: return arm::IkBranch::kMirrored;
+        case proto::IkBranch::kNearest: break;
+    }
+    return arm::IkBranch::kNearest;
+}
+
+}  // namespace
+
+void App::task_link(uint64_t now_us) {
+    session_.receive(
+        kRxBytesPerTick, now_us, [this](const proto::FrameView& f, uint64_t t) { on_frame(f, t); },
+        [this](const proto::RejectInfo& r) { on_reject(r); });
+    apply_params(now_us);
+    if (board_.stop_button_pressed()) raise_fault(FaultBit::kStopButton, now_us);
+}
+
+void App::on_reject(const proto::RejectInfo& r) {
+    // A frame whose CRC passed but whose id or length is wrong was meant for us: say so.
+    if (!r.header_valid || !session_.open()) return;
+    if (r.reason == proto::RejectReason::kUnknownId)
+        session_.nack(r.seq, r.msg_id, NackCode::kUnknownMessage, 0);
+    else if (r.reason == proto::RejectReason::kBadLength)
+        session_.nack(r.seq, r.msg_id, NackCode::kBadLength, 0);
+}
+
+void App::on_frame(const proto::FrameView& f, uint64_t now_us) {
+    const uint64_t t0 = clock_.now_us();
+    if (f.msg_id == static_cast<uint8_t>(MsgId::kHello)) {
+        handle_hello(f, now_us);
+    } else if (f.msg_id == static_cast<uint8_t>(MsgId::kHeartbeat)) {
+        handle_heartbeat(f, now_us);
+    } else if (!session_.open()) {
+        session_.nack(f.seq, f.msg_id, NackCode::kNoSession, 0);
+    } else if (const proto::CommandOutcome* seen = session_.dedupe().find(f.seq, f.msg_id, f.crc)) {
+        // A retransmission: same answer, no second execution.
+        session_.count_duplicate();
+        if (seen->nack_code == 0) session_.ack(f.seq, f.msg_id);
+        else session_.nack(f.seq, f.msg_id, static_cast<NackCode>(seen->nack_code), seen->detail);
+    } else {
+        uint16_t detail = 0;
+        const NackCode code = execute(f, now_us, detail);
+        session_.dedupe().record(f.seq, f.msg_id, f.crc,
+                                 proto::CommandOutcome{static_cast<uint8_t>(code), detail});
+        if (code == kAccepted) session_.ack(f.seq, f.msg_id);
+        else session_.nack(f.seq, f.msg_id, code, detail);
+        if (f.msg_id == static_cast<uint8_t>(MsgId::kEnterBootloader) && code == kAccepted) {
+            board_.enter_bootloader();
+        }
+    }
+    note_task_time(proto::Task::kDispatch, static_cast<uint32_t>(clock_.now_us() - t0));
+}
+
+void App::handle_hello(const proto::FrameView& f, uint64_t now_us) {
+    proto::Hello h;
+    if (!proto::decode_body(f.body, f.body_len, h)) return;  // the decoder checked the length
+    const bool match = h.host_schema_hash == proto::kSchemaHash;
+    proto::HelloReply r;
+    r.hello_seq = f.seq;
+    r.result = match ? proto::HelloResult::kOk : proto::HelloResult::kSchemaMismatch;
+    r.schema_hash = proto::kSchemaHash;
+    r.protocol_version = proto::kProtocolVersion;
+    for (int i = 0; i < 3; ++i) r.fw_version[i] = kFwVersion[i];
+#ifdef UAVARM_BUILD_ID
+    r.build_id = UAVARM_BUILD_ID;
+#endif
+#if defined(UAVARM_TARGET_STM32)
+    r.target = proto::Target::kBoard;
+#else
+    r.target = proto::Target::kNative;
+#endif
+    r.max_frame_bytes = static_cast<uint16_t>(proto::kMaxFrameBytes);
+    const hal::BootInfo info = board_.boot_info();
+    r.reset_cause = info.reset_cause;
+    r.crash_pc = info.fault_pc;
+    r.crash_lr = info.fault_lr;
+    r.fw_time_us = static_cast<uint32_t>(clock_.now_us());
+    session_.set_open(match);
+    if (match) {
+        last_heartbeat_us_ = now_us;
+        // A new session ends a heartbeat-timeout fault; motion still needs a new command.
+        faults_latched_ &= ~FaultBit::kHeartbeatTimeout;
+        faults_active_ &= ~FaultBit::kHeartbeatTimeout;
+        leave_fault_mode_if_clear();
+    }
+    session_.send(r);
+    if (!match) log(proto::LogLevel::kError, "HELLO refused: schema hash differs", now_us);
+}
+
+void App::handle_heartbeat(const proto::FrameView& f, uint64_t now_us) {
+    proto::Heartbeat h;
+    if (!proto::decode_body(f.body, f.body_len, h)) return;
+    if (!session_.open()) {
+        session_.nack(f.seq, f.msg_id, NackCode::kNoSession, 0);
+        return;
+    }
+    last_heartbeat_us_ = now_us;
+    proto::TimeSync ts;
+    ts.heartbeat_seq = f.seq;
+    ts.host_time_us = h.host_time_us;
+    ts.fw_rx_us = static_cast<uint32_t>(now_us);
+    ts.fw_tx_us = static_cast<uint32_t>(clock_.now_us());
+    session_.send(ts);
+}
+
+NackCode App::execute(const proto::FrameView& f, uint64_t now_us, uint16_t& detail) {
+    switch (static_cast<MsgId>(f.msg_id)) {
+        case MsgId::kSetJointTarget: {
+            proto::SetJointTarget m;
+            if (!proto::decode_body(f.body, f.body_len, m)) return NackCode::kBadLength;
+            return cmd_joint_target(m, now_us, detail);
+        }
+        case MsgId::kSetCartesianTarget: {
+            proto::SetCartesianTarget m;
+            if (!proto::decode_body(f.body, f.body_len, m)) return NackCode::kBadLength;
+            return cmd_cartesian_target(m, now_us, detail);
+        }
+        case MsgId::kStop: {
+            proto::Stop m;
+            if (!proto::decode_body(f.body, f.body_len, m)) return NackCode::kBadLength;
+            return cmd_stop(m, now_us);
+        }
+        case MsgId::kTorque: {
+            proto::Torque m;
+            if (!proto::decode_body(f.body, f.body_len, m)) return NackCode::kBadLength;
+            return cmd_torque(m, now_us);
+        }
+        case MsgId::kSetParam: {
+            proto::SetParam m;
+            if (!proto::decode_body(f.body, f.body_len, m)) return NackCode::kBadLength;
+            return cmd_set_param(m, f.seq, detail);
+        }
+        case MsgId::kGetParam: {
+            proto::GetParam m;
+            if (!proto::decode_body(f.body, f.body_len, m)) return NackCode::kBadLength;
+            return cmd_get_param(m, f.seq, detail);
+        }
+        case MsgId::kParamsStore: {
+            proto::ParamsStore m;
+            if (!proto::decode_body(f.body, f.body_len, m)) return NackCode::kBadLength;
+            return cmd_params_store(m, now_us);
+        }
+        case MsgId::kClearFaults: {
+            proto::ClearFaults m;
+            if (!proto::decode_body(f.body, f.body_len, m)) return NackCode::kBadLength;
+            return cmd_clear_faults(m, now_us);
+        }
+        case MsgId::kEnterBootloader: {
+            proto::EnterBootloader m;
+            if (!proto::decode_body(f.body, f.body_len, m)) return NackCode::kBadLength;
+            return cmd_enter_bootloader(m);
+        }
+        default:
+            return NackCode::kUnknownMessage;
+    }
+}
+
+NackCode App::cmd_joint_target(const proto::SetJointTarget& m, uint64_t now_us,
+                               uint16_t& detail) {
+    const int bad = proto::first_nonfinite_field(m);
+    if (bad >= 0) {
+        detail = static_cast<uint16_t>(bad);
+        return NackCode::kNotFinite;
+    }
+    if (m.duration_s < 0.0f || m.max_speed_rad_s < 0.0f) return NackCode::kBadValue;
+    const NackCode allowed = motion_allowed();
+    if (allowed != kAccepted) return allowed;
+    const arm::JointAngles target{m.joint_angle_rad[0], m.joint_angle_rad[1]};
+    const arm::ArmParams& p = traj_.params();
+    if (target.theta1_rad < p.joint1.min_rad || target.theta1_rad > p.joint1.max_rad) {
+        detail = 0;
+        return NackCode::kOverLimit;
+    }
+    if (target.theta2_rad < p.joint2.min_rad || target.theta2_rad > p.joint2.max_rad) {
+        detail = 1;
+        return NackCode::kOverLimit;
+    }
+    float min_duration = m.duration_s;
+    if (m.max_speed_rad_s > 0.0f) {
+        const arm::JointState now = traj_.sample(now_us);
+        const float d1 = std::fabs(target.theta1_rad - now.theta_rad[0]);
+        const float d2 = std::fabs(target.theta2_rad - now.theta_rad[1]);
+        const float d = d1 > d2 ? d1 : d2;
+        const float t = kQuinticPeakToMean * d / m.max_speed_rad_s;
+        if (t > min_duration) min_duration = t;
+    }
+    const arm::PlanResult r = traj_.move_to_deferred(target, now_us, min_duration, kReplanLeadUs);
+    if (r.status == arm::PlanStatus::kOutsideLimits) return NackCode::kOverLimit;
+    if (r.status == arm::PlanStatus::kNotFinite) return NackCode::kNotFinite;
+    if (r.status != arm::PlanStatus::kOk) return NackCode::kBusy;
+    trajectory_id_++;
+    mode_ = Mode::kMoving;
+    return kAccepted;
+}
+
+NackCode App::cmd_cartesian_target(const proto::SetCartesianTarget& m, uint64_t now_us,
+                                   uint16_t& detail) {
+    const int bad = proto::first_nonfinite_field(m);
+    if (bad >= 0) {
+        detail = static_cast<uint16_t>(bad);
+        return NackCode::kNotFinite;
+    }
+    if (!proto::is_valid(m.ik_branch) || m.duration_s < 0.0f || m.max_speed_rad_s < 0.0f)
+        return NackCode::kBadValue;
+    const NackCode allowed = motion_allowed();
+    if (allowed != kAccepted) return allowed;
+    const arm::Vec3 point{m.point_m_m[0], m.point_m_m[1], m.point_m_m[2]};
+    const arm::PlanResult r =
+        traj_.move_to_point(point, map_branch(m.ik_branch), now_us, m.duration_s, false,
+                            kReplanLeadUs);
+    if (r.status == arm::PlanStatus::kUnreachable) return NackCode::kUnreachable;
+    if (r.status == arm::PlanStatus::kOutsideLimits) return NackCode::kUnreachable;
+    if (r.status == arm::PlanStatus::kNotFinite) return NackCode::kNotFinite;
+    if (r.status != arm::PlanStatus::kOk) return NackCode::kBusy;
+    trajectory_id_++;
+    mode_ = Mode::kMoving;
+    return kAccepted;
+}
+
+NackCode App::cmd_stop(const proto::Stop& m, uint64_t now_us) {
+    if (!proto::is_valid(m.kind)) return NackCode::kBadValue;
+    if (m.kind == proto::StopKind::kFreeze && est_[0].valid() && est_[1].valid()) {
+        traj_.reset(arm::JointAngles{est_[0].angle_rad(), est_[1].angle_rad()}, now_us);
+        standing_.reset();  // the plan now holds the arm where it hangs
+    } else {
+        traj_.stop_deferred(now_us, kReplanLeadUs);
+    }
+    trajectory_id_++;
+    if (mode_ == Mode::kMoving) mode_ = Mode::kHold;
+    return kAccepted;
+}
+
+NackCode App::cmd_torque(const proto::Torque& m, uint64_t now_us) {
+    if (m.enable > 1) return NackCode::kBadValue;
+    if (m.enable == 0) {
+        set_torque(false);
+        if (mode_ == Mode::kHold || mode_ == Mode::kMoving) mode_ = Mode::kIdle;
+        return kAccepted;
+    }
+    if ((faults_latched_ & kSevereFaults) != 0) return NackCode::kWrongMode;
+    if (!servos_.ready() || !est_[0].valid() || !est_[1].valid()) return NackCode::kServoFault;
+    traj_.reset(arm::JointAngles{est_[0].angle_rad(), est_[1].angle_rad()}, now_us);
+    standing_.reset();
+    if (!set_torque(true)) return NackCode::kServoFault;
+    trajectory_id_++;
+    mode_ = Mode::kHold;
+    return kAccepted;
+}
+
+NackCode App::cmd_set_param(const proto::SetParam& m, uint16_t seq, uint16_t& detail) {
+    detail = m.param_id;
+    const int index = proto::find_param_index(m.param_id);
+    if (index < 0) return NackCode::kUnknownParam;
+    if (mode_ == Mode::kMoving) return NackCode::kBusy;
+    const bool servo_param =
+        (m.param_id >= static_cast<uint16_t>(ParamId::kJ1ServoId) &&
+         m.param_id <= static_cast<uint16_t>(ParamId::kJ1Direction)) ||
+        (m.param_id >= static_cast<uint16_t>(ParamId::kJ2ServoId) &&
+         m.param_id <= static_cast<uint16_t>(ParamId::kJ2Direction));
+    if (servo_param && (torque_wanted_ || servos_.torque_on())) return NackCode::kWrongMode;
+    const NackCode code = params_.set(m.param_id, m.value);
+    if (code != kAccepted) return code;
+    send_param_value(seq, static_cast<size_t>(index));
+    return kAccepted;
+}
+
+void App::send_param_value(uint16_t seq, size_t index) {
+    proto::ParamValue v;
+    v.request_seq = seq;
+    v.param_id = proto::kParams[index].id;
+    v.value = params_.value_at(index);
+    v.index = static_cast<uint16_t>(index);
+    v.param_count = static_cast<uint16_t>(proto::kParamCount);
+    session_.send(v);
+}
+
+NackCode App::cmd_get_param(const proto::GetParam& m, uint16_t seq, uint16_t& detail) {
+    detail = m.param_id;
+    if (m.param_id == proto::kParamIdAll) {
+        const size_t frame = proto::wire_bytes_max(proto::ParamValue::kBodyBytes) + 1;  // + 0x00
+        // Whole answer or none: the ACK/NACK must follow every PARAM_VALUE.
+        if (board_.host_link().write_space() < (proto::kParamCount + 1) * frame)
+            return NackCode::kBusy;
+        for (size_t i = 0; i < proto::kParamCount; ++i) send_param_value(seq, i);
+        return kAccepted;
+    }
+    const int index = proto::find_param_index(m.param_id);
+    if (index < 0) return NackCode::kUnknownParam;
+    send_param_value(seq, static_cast<size_t>(index));
+    return kAccepted;
+}
+
+NackCode App::cmd_params_store(const proto::ParamsStore& m, uint64_t now_us) {
+    if (!proto::is_valid(m.action)) return NackCode::kBadValue;
+    if (mode_ == Mode::kMoving) return NackCode::kBusy;
+    if (m.action == proto::ParamStoreAction::kSave) {
+        if (params_.save(board_.param_store()) != hal::StoreStatus::kOk) {
+            raise_fault(FaultBit::kParamStoreFailed, now_us);
+            return NackCode::kStoreFailed;
+        }
+        return kAccepted;
+    }
+    // Geometry may change under the arm.
+    if (torque_wanted_ || servos_.torque_on()) return NackCode::kWrongMode;
+    if (m.action == proto::ParamStoreAction::kLoad) {
+        const hal::StoreStatus st = params_.load(board_.param_store());
+        if (st == hal::StoreStatus::kCorrupt) {
+            raise_fault(FaultBit::kParamsDefaulted, now_us);
+            return NackCode::kStoreFailed;
+        }
+        return kAccepted;
+    }
+    params_.set_defaults();
+    return kAccepted;
+}
+
+NackCode App::cmd_clear_faults(const proto::ClearFaults& m, uint64_t now_us) {
+    if ((m.mask & faults_latched_ & kServoFaults) != 0) servos_.clear_faults(now_us);
+    faults_latched_ &= ~m.mask;
+    faults_active_ &= ~(m.mask & kEventFaults);  // the others follow their checks
+    leave_fault_mode_if_clear();
+    return kAccepted;
+}
+
+NackCode App::cmd_enter_bootloader(const proto::EnterBootloader& m) {
+    if (m.magic != proto::kBootloaderMagic) return NackCode::kBadValue;
+    set_torque(false);  // on_frame hands over to the board after the ACK
+    return kAccepted;
+}
+
+}  // namespace uavarm::app
