@@ -241,96 +241,116 @@ bool UsbDevice::handle_get_descriptor(const Setup& s) {
     }
 }
 
+bool UsbDevice::reply(const uint8_t* data, uint16_t len) {
+    for (uint16_t i = 0; i < len && i < kCtrlBuf; ++i) ctrl_buf_[i] = data[i];
+    start_in(ctrl_buf_, len);
+    return true;
+}
+
 bool UsbDevice::handle_standard(const Setup& s) {
-    const bool in = s.device_to_host();
     switch (s.recipient()) {
-        case kRecipientDevice:
-            switch (s.b_request) {
-                case kGetDescriptor:
-                    return in && handle_get_descriptor(s);
-                case kSetAddress:
-                    if (in || s.w_value > 127 || s.w_index != 0 || s.w_length != 0 ||
-                        state_ == kConfigured)
-                        return false;
-                    pending_address_ = static_cast<uint8_t>(s.w_value);
-                    send_status_in();
-                    return true;
-                case kGetConfiguration:
-                    if (!in || s.w_length != 1 || state_ == kDefault) return false;
-                    ctrl_buf_[0] = configuration_;
-                    start_in(ctrl_buf_, 1);
-                    return true;
-                case kSetConfiguration:
-                    if (in || s.w_length != 0 || state_ == kDefault) return false;
-                    if (s.w_value > 1) return false;
-                    apply_configuration(static_cast<uint8_t>(s.w_value));
-                    send_status_in();
-                    return true;
-                case kGetStatus:
-                    if (!in || s.w_length != 2 || s.w_value != 0) return false;
-                    ctrl_buf_[0] = 0;  // bus powered, no remote wake-up
-                    ctrl_buf_[1] = 0;
-                    start_in(ctrl_buf_, 2);
-                    return true;
-                case kClearFeature:
-                case kSetFeature:
-                    // Remote wake-up is not offered (bmAttributes bit 5 clear): refuse it.
-                    return false;
-                default:
-                    return false;  // SET_DESCRIPTOR and the rest
-            }
-        case kRecipientInterface: {
-            if (state_ != kConfigured || (s.w_index & 0xFF) >= interface_count()) return false;
-            switch (s.b_request) {
-                case kGetStatus:
-                    if (!in || s.w_length != 2) return false;
-                    ctrl_buf_[0] = 0;
-                    ctrl_buf_[1] = 0;
-                    start_in(ctrl_buf_, 2);
-                    return true;
-                case kGetInterface:
-                    if (!in || s.w_length != 1) return false;
-                    ctrl_buf_[0] = 0;  // only alternate setting 0 exists
-                    start_in(ctrl_buf_, 1);
-                    return true;
-                case kSetInterface:
-                    if (in || s.w_value != 0) return false;
-                    send_status_in();
-                    return true;
-                default:
-                    return false;
-            }
+        case kRecipientDevice: return device_request(s);
+        case kRecipientInterface: return interface_request(s);
+        case kRecipientEndpoint: return endpoint_request(s);
+        default: return false;
+    }
+}
+
+bool UsbDevice::device_request(const Setup& s) {
+    const bool in = s.device_to_host();
+    switch (s.b_request) {
+        case kGetDescriptor:
+            return in && handle_get_descriptor(s);
+        case kSetAddress:
+            return set_address(s);
+        case kGetConfiguration: {
+            if (!in || s.w_length != 1 || state_ == kDefault) return false;
+            const uint8_t value[1] = {configuration_};
+            return reply(value, 1);
         }
-        case kRecipientEndpoint: {
-            const uint8_t ep = static_cast<uint8_t>(s.w_index & 0xFF);
-            if (!endpoint_exists(ep)) return false;
-            if ((ep & 0x7F) != 0 && state_ != kConfigured) return false;
-            switch (s.b_request) {
-                case kGetStatus:
-                    if (!in || s.w_length != 2) return false;
-                    ctrl_buf_[0] = halted(ep) ? 1 : 0;
-                    ctrl_buf_[1] = 0;
-                    start_in(ctrl_buf_, 2);
-                    return true;
-                case kClearFeature:
-                case kSetFeature: {
-                    if (in || s.w_value != kFeatureEndpointHalt || s.w_length != 0) return false;
-                    const bool set = s.b_request == kSetFeature;
-                    if ((ep & 0x7F) != 0) {
-                        set_halted(ep, set);
-                        dcd_.ep_stall(ep, set);
-                        if (!set) cls_.on_halt_cleared(ep);
-                    }
-                    send_status_in();
-                    return true;
-                }
-                default:
-                    return false;  // SYNCH_FRAME: no isochronous endpoints
-            }
+        case kSetConfiguration:
+            return set_configuration(s);
+        case kGetStatus: {
+            if (!in || s.w_length != 2 || s.w_value != 0) return false;
+            const uint8_t status[2] = {0, 0};  // bus powered, no remote wake-up
+            return reply(status, 2);
         }
+        case kClearFeature:
+        case kSetFeature:
+            // Remote wake-up is not offered (bmAttributes bit 5 clear): refuse it.
+            return false;
+        default:
+            return false;  // SET_DESCRIPTOR and the rest
+    }
+}
+
+bool UsbDevice::set_address(const Setup& s) {
+    if (s.device_to_host() || s.w_value > 127 || s.w_index != 0 || s.w_length != 0 ||
+        state_ == kConfigured)
+        return false;
+    pending_address_ = static_cast<uint8_t>(s.w_value);  // applied after the status stage
+    send_status_in();
+    return true;
+}
+
+bool UsbDevice::set_configuration(const Setup& s) {
+    if (s.device_to_host() || s.w_length != 0 || state_ == kDefault) return false;
+    if (s.w_value > 1) return false;
+    apply_configuration(static_cast<uint8_t>(s.w_value));
+    send_status_in();
+    return true;
+}
+
+bool UsbDevice::interface_request(const Setup& s) {
+    if (state_ != kConfigured || (s.w_index & 0xFF) >= interface_count()) return false;
+    const bool in = s.device_to_host();
+    switch (s.b_request) {
+        case kGetStatus: {
+            if (!in || s.w_length != 2) return false;
+            const uint8_t status[2] = {0, 0};
+            return reply(status, 2);
+        }
+        case kGetInterface: {
+            if (!in || s.w_length != 1) return false;
+            const uint8_t alternate[1] = {0};  // only alternate setting 0 exists
+            return reply(alternate, 1);
+        }
+        case kSetInterface:
+            if (in || s.w_value != 0) return false;
+            send_status_in();
+            return true;
         default:
             return false;
     }
+}
+
+bool UsbDevice::endpoint_request(const Setup& s) {
+    const uint8_t ep = static_cast<uint8_t>(s.w_index & 0xFF);
+    if (!endpoint_exists(ep)) return false;
+    if ((ep & 0x7F) != 0 && state_ != kConfigured) return false;
+    switch (s.b_request) {
+        case kGetStatus: {
+            if (!s.device_to_host() || s.w_length != 2) return false;
+            const uint8_t status[2] = {static_cast<uint8_t>(halted(ep) ? 1 : 0), 0};
+            return reply(status, 2);
+        }
+        case kClearFeature:
+        case kSetFeature:
+            return endpoint_halt(s, ep, s.b_request == kSetFeature);
+        default:
+            return false;  // SYNCH_FRAME: no isochronous endpoints
+    }
+}
+
+bool UsbDevice::endpoint_halt(const Setup& s, uint8_t ep, bool set) {
+    if (s.device_to_host() || s.w_value != kFeatureEndpointHalt || s.w_length != 0) return false;
+    if ((ep & 0x7F) != 0) {
+        set_halted(ep, set);
+        dcd_.ep_stall(ep, set);
+        if (!set) cls_.on_halt_cleared(ep);
+    }
+    send_status_in();
+    return true;
 }
 
 }  // namespace uavarm::usb

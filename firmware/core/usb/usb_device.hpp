@@ -68,8 +68,17 @@ private:
     void start_out_data();
     void send_status_in() { stage_ = kStatusIn; dcd_.ep_write(0x80, nullptr, 0); }
 
+    // Chapter 9 standard requests, by recipient; false stalls the request.
     bool handle_standard(const Setup& s);
+    bool device_request(const Setup& s);
+    bool interface_request(const Setup& s);
+    bool endpoint_request(const Setup& s);
     bool handle_get_descriptor(const Setup& s);
+    bool set_address(const Setup& s);
+    bool set_configuration(const Setup& s);
+    bool endpoint_halt(const Setup& s, uint8_t ep_addr, bool set);
+    // A short device-to-host reply (copied to the control buffer) as the data stage.
+    bool reply(const uint8_t* data, uint16_t len);
     bool endpoint_exists(uint8_t ep_addr) const;
     uint8_t interface_count() const;
     bool halted(uint8_t ep_addr) const;
