@@ -90,6 +90,10 @@ public:
 
     // Interrupt glue.
     void on_systick();
+    // Main loop: what the USB interrupt queued (bounded per call).
+    void service_usb() {
+        if (usb_ok_) usb_.task();
+    }
     Tim2Clock& tim2_clock() { return clock_; }
     DxlUsart1& dxl_port() { return port_; }
     UsbFsDcd& usb_dcd() { return dcd_; }
@@ -136,14 +140,16 @@ void Opencm904Board::init() {
 
     make_serial_string(g_serial);
     cdc_.set_bootloader_hook([](void*) { start_bootloader_reset(); }, nullptr);
-    if (usb_ok_) dcd_.init(&usb_);
+    if (usb_ok_) dcd_.init(&usb_.events());
 
     asm volatile("cpsie i" ::: "memory");
 
     // Hold the pull-up off long enough for every host to see the disconnect.
     for (uint32_t i = 0; i < kMaxWaitPasses && clock_.now_us() < t_disconnected + kDisconnectUs;
-         ++i)
+         ++i) {
+        service_usb();
         asm volatile("wfi");
+    }
     if (usb_ok_) usb_.start();
 }
 
@@ -162,6 +168,7 @@ void Opencm904Board::on_systick() {
 
 void Opencm904Board::wait_until_us(uint64_t t_us) {
     for (uint32_t pass = 0; pass < kMaxWaitPasses; ++pass) {
+        service_usb();  // host bytes reach the receive ring here
         const uint64_t now = clock_.now_us();
         if (now >= t_us) return;
         if (cdc_.rx_available() > 0 || bus_.rx_available() > 0) return;
@@ -171,7 +178,8 @@ void Opencm904Board::wait_until_us(uint64_t t_us) {
         // Check and sleep with interrupts masked: an interrupt after the check still wakes
         // the WFI (it is pending), and runs right after the unmask.
         asm volatile("cpsid i" ::: "memory");
-        if (cdc_.rx_available() == 0 && bus_.rx_available() == 0) asm volatile("wfi");
+        if (!usb_.events_pending() && cdc_.rx_available() == 0 && bus_.rx_available() == 0)
+            asm volatile("wfi");
         asm volatile("cpsie i" ::: "memory");
     }
 }
@@ -180,7 +188,10 @@ void Opencm904Board::enter_bootloader() {
     start_bootloader_reset();
     for (;;) {
         // USB keeps running for the last status packets until the watchdog resets (~10 ms).
-        asm volatile("wfi");
+        service_usb();
+        asm volatile("cpsid i" ::: "memory");
+        if (!usb_.events_pending()) asm volatile("wfi");
+        asm volatile("cpsie i" ::: "memory");
     }
 }
 

@@ -49,7 +49,7 @@ void UsbFsDcd::pullup_pin_init() {
     gpio_config(gpioc(), kPullupPin, gpio_mode::kOutPp2MHz);
 }
 
-void UsbFsDcd::init(usb::DcdEvents* events) {
+void UsbFsDcd::init(usb::DcdEventQueue* events) {
     events_ = events;
     rcc().APB1ENR = rcc().APB1ENR | rcc_bits::kApb1Usb;
     dsb();
@@ -128,6 +128,33 @@ void UsbFsDcd::ep_stall(uint8_t ep_addr, bool stall) {
     }
 }
 
+void UsbFsDcd::on_ctr_rx(unsigned n, uint16_t r) {
+    if (n >= kEndpoints) {  // never opened: nothing to hand on
+        usb().EPR[n] = fsdev::clear_ctr_rx(epr(n));
+        return;
+    }
+    uint16_t len = static_cast<uint16_t>(pma_word(bt_count_rx(n)) & 0x3FFu);
+    if (len > sizeof(rx_buf_[n])) len = sizeof(rx_buf_[n]);
+    if ((r & fsdev::kSetup) != 0) {
+        uint8_t setup8[8];
+        const bool whole = len == 8;
+        if (whole) pma_read(rx_addr(n), setup8, 8);
+        // Clear before anything else: a SETUP arriving while CTR_RX is still set would be
+        // refused by the hardware.
+        usb().EPR[n] = fsdev::clear_ctr_rx(epr(n));
+        // A new request ends a stall of endpoint 0 (the hardware keeps it): NAK both ways
+        // until the core, from the main loop, answers it.
+        set_stat_tx(n, fsdev::kStatNak);
+        set_stat_rx(n, fsdev::kStatNak);
+        if (whole) events_->setup(setup8);
+        return;
+    }
+    // The endpoint NAKs from here until the core re-arms it, so the buffer stays as read.
+    pma_read(rx_addr(n), rx_buf_[n], len);
+    usb().EPR[n] = fsdev::clear_ctr_rx(epr(n));
+    events_->transfer_done(static_cast<uint8_t>(n), rx_buf_[n], len);
+}
+
 void UsbFsDcd::int_enable(bool on) {
     if (on) {
         nvic_enable(kIrqUsbLp);
@@ -146,23 +173,10 @@ void UsbFsDcd::on_irq() {
         if (istr & kIstrCtr) {
             const unsigned n = istr & kIstrEpId;
             const uint16_t r = epr(n);
-            if (r & fsdev::kCtrRx) {
-                uint16_t len = static_cast<uint16_t>(pma_word(bt_count_rx(n)) & 0x3FFu);
-                if (len > sizeof(rx_buf_)) len = sizeof(rx_buf_);
-                pma_read(rx_addr(n), rx_buf_, len);
-                const bool setup = (r & fsdev::kSetup) != 0;
-                // Clear before handing on: a SETUP arriving while CTR_RX is still set would
-                // be refused by the hardware.
-                usb().EPR[n] = fsdev::clear_ctr_rx(epr(n));
-                if (setup) {
-                    if (len == 8) events_->on_setup(rx_buf_);
-                } else {
-                    events_->on_out(static_cast<uint8_t>(n), rx_buf_, len);
-                }
-            }
+            if (r & fsdev::kCtrRx) on_ctr_rx(n, r);
             if (r & fsdev::kCtrTx) {
                 usb().EPR[n] = fsdev::clear_ctr_tx(epr(n));
-                events_->on_in_done(static_cast<uint8_t>(0x80u | n));
+                events_->transfer_done(static_cast<uint8_t>(0x80u | n), nullptr, 0);
             }
             continue;
         }
@@ -170,19 +184,19 @@ void UsbFsDcd::on_irq() {
             usb().ISTR = ~kIstrReset & 0xFFFFu;
             usb().BTABLE = kBtable;
             usb().DADDR = kDaddrEf;  // address 0, function enabled
-            events_->on_bus_reset();
+            events_->bus_reset();
             continue;
         }
         if (istr & kIstrSusp) {
             usb().CNTR = usb().CNTR | kCntrFsusp;
             usb().ISTR = ~kIstrSusp & 0xFFFFu;
-            events_->on_suspend();
+            events_->suspend();
             continue;
         }
         if (istr & kIstrWkup) {
             usb().CNTR = usb().CNTR & ~kCntrFsusp;
             usb().ISTR = ~kIstrWkup & 0xFFFFu;
-            events_->on_resume();
+            events_->resume();
             continue;
         }
         // Flags we did not unmask (SOF, ESOF, ERR, PMAOVR) are cleared so they cannot pile up.

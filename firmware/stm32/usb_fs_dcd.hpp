@@ -2,17 +2,20 @@
 // then a fixed 64-byte receive and 64-byte transmit buffer for each endpoint number 0-2
 // (64 + 3 x 128 = 448 of the 512 bytes; layout in core/usb/fsdev.hpp). Endpoint register n
 // serves endpoint number n. D+ pull-up through PC13 (low = connected).
+// The interrupt handler only clears the hardware's flags, copies a received packet out of
+// packet memory and queues the event (core/usb/dcd.hpp); the main loop does the rest.
 #pragma once
 #include <cstdint>
 
 #include "core/usb/dcd.hpp"
+#include "core/usb/fsdev.hpp"
 
 namespace uavarm::stm32 {
 
 class UsbFsDcd final : public usb::Dcd {
 public:
     // Clocks and powers the peripheral (PLL must already give 48 MHz); the pull-up stays off.
-    void init(usb::DcdEvents* events);
+    void init(usb::DcdEventQueue* events);
     // PC13 as output, high (disconnected): call first thing at boot.
     static void pullup_pin_init();
 
@@ -28,8 +31,11 @@ public:
     void on_irq();  // USB_LP_CAN1_RX0
 
 private:
-    usb::DcdEvents* events_ = nullptr;
-    uint8_t rx_buf_[64] = {};
+    void on_ctr_rx(unsigned n, uint16_t epr_value);  // a packet received on register n
+
+    usb::DcdEventQueue* events_ = nullptr;
+    // The last OUT packet of each endpoint, until the core re-arms it (ep_receive).
+    uint8_t rx_buf_[usb::fsdev::kEndpoints][64] = {};
 };
 
 }  // namespace uavarm::stm32

@@ -223,8 +223,7 @@ TEST_CASE("cdc bootloader: SET_LINE_CODING 1200 resets after its status stage") 
     // status ZLP, or the host would see a failed request and retry.
     rig.host.setup(kSetLineCoding);
     REQUIRE(rig.dcd.out[0].armed);
-    rig.dcd.out[0].armed = false;
-    rig.dev.on_out(0x00, coding, 7);
+    rig.host.packet_out(0x00, coding, 7);
     CHECK(rig.bootloader_calls == 0);
     ControlResult st;
     CHECK(rig.host.status_in(st));

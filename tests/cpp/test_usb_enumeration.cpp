@@ -243,11 +243,9 @@ TEST_CASE("usb: a host that ends an IN data stage early is followed") {
     rig.host.setup(get_config_255);
     REQUIRE(rig.dcd.in[0].in_pending);
     CHECK(rig.dcd.in[0].len == 64);
-    rig.dcd.in[0].in_pending = false;
-    rig.dev.on_in_done(0x80);
+    rig.host.packet_in_taken(0x80);
     REQUIRE(rig.dcd.out[0].armed);
-    rig.dcd.out[0].armed = false;
-    rig.dev.on_out(0x00, nullptr, 0);  // status OUT while 3 bytes were still queued
+    rig.host.packet_out(0x00, nullptr, 0);  // status OUT while 3 bytes were still queued
     // A new transfer works normally.
     const ControlResult r = rig.host.control(kGetDevice18);
     CHECK(same(r, kExpectedDevice, 18));

@@ -1,17 +1,20 @@
-// Single-producer single-consumer byte ring, safe between one ISR and the main loop.
+// Single-producer single-consumer ring, safe between one ISR and the main loop: SpscQueue
+// of any trivially copyable element (the USB device's events), SpscRing of bytes.
 // Why free-running 32-bit indices: full and empty stay distinct without a wasted slot, and
 // each index has exactly one writer, so no lock is needed on a single-core Cortex-M.
 #pragma once
 #include <atomic>
 #include <cstddef>
 #include <cstdint>
+#include <type_traits>
 
 namespace uavarm::board {
 
-template <size_t N>
-class SpscRing {
+template <typename T, size_t N>
+class SpscQueue {
     static_assert(N >= 2 && (N & (N - 1)) == 0, "capacity must be a power of two");
     static_assert(N <= 0x8000u, "capacity must fit 16 bits comfortably");
+    static_assert(std::is_trivially_copyable<T>::value, "elements are copied in and out");
 
 public:
     static constexpr size_t kCapacity = N;
@@ -24,14 +27,14 @@ public:
     bool empty() const { return size() == 0; }
 
     // Producer side.
-    bool push(uint8_t b) {
+    bool push(const T& v) {
         const uint32_t h = head_.load(std::memory_order_relaxed);
         if (h - tail_.load(std::memory_order_acquire) >= N) return false;
-        buf_[h & (N - 1)] = b;
+        buf_[h & (N - 1)] = v;
         head_.store(h + 1, std::memory_order_release);
         return true;
     }
-    size_t push(const uint8_t* data, size_t len) {
+    size_t push(const T* data, size_t len) {
         const uint32_t h = head_.load(std::memory_order_relaxed);
         const size_t free_now = N - static_cast<size_t>(h - tail_.load(std::memory_order_acquire));
         const size_t n = len < free_now ? len : free_now;
@@ -41,7 +44,14 @@ public:
     }
 
     // Consumer side.
-    size_t pop(uint8_t* out, size_t max) {
+    bool pop(T& out) {
+        const uint32_t t = tail_.load(std::memory_order_relaxed);
+        if (head_.load(std::memory_order_acquire) == t) return false;
+        out = buf_[t & (N - 1)];
+        tail_.store(t + 1, std::memory_order_release);
+        return true;
+    }
+    size_t pop(T* out, size_t max) {
         const uint32_t t = tail_.load(std::memory_order_relaxed);
         const size_t avail = static_cast<size_t>(head_.load(std::memory_order_acquire) - t);
         const size_t n = max < avail ? max : avail;
@@ -53,9 +63,12 @@ public:
     void discard() { tail_.store(head_.load(std::memory_order_acquire), std::memory_order_release); }
 
 private:
-    uint8_t buf_[N] = {};
+    T buf_[N] = {};
     std::atomic<uint32_t> head_{0};  // written only by the producer
     std::atomic<uint32_t> tail_{0};  // written only by the consumer
 };
+
+template <size_t N>
+using SpscRing = SpscQueue<uint8_t, N>;
 
 }  // namespace uavarm::board

@@ -31,7 +31,7 @@ size_t CdcAcm::write_space() const { return connected() ? tx_.space() : 0; }
 
 bool CdcAcm::connected() const { return configured_ && dtr(); }
 
-// ---------------------------------------------------------------- interrupt side
+// ---------------------------------------------------------------- device side (UsbDevice::task)
 
 void CdcAcm::arm_out_if_room() {
     if (configured_ && !out_armed_ && rx_.space() >= kBulkSize) {

@@ -43,19 +43,20 @@ public:
 
     explicit CdcAcm(Dcd& dcd) : dcd_(dcd) {}
 
-    // Called once, from the ISR context, when the host asks for the bootloader.
+    // Called once, from the main loop (the device's event handling), when the host asks for
+    // the bootloader.
     void set_bootloader_hook(BootloaderHook hook, void* ctx) {
         hook_ = hook;
         hook_ctx_ = ctx;
     }
 
-    // hal::HostLink (main loop)
+    // hal::HostLink (main loop; masks the driver's interrupt around its endpoint calls)
     size_t read(uint8_t* buf, size_t max) override;
     size_t write(const uint8_t* data, size_t len) override;
     size_t write_space() const override;
     bool connected() const override;
 
-    // UsbClass (interrupt context)
+    // UsbClass (main loop, from UsbDevice::task() with the driver's interrupt masked)
     void on_bus_reset() override;
     void on_configured(bool configured) override;
     bool on_request(const Setup& s, uint8_t* reply, uint16_t reply_max,
@@ -76,13 +77,13 @@ public:
     uint32_t rx_dropped() const { return rx_dropped_; }
 
 private:
-    void arm_out_if_room();     // interrupt context or inside a critical section
+    void arm_out_if_room();     // with the driver's interrupt masked
     void send_next_in();        // same
     void request_bootloader();
 
     Dcd& dcd_;
-    board::SpscRing<kRxRing> rx_;  // producer: ISR, consumer: main loop
-    board::SpscRing<kTxRing> tx_;  // producer: main loop, consumer: ISR
+    board::SpscRing<kRxRing> rx_;  // producer: on_out(), consumer: read()
+    board::SpscRing<kTxRing> tx_;  // producer: write(), consumer: the IN endpoint
     uint8_t in_pkt_[64] = {};
 
     volatile bool configured_ = false;

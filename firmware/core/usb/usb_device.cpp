@@ -8,6 +8,41 @@ void UsbDevice::stop() {
     state_ = kDetached;
 }
 
+size_t UsbDevice::task(size_t max_events) {
+    size_t n = 0;
+    DcdEvent e;
+    for (; n < max_events && events_.pop(e); ++n) {
+        dcd_.int_enable(false);
+        handle(e);
+        dcd_.int_enable(true);
+    }
+    return n;
+}
+
+void UsbDevice::handle(const DcdEvent& e) {
+    switch (e.kind) {
+        case DcdEvent::Kind::kBusReset:
+            on_bus_reset();
+            return;
+        case DcdEvent::Kind::kSetup:
+            on_setup(e.setup);
+            return;
+        case DcdEvent::Kind::kTransferDone:
+            if ((e.ep_addr & 0x80u) != 0) {
+                on_in_done(e.ep_addr);
+            } else {
+                on_out(e.ep_addr, e.data, e.len);
+            }
+            return;
+        case DcdEvent::Kind::kSuspend:
+            suspended_ = true;
+            return;
+        case DcdEvent::Kind::kResume:
+            suspended_ = false;
+            return;
+    }
+}
+
 void UsbDevice::on_bus_reset() {
     const bool was_configured = state_ == kConfigured;
     state_ = kDefault;
@@ -65,7 +100,8 @@ void UsbDevice::on_setup(const uint8_t* setup8) {
     setup_ = Setup::parse(setup8);
     stage_ = kIdle;
     class_request_ = false;
-    // A SETUP ends any stall on endpoint 0 (the hardware already took the packet).
+    // A SETUP ends any stall on endpoint 0 (the driver NAKed both directions when the packet
+    // came; the core does not rely on it).
     dcd_.ep_stall(0x80, false);
     dcd_.ep_stall(0x00, false);
 

@@ -1,7 +1,9 @@
 // Portable USB device core: endpoint-0 control transfers, the chapter 9 standard requests,
 // and dispatch of class requests and data endpoints to one class driver (cdc_acm).
-// Runs in the driver's interrupt context (the driver calls the DcdEvents methods).
+// Runs in the main loop: the driver's interrupt queues events (events()), task() handles
+// them, a bounded number per call, with the driver's interrupt masked while each is handled.
 #pragma once
+#include <cstddef>
 #include <cstdint>
 
 #include "core/usb/dcd.hpp"
@@ -33,10 +35,12 @@ protected:
     ~UsbClass() = default;
 };
 
-class UsbDevice final : public DcdEvents {
+class UsbDevice final {
 public:
     enum State : uint8_t { kDetached = 0, kDefault = 1, kAddressed = 2, kConfigured = 3 };
     static constexpr uint16_t kCtrlBuf = 128;
+    // Events handled per task() call at most: one queue's worth.
+    static constexpr size_t kEventsPerTask = DcdEventQueue::kCapacity;
 
     UsbDevice(Dcd& dcd, const Descriptors& desc, UsbClass& cls)
         : dcd_(dcd), desc_(desc), cls_(cls) {}
@@ -44,13 +48,12 @@ public:
     void start() { dcd_.connect(true); }
     void stop();
 
-    // DcdEvents
-    void on_bus_reset() override;
-    void on_setup(const uint8_t* setup8) override;
-    void on_out(uint8_t ep_addr, const uint8_t* data, uint16_t len) override;
-    void on_in_done(uint8_t ep_addr) override;
-    void on_suspend() override { suspended_ = true; }
-    void on_resume() override { suspended_ = false; }
+    // Where the driver's interrupt puts what happened on the bus.
+    DcdEventQueue& events() { return events_; }
+    // Main loop: handles up to max_events queued events in order; returns how many.
+    size_t task(size_t max_events = kEventsPerTask);
+    bool events_pending() const { return !events_.empty(); }
+    uint32_t event_overflows() const { return events_.overflows(); }
 
     State state() const { return state_; }
     bool configured() const { return state_ == kConfigured; }
@@ -61,6 +64,12 @@ public:
 
 private:
     enum Stage : uint8_t { kIdle, kDataIn, kDataOut, kStatusIn, kStatusOut };
+
+    void handle(const DcdEvent& e);
+    void on_bus_reset();
+    void on_setup(const uint8_t* setup8);
+    void on_out(uint8_t ep_addr, const uint8_t* data, uint16_t len);
+    void on_in_done(uint8_t ep_addr);
 
     void stall_ep0();
     void start_in(const uint8_t* data, uint16_t len);
@@ -88,6 +97,7 @@ private:
     Dcd& dcd_;
     Descriptors desc_;
     UsbClass& cls_;
+    DcdEventQueue events_;
 
     State state_ = kDetached;
     bool suspended_ = false;

@@ -1,15 +1,19 @@
 // Fake USB device controller plus a scripted host, for the portable device core.
 //
-// FakeDcd models what the STM32 USB peripheral guarantees (see core/usb/dcd.hpp): one
-// pending IN packet per endpoint, OUT endpoints that NAK until armed, SETUP always accepted
-// and clearing endpoint-0 stalls. It also counts misuse (a second IN packet queued over a
-// pending one, writes to closed endpoints, packets over max size) so tests catch core bugs.
-// FakeHost plays the host side of control and bulk transfers through it, packet by packet.
+// FakeDcd models what the STM32 USB peripheral and its driver guarantee (see
+// core/usb/dcd.hpp): one pending IN packet per endpoint, OUT endpoints that NAK until armed,
+// SETUP always accepted and clearing endpoint-0 stalls. It also counts misuse (a second IN
+// packet queued over a pending one, writes to closed endpoints, packets over max size, a
+// driver call with its interrupt not masked) so tests catch core bugs.
+// FakeHost plays the host side of control and bulk transfers through it, packet by packet:
+// what the driver's interrupt would queue goes into the device's event queue, and then (with
+// auto_task, the default) the main loop runs UsbDevice::task() as the board's does.
 #pragma once
 #include <cstdint>
 #include <cstring>
 
 #include "core/usb/dcd.hpp"
+#include "core/usb/usb_device.hpp"
 
 namespace fakes {
 
@@ -27,6 +31,7 @@ public:
     };
     Ep out[8];
     Ep in[8];
+    uint8_t rx[8][64] = {};  // the driver's OUT packet buffer per endpoint
     bool pulled_up = false;
     uint8_t address = 0;
     int set_address_calls = 0;
@@ -36,10 +41,12 @@ public:
 
     void connect(bool on) override { pulled_up = on; }
     void set_address(uint8_t a) override {
+        check_masked();
         address = a;
         ++set_address_calls;
     }
     void ep_open(uint8_t ep, uavarm::usb::EpType type, uint16_t mps) override {
+        check_masked();
         Ep& e = slot(ep);
         e = Ep{};
         e.open = true;
@@ -47,12 +54,14 @@ public:
         e.max_packet = mps;
     }
     void ep_close_all() override {
+        check_masked();
         for (int n = 1; n < 8; ++n) {
             out[n] = Ep{};
             in[n] = Ep{};
         }
     }
     void ep_write(uint8_t ep, const uint8_t* data, uint16_t len) override {
+        check_masked();
         Ep& e = slot(ep);
         if (!(ep & 0x80) || !e.open || e.in_pending || len > e.max_packet || len > 64 ||
             (len > 0 && data == nullptr)) {
@@ -64,6 +73,7 @@ public:
         e.in_pending = true;
     }
     void ep_receive(uint8_t ep) override {
+        check_masked();
         Ep& e = slot(ep);
         if ((ep & 0x80) || !e.open) {
             ++misuse;
@@ -72,6 +82,7 @@ public:
         e.armed = true;
     }
     void ep_stall(uint8_t ep, bool stall) override {
+        check_masked();
         Ep& e = slot(ep);
         e.stalled = stall;
         if (!stall && (ep & 0x7F) != 0) {
@@ -88,6 +99,10 @@ public:
     }
 
     Ep& slot(uint8_t ep) { return (ep & 0x80) ? in[ep & 7] : out[ep & 7]; }
+    // The core touches endpoints only with the driver's interrupt masked (core/usb/dcd.hpp).
+    void check_masked() {
+        if (irq_enabled) ++misuse;
+    }
 };
 
 struct ControlResult {
@@ -100,17 +115,45 @@ struct ControlResult {
 
 class FakeHost {
 public:
-    FakeHost(FakeDcd& dcd, uavarm::usb::DcdEvents& dev) : dcd_(dcd), dev_(dev) {}
+    FakeHost(FakeDcd& dcd, uavarm::usb::UsbDevice& dev) : dcd_(dcd), dev_(dev) {}
 
-    void bus_reset() { dev_.on_bus_reset(); }
+    // false: events stay queued until the test calls run_task() (a busy main loop).
+    bool auto_task = true;
+    size_t run_task(size_t max_events = uavarm::usb::UsbDevice::kEventsPerTask) {
+        return dev_.task(max_events);
+    }
 
-    // SETUP stage only (the hardware ACKs it whatever the state, and clears EP0 stalls).
+    void bus_reset() {
+        dev_.events().bus_reset();
+        service();
+    }
+
+    // SETUP stage only (the hardware ACKs it whatever the state; the driver NAKs both
+    // directions of endpoint 0, which ends their stalls).
     void setup(const uint8_t* s8) {
         dcd_.out[0].stalled = false;
         dcd_.in[0].stalled = false;
         dcd_.out[0].armed = false;
         dcd_.in[0].in_pending = false;
-        dev_.on_setup(s8);
+        dev_.events().setup(s8);
+        service();
+    }
+
+    // One OUT packet on an armed endpoint as the driver hands it on (endpoint 0's data and
+    // status stages included); the caller has checked the endpoint.
+    void packet_out(uint8_t ep, const uint8_t* data, uint16_t len) {
+        FakeDcd::Ep& e = dcd_.out[ep & 7];
+        e.armed = false;
+        uint8_t* buf = dcd_.rx[ep & 7];
+        if (len > 0 && data != nullptr) std::memcpy(buf, data, len);
+        dev_.events().transfer_done(static_cast<uint8_t>(ep & 0x7F), buf, len);
+        service();
+    }
+    // The host took the pending IN packet of ep.
+    void packet_in_taken(uint8_t ep) {
+        dcd_.in[ep & 7].in_pending = false;
+        dev_.events().transfer_done(static_cast<uint8_t>(ep | 0x80), nullptr, 0);
+        service();
     }
 
     // Status IN of a control write: true when the device sent the zero-length packet.
@@ -124,8 +167,7 @@ public:
             if (dcd_.in[0].in_pending) r.stalled = true;  // data where a ZLP was due
             return false;
         }
-        dcd_.in[0].in_pending = false;
-        dev_.on_in_done(0x80);
+        packet_in_taken(0x80);
         return true;
     }
 
@@ -153,8 +195,7 @@ public:
                 std::memcpy(r.data + r.len, dcd_.in[0].data, n);
                 r.len = static_cast<uint16_t>(r.len + n);
                 ++r.in_packets;
-                dcd_.in[0].in_pending = false;
-                dev_.on_in_done(0x80);
+                packet_in_taken(0x80);
                 if (n < 64 || r.len >= w_length) break;
             }
             // Status OUT (zero-length).
@@ -166,8 +207,7 @@ public:
                 r.nak = true;
                 return r;
             }
-            dcd_.out[0].armed = false;
-            dev_.on_out(0x00, nullptr, 0);
+            packet_out(0x00, nullptr, 0);
             return r;
         }
         if (!in && w_length > 0) {
@@ -182,8 +222,7 @@ public:
                     return r;
                 }
                 const uint16_t n = static_cast<uint16_t>(w_length - sent < 64 ? w_length - sent : 64);
-                dcd_.out[0].armed = false;
-                dev_.on_out(0x00, out_data + sent, n);
+                packet_out(0x00, out_data + sent, n);
                 sent = static_cast<uint16_t>(sent + n);
             }
         }
@@ -195,8 +234,7 @@ public:
     bool bulk_out(uint8_t ep, const uint8_t* data, uint16_t len) {
         FakeDcd::Ep& e = dcd_.out[ep & 7];
         if (!e.open || e.stalled || !e.armed) return false;
-        e.armed = false;
-        dev_.on_out(ep, data, len);
+        packet_out(ep, data, len);
         return true;
     }
     // Bulk IN: false on NAK; otherwise the packet (possibly empty) is returned.
@@ -205,14 +243,17 @@ public:
         if (!e.open || e.stalled || !e.in_pending) return false;
         std::memcpy(buf, e.data, e.len);
         len = e.len;
-        e.in_pending = false;
-        dev_.on_in_done(static_cast<uint8_t>(ep | 0x80));
+        packet_in_taken(static_cast<uint8_t>(ep | 0x80));
         return true;
     }
 
 private:
+    void service() {
+        if (auto_task) dev_.task();
+    }
+
     FakeDcd& dcd_;
-    uavarm::usb::DcdEvents& dev_;
+    uavarm::usb::UsbDevice& dev_;
 };
 
 }  // namespace fakes
