@@ -13,13 +13,14 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import os
 import sys
 from collections.abc import Sequence
 from dataclasses import dataclass
 from types import ModuleType
 
 from uavarm import __version__
-from uavarm.cliutil import EXIT_UNAVAILABLE, EXIT_USAGE, common_parser, run_guarded
+from uavarm.cliutil import EXIT_FAILED, EXIT_UNAVAILABLE, EXIT_USAGE, common_parser, run_guarded
 
 
 @dataclass(frozen=True)
@@ -76,8 +77,7 @@ def build_parser(argv: Sequence[str]) -> argparse.ArgumentParser:
     return parser
 
 
-def main(argv: Sequence[str] | None = None) -> int:
-    """Entry point of the ``uavarm`` console script; returns the process exit code."""
+def _main(argv: Sequence[str] | None) -> int:
     args_list = list(sys.argv[1:] if argv is None else argv)
     # A subcommand with parts of its own (``uavarm sim servos ...``) parses its arguments
     # itself: it provides run_argv(argv) instead of add_arguments/run.
@@ -99,6 +99,20 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f"uavarm {args.command}: not implemented yet", file=sys.stderr)
         return EXIT_UNAVAILABLE
     return run_guarded(args.command, lambda: int(module.run(args)), args, parser)
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point of the ``uavarm`` console script; returns the process exit code.
+
+    A reader that closes the pipe early (``uavarm ... | head``) ends the command quietly.
+    """
+    try:
+        return _main(argv)
+    except BrokenPipeError:
+        # Further writes to stdout would fail again at exit: point it at /dev/null.
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+        return EXIT_FAILED
 
 
 if __name__ == "__main__":

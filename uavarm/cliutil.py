@@ -151,7 +151,7 @@ def check_input_file(path: str | Path, flag: str | None = None) -> Path:
     p = Path(path)
     where = _label(flag, p)
     if not p.exists():
-        raise UsageError(f"{where}: no such file")
+        raise UsageError(f"{where}: file not found")
     if p.is_dir():
         raise UsageError(f"{where}: is a directory, not a file")
     if not p.is_file():
@@ -166,11 +166,27 @@ def check_input_dir(path: str | Path, flag: str | None = None) -> Path:
     p = Path(path)
     where = _label(flag, p)
     if not p.exists():
-        raise UsageError(f"{where}: no such directory")
+        raise UsageError(f"{where}: directory not found")
     if not p.is_dir():
         raise UsageError(f"{where}: not a directory")
     if not os.access(p, os.R_OK | os.X_OK):
         raise UsageError(f"{where}: not readable (permission denied)")
+    return p
+
+
+def check_model_file(path: str | Path, flag: str = "--model") -> Path:
+    """Return ``path`` when it holds a valid identified model (``uavarm identify``).
+
+    The whole file is read and validated, so a run that needs it cannot fail on it later.
+    """
+    from uavarm.host.ident import ModelFileError, load_model
+
+    p = check_input_file(path, flag)
+    try:
+        load_model(p)
+    except ModelFileError as exc:
+        reason = str(exc).removeprefix(f"{p}: ")
+        raise UsageError(f"{flag} {p}: {reason}") from None
     return p
 
 
@@ -233,7 +249,8 @@ def check_output_file(
     if p.exists() and not p.is_file():
         raise UsageError(f"{where}: exists and is not a regular file")
     if suffixes and p.suffix.lower() not in suffixes:
-        raise UsageError(f"{where}: the file name must end in {', '.join(suffixes)}")
+        which = suffixes[0] if len(suffixes) == 1 else f"one of {', '.join(suffixes)}"
+        raise UsageError(f"{where}: the file name must end in {which}")
     if p.exists() and not os.access(p, os.W_OK):
         raise UsageError(f"{where}: not writable (permission denied)")
     parent = p.absolute().parent

@@ -106,7 +106,10 @@ def read_stream(path: Path, schema: StreamSchema) -> tuple[StreamData, list[str]
     problems: list[str] = []
     if not path.exists():
         return _empty(schema, missing=True), [f"{schema.file_name}: missing"]
-    text = path.read_text(errors="replace")
+    try:
+        text = path.read_text(errors="replace")
+    except OSError as exc:
+        raise LogReadError(f"{path}: cannot be read ({exc.strerror})") from exc
     truncated = bool(text) and not text.endswith("\n")
     if truncated:
         text = text[: text.rfind("\n") + 1]
@@ -160,11 +163,18 @@ def read_log(path: str | Path) -> FlightLog:
     problems: list[str] = []
     if not meta_path.exists():
         raise LogReadError(f"{directory}: no {META_FILE}; not a flight log")
+    meta: Mapping[str, Any] = {}
     try:
-        meta: Mapping[str, Any] = json.loads(meta_path.read_text())
+        content = json.loads(meta_path.read_text())
     except (json.JSONDecodeError, UnicodeDecodeError) as exc:
-        meta = {}
         problems.append(f"{META_FILE}: unreadable ({exc})")
+    except OSError as exc:
+        raise LogReadError(f"{meta_path}: cannot be read ({exc.strerror})") from exc
+    else:
+        if isinstance(content, dict):
+            meta = content
+        else:
+            problems.append(f"{META_FILE}: not a JSON object")
     if not meta.get("closed"):
         problems.append("log was not closed (the writer stopped without closing it)")
     streams: dict[str, StreamData] = {}
@@ -173,3 +183,47 @@ def read_log(path: str | Path) -> FlightLog:
         streams[name] = data
         problems.extend(stream_problems)
     return FlightLog(directory, meta, streams, tuple(problems))
+
+
+def check_log_dir(path: str | Path) -> Path:
+    """Check that ``path`` looks like a flight log, reading only what a live log has already.
+
+    For a log still being written (``uavarm monitor --log``): the directory must hold a
+    ``meta.json`` that is a JSON object, and every stream file present must start with this
+    version's header (a stream not yet written is fine).
+
+    Raises
+    ------
+    LogReadError
+        When it does not; the message names the file and what is wrong.
+    """
+    directory = Path(path)
+    if not directory.is_dir():
+        raise LogReadError(f"{directory}: not a flight log directory")
+    meta_path = directory / META_FILE
+    try:
+        content = json.loads(meta_path.read_text())
+    except FileNotFoundError:
+        raise LogReadError(f"{directory}: no {META_FILE}; not a flight log") from None
+    except (OSError, ValueError) as exc:
+        raise LogReadError(f"{meta_path}: not a flight log's {META_FILE} ({exc})") from None
+    if not isinstance(content, dict):
+        raise LogReadError(f"{meta_path}: not a flight log's {META_FILE} (not a JSON object)")
+    for schema in STREAMS.values():
+        stream = directory / schema.file_name
+        try:
+            with stream.open(errors="replace") as fh:
+                first = fh.readline()
+        except FileNotFoundError:
+            continue
+        except OSError as exc:
+            raise LogReadError(f"{stream}: cannot be read ({exc.strerror})") from None
+        if not first.endswith("\n"):
+            continue  # the header is still being written
+        header = next(csv.reader([first]), [])
+        if tuple(header) != schema.column_names:
+            raise LogReadError(
+                f"{stream}: header does not match the {schema.name} stream; not a flight log "
+                "of this version"
+            )
+    return directory

@@ -3,7 +3,8 @@
 from __future__ import annotations
 
 from collections import Counter
-from dataclasses import dataclass
+from dataclasses import asdict, dataclass
+from typing import Any
 
 import numpy as np
 
@@ -78,6 +79,29 @@ def summarize(log: FlightLog, keep_events: int = 5) -> LogSummary:
     return LogSummary(
         str(log.path), log.closed_cleanly, t0, duration_s, streams, digest, log.problems
     )
+
+
+def summary_dict(summary: LogSummary) -> dict[str, Any]:
+    """Return the summary as JSON-ready data (what ``uavarm log info --json`` prints)."""
+
+    def events(rows: tuple[tuple[int, str, str], ...]) -> list[dict[str, Any]]:
+        return [{"t_us": t, "kind": kind, "text": text} for t, kind, text in rows]
+
+    return {
+        "path": summary.path,
+        "closed_cleanly": summary.closed_cleanly,
+        "t0_us": summary.t0_us,
+        "duration_s": summary.duration_s,
+        "streams": {
+            s.name: {k: v for k, v in asdict(s).items() if k != "name"} for s in summary.streams
+        },
+        "events": {
+            "counts": dict(summary.events.counts),
+            "first": events(summary.events.first),
+            "last": events(summary.events.last),
+        },
+        "problems": list(summary.problems),
+    }
 
 
 def format_summary(summary: LogSummary) -> str:

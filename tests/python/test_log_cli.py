@@ -33,7 +33,7 @@ def test_log_info(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
 
 
 def test_log_info_bad_path(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
-    assert main(["log", "info", str(tmp_path / "missing")]) == 1
+    assert main(["log", "info", str(tmp_path / "missing")]) == 2  # an input error
     assert "not a flight log directory" in capsys.readouterr().err
 
 

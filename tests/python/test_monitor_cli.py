@@ -85,4 +85,4 @@ def test_once_on_a_running_daemons_log(tmp_path: Path) -> None:
 
 def test_log_mode_without_a_log(tmp_path: Path) -> None:
     r = _monitor("--log", str(tmp_path))
-    assert r.returncode == 1 and "no flight log" in r.stderr
+    assert r.returncode == 2 and "no flight log" in r.stderr  # an input error
