@@ -22,6 +22,7 @@ from pathlib import Path
 from rich.console import Console
 from rich.markup import escape
 
+from uavarm.cliutil import check_input_file, check_model_file, check_output_dir, verbosity
 from uavarm.config import ConfigError
 from uavarm.sim.experiments.cache import DEFAULT_CACHE_DIR, RunCache, code_version
 from uavarm.sim.experiments.compare import (
@@ -44,7 +45,7 @@ from uavarm.sim.experiments.identification import (
 from uavarm.sim.experiments.methods import METHODS, MethodSpec, availability, parse_methods
 from uavarm.sim.experiments.outputs import write_compare_figures, write_json
 from uavarm.sim.experiments.pool import PoolOptions, run_all
-from uavarm.sim.experiments.runs import group_failures
+from uavarm.sim.experiments.runs import RunOutcome, group_failures
 from uavarm.sim.experiments.tables import rich_tables
 from uavarm.sim.physics_only import PHYSICS_ONLY_COMPENSATIONS
 
@@ -115,6 +116,14 @@ def _model(
         return None, str(exc)
 
 
+def describe_run(out: RunOutcome) -> str:
+    """Return the one line ``-v`` prints per finished run."""
+    s = out.spec
+    state = "ok" if out.ok else f"failed: {out.error}"
+    where = "from the cache" if out.cached else f"{out.wall_s:.1f} s"
+    return f"{s.scenario.name} {s.method.name} seed {s.seed}: {state} ({where})"
+
+
 def _print(result: CompareResult, console: Console) -> None:
     for t in rich_tables(f"all scenarios ({len(result.seeds)} seeds)", result.methods):
         console.print(t)
@@ -141,24 +150,31 @@ def _print(result: CompareResult, console: Console) -> None:
 def run(args: argparse.Namespace) -> int:
     """Run the comparison and report it."""
     err = Console(stderr=True)
+    level = verbosity(args)
     try:
         methods = parse_methods(args.methods)
         seeds = eval_seeds(args.seeds)
         if args.jobs < 0 or args.ident_flights < 1:
             raise ValueError("--jobs must be >= 0 and --ident-flights >= 1")
+        for config in args.config or ():
+            check_input_file(config, "--config")
         scenarios = load_scenarios(args.config or list(DEFAULT_SCENARIOS))
-    except (ConfigError, ValueError, OSError) as exc:
-        print(f"uavarm compare: error: {exc}", file=sys.stderr)
+    except (ConfigError, ValueError) as exc:
+        print(f"uavarm compare: {exc}", file=sys.stderr)
         return EXIT_BAD_INPUT
+    if args.model is not None:
+        check_model_file(args.model)
+    if args.out is not None:
+        check_output_dir(args.out, "--out")
+    check_output_dir(args.cache, "--cache")
     cache = RunCache(args.cache)
     cv = code_version()
-    pool = PoolOptions(
-        jobs=args.jobs, resume=args.resume, progress=not args.no_progress, title="compare"
-    )
+    live = not (args.no_progress or level.quiet) and err.is_terminal
+    pool = PoolOptions(jobs=args.jobs, resume=args.resume, progress=live, title="compare")
     try:
         model, why_no_model = _model(args, methods, cache, cv, pool, err)
     except ModelUnavailable as exc:
-        print(f"uavarm compare: error: {exc}", file=sys.stderr)
+        print(f"uavarm compare: {exc}", file=sys.stderr)
         return EXIT_BAD_INPUT
     mode = "physics-only" if args.physics_only else "whole-stack"
     if args.physics_only:
@@ -175,12 +191,14 @@ def run(args: argparse.Namespace) -> int:
                     unavailable.setdefault(m.name, f"no model: {why_no_model}")
     runnable = tuple(m for m in methods if m.name not in unavailable)
     specs = compare_specs(scenarios, runnable, seeds, model, mode)
-    outcomes = run_all(specs, cache, cv, pool, err)
+    on_done = (lambda out: err.print(escape(describe_run(out)))) if level.verbose else None
+    outcomes = run_all(specs, cache, cv, pool, err, on_done=on_done)
     result = collect(outcomes, runnable, seeds, model, unavailable, mode)
     if args.out is not None:
         write_json(args.out / "compare.json", result.to_json())
         for f in write_compare_figures(result, cache, args.out):
-            err.print(f"figure: {f}")
+            if not level.quiet:
+                err.print(f"figure: {f}")
     if args.json:
         print(json.dumps(result.to_json(), allow_nan=False))
     else:

@@ -3,7 +3,8 @@
 Reads the logs, identifies the thesis's models (eqs. 42, 46) and the structures chosen on
 held-out data, writes the model file, optionally the figures, and prints the fits per axis (a
 table, or one JSON object with ``--json``). Bad or too-short logs give a message on stderr
-and exit status 2.
+and exit status 2; so does an output path that cannot be written, checked before the work
+starts. Progress of the steps is shown on a terminal (``-q``: none).
 """
 
 from __future__ import annotations
@@ -14,6 +15,7 @@ import sys
 from pathlib import Path
 from typing import Any
 
+from uavarm.cliutil import Steps, check_output_dir, check_output_file, verbosity
 from uavarm.host.ident import (
     AXES,
     AxisStructure,
@@ -176,20 +178,29 @@ def _print_table(model: DisturbanceModel, out: Path, figures: list[Path]) -> Non
 
 def run(args: argparse.Namespace) -> int:
     """Identify, write the model file (and figures), print the fits."""
-    try:
-        load_opts, ident_opts = _options(args)
-        dataset = load_dataset(args.logs, load_opts)
-        result = identify(dataset, ident_opts)
-    except (LogDataError, IdentificationError, ValueError) as exc:
-        print(f"uavarm identify: error: {exc}", file=sys.stderr)
-        return EXIT_BAD_INPUT
-    model = result.model
-    out = save_model(model, args.out)
-    figures: list[Path] = []
+    # Every output is checked before the work: identification takes minutes.
+    check_output_file(args.out, "--out")
     if args.figures is not None:
-        from uavarm.host.ident.figures import plot_all
+        check_output_dir(args.figures, "--figures")
+    steps = Steps("identify", verbosity(args))
+    with steps:
+        try:
+            load_opts, ident_opts = _options(args)
+            with steps.step(f"reading {len(args.logs)} log(s)"):
+                dataset = load_dataset(args.logs, load_opts)
+            with steps.step(f"identifying ({', '.join(ident_opts.axes)})"):
+                result = identify(dataset, ident_opts)
+        except (LogDataError, IdentificationError, ValueError) as exc:
+            print(f"uavarm identify: {exc}", file=sys.stderr)
+            return EXIT_BAD_INPUT
+        model = result.model
+        out = save_model(model, args.out)
+        figures: list[Path] = []
+        if args.figures is not None:
+            from uavarm.host.ident.figures import plot_all
 
-        figures = plot_all(result, args.figures)
+            with steps.step("figures"):
+                figures = plot_all(result, args.figures)
     if args.json:
         content: dict[str, Any] = model_to_dict(model)
         content["model_file"] = str(out)

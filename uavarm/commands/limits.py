@@ -1,11 +1,13 @@
-"""``uavarm limits``: sweep payload, joint speed, noise and attitude bandwidth; docs/results.md.
+"""``uavarm limits``: sweep payload, joint speed, noise and attitude bandwidth; the results doc.
 
 Flies, in one process pool (``--jobs``, default every core), the comparison of every method
 on the default scenarios and on scenarios unlike them, the accuracy-limit sweeps, and the
 payload pick-up with and without the mass update; then writes the figures to
-``<doc dir>/figures/`` and regenerates the results document (``--out``: a ``.md`` file or a
-directory, default docs/results.md). Finished runs are cached and reused (``--resume``, the
-default; ``--no-resume`` redoes them). ``--quick`` flies fewer sweep points and one seed.
+``<doc dir>/figures/`` and the results document (``--out``: a ``.md`` file or a directory,
+default out/results.md in the repository; the tracked docs/results.md is regenerated only on
+request, ``--out docs/results.md``). The output paths are checked before any flight. Finished
+runs are cached and reused (``--resume``, the default; ``--no-resume`` redoes them).
+``--quick`` flies fewer sweep points and one seed.
 
 Exit status: 0 all ran; 1 some run failed (the document is then left as it was, unless
 ``--allow-failures``); 2 bad input; 3 a method was not available (the document says which).
@@ -21,6 +23,7 @@ from pathlib import Path
 from rich.console import Console
 from rich.markup import escape
 
+from uavarm.cliutil import check_model_file, check_output_dir, check_output_file, verbosity
 from uavarm.config import ConfigError
 from uavarm.sim.experiments.cache import DEFAULT_CACHE_DIR, REPO_ROOT, RunCache, code_version
 from uavarm.sim.experiments.compare import eval_seeds
@@ -32,12 +35,13 @@ from uavarm.sim.experiments.identification import (
     identify_model,
 )
 from uavarm.sim.experiments.limits import limits_plan
-from uavarm.sim.experiments.limits_run import run_limits
+from uavarm.sim.experiments.limits_run import doc_paths, run_limits
 from uavarm.sim.experiments.methods import METHODS, parse_methods
 from uavarm.sim.experiments.pool import PoolOptions
 from uavarm.sim.experiments.runs import group_failures
 
-DEFAULT_OUT = REPO_ROOT / "docs" / "results.md"
+# Not docs/results.md: a plain run must never overwrite the tracked document.
+DEFAULT_OUT = REPO_ROOT / "out" / "results.md"
 FULL_SEEDS = 2
 QUICK_SEEDS = 1
 
@@ -46,7 +50,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Add the ``limits`` options."""
     parser.add_argument(
         "--out", type=Path, default=DEFAULT_OUT, metavar="FILE.md|DIR",
-        help="results document (figures go next to it in figures/); default docs/results.md",
+        help="results document (figures go next to it in figures/); default out/results.md "
+        "(the tracked document: --out docs/results.md)",
     )  # fmt: skip
     parser.add_argument("--jobs", type=int, default=0, help="worker processes (0: every core)")
     parser.add_argument(
@@ -109,14 +114,23 @@ def run(args: argparse.Namespace) -> int:
         if args.jobs < 0 or args.ident_flights < 1:
             raise ValueError("--jobs must be >= 0 and --ident-flights >= 1")
         plan = limits_plan(args.quick, seeds, methods)
-    except (ConfigError, ValueError, OSError) as exc:
-        print(f"uavarm limits: error: {exc}", file=sys.stderr)
+    except (ConfigError, ValueError) as exc:
+        print(f"uavarm limits: {exc}", file=sys.stderr)
         return 2
+    if args.model is not None:
+        check_model_file(args.model)
+    doc, fig_dir = doc_paths(args.out)
+    if doc == args.out:
+        check_output_file(doc, "--out", create_parents=True)
+    else:
+        check_output_dir(args.out, "--out")
+    check_output_dir(fig_dir, "--out")
+    check_output_dir(args.cache, "--cache")
+    level = verbosity(args)
     cache = RunCache(args.cache)
     cv = code_version()
-    pool = PoolOptions(
-        jobs=args.jobs, resume=args.resume, progress=not args.no_progress, title="limits"
-    )
+    live = not (args.no_progress or level.quiet) and err.is_terminal
+    pool = PoolOptions(jobs=args.jobs, resume=args.resume, progress=live, title="limits")
     model: ModelInfo | None = None
     try:
         if args.model is not None:
@@ -125,13 +139,13 @@ def run(args: argparse.Namespace) -> int:
             model = identify_model(cache, cv, pool, err, flights=args.ident_flights)
     except ModelUnavailable as exc:
         # Without the model most of the document would be empty: leave it as it was.
-        print(f"uavarm limits: error: {exc}; {args.out} not written", file=sys.stderr)
+        print(f"uavarm limits: {exc}; {args.out} not written", file=sys.stderr)
         return 2 if args.model is not None else 1
     result = run_limits(
         plan, model, cache, cv, pool, args.out, _command(args, n_seeds), err,
         write_on_failure=args.allow_failures,
     )  # fmt: skip
-    if result.written:
+    if result.written and not level.quiet:
         err.print(f"wrote {result.document} and {len(result.figures)} figures")
     if args.json:
         print(json.dumps(result.to_json(), allow_nan=False, default=str))
