@@ -23,6 +23,7 @@ from uavarm.cliutil import (
     UsageError,
     Verbosity,
     check_input_file,
+    check_model_file,
     check_output_dir,
     verbosity,
 )
@@ -99,6 +100,13 @@ def run(args: argparse.Namespace) -> int:
                 )
                 return EXIT_UNAVAILABLE
             raise
+        from uavarm.sim.wholestack.firmware_process import native_program
+
+        try:
+            native_program()
+        except FileNotFoundError as exc:
+            print(f"uavarm sim: {exc}", file=sys.stderr)
+            return EXIT_UNAVAILABLE
         result = _fly_whole_stack(module, scenario, args, verbosity(args))
     return report(result, args.out, args.json)
 
@@ -107,14 +115,7 @@ def _check_paths(args: argparse.Namespace) -> None:
     """Check every file the flight reads or writes before it starts (UsageError if bad)."""
     check_input_file(args.config, "--config")
     if args.model is not None:
-        from uavarm.host.ident import ModelFileError, load_model
-
-        check_input_file(args.model, "--model")
-        try:
-            load_model(args.model)
-        except ModelFileError as exc:
-            reason = str(exc).removeprefix(f"{args.model}: ")
-            raise UsageError(f"--model {args.model}: {reason}") from None
+        check_model_file(args.model)
     if args.out is not None:
         check_output_dir(args.out, "--out")
     if args.log_dir is not None and args.mode != "physics-only":

@@ -12,6 +12,7 @@ from __future__ import annotations
 import argparse
 import contextlib
 import errno
+import math
 import os
 import select
 import signal
@@ -30,6 +31,8 @@ from uavarm.sim.servos.xl320 import XL320Params
 _IDLE_PERIOD_S = 0.001
 # Longest single dynamics step after a stall of the process (keeps the integrator sane).
 _MAX_STEP_S = 0.02
+# Highest supply the Present Voltage register can report (255 x 0.1 V).
+MAX_SUPPLY_V = 25.5
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -77,6 +80,11 @@ def _make_servos(args: argparse.Namespace) -> list[VirtualXL320] | str:
         return "servo IDs must be 0..252"
     if args.return_delay_us is not None and not 0 <= args.return_delay_us <= 508:
         return "--return-delay-us must be 0..508"
+    # Present Voltage holds the supply in 0.1 V steps in one byte.
+    if not (math.isfinite(args.supply_v) and 0.0 < args.supply_v <= MAX_SUPPLY_V):
+        return f"--supply-v must be above 0 and at most {MAX_SUPPLY_V} V, got {args.supply_v:g}"
+    if args.duration is not None and not (math.isfinite(args.duration) and args.duration > 0.0):
+        return f"--duration must be a positive number of seconds, got {args.duration:g}"
     params = XL320Params(supply_voltage_v=args.supply_v)
     servos = []
     for servo_id in ids:

@@ -75,5 +75,5 @@ def test_cli_says_why_when_there_is_no_board() -> None:
          "--count", "5", "--connect-timeout", "1"],
         capture_output=True, text=True, timeout=60,
     )  # fmt: skip
-    assert out.returncode == 2
+    assert out.returncode == 1  # it ran and the link did not come up (docs/cli.md)
     assert "handshake" in out.stderr and "open failures" in out.stderr

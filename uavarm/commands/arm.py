@@ -16,6 +16,7 @@ from typing import Any
 
 import numpy as np
 
+from uavarm.cliutil import add_verbosity
 from uavarm.commands.arm_move import MOVE_ACTIONS, add_move_arguments, run_move
 from uavarm.config import ArmParams, ConfigError, load_arm_params
 from uavarm.host.arm import (
@@ -40,6 +41,8 @@ EXIT_BAD_INPUT = 2
 def _common(parser: argparse.ArgumentParser, suppress: bool) -> None:
     # Accepted before and after the action; SUPPRESS keeps the outer value when the inner
     # parser does not see the option.
+    if suppress:  # the outer parser has -v/-q from uavarm.cli
+        add_verbosity(parser, suppress=True)
     default: Any = argparse.SUPPRESS if suppress else None
     parser.add_argument(
         "--config",

@@ -20,6 +20,8 @@ from typing import Any
 from rich.console import Console
 from rich.table import Table
 
+from uavarm.cliutil import verbosity
+
 REPO_ROOT = Path(__file__).resolve().parents[2]
 
 # name -> (file in bench/, function, what it measures)
@@ -72,7 +74,8 @@ def run(args: argparse.Namespace) -> int:
     console = Console(stderr=args.json)
     for name in names:
         file_name, func_name, about = BENCHMARKS[name]
-        console.print(f"[bold]{name}[/bold]: {about}")
+        if not verbosity(args).quiet:
+            console.print(f"[bold]{name}[/bold]: {about}")
         try:
             fn: Callable[[], object] = getattr(_load(file_name), func_name)
             results[name] = _as_dict(fn())

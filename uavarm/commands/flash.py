@@ -12,6 +12,8 @@ import argparse
 import sys
 from pathlib import Path
 
+from uavarm.cliutil import check_input_file, verbosity
+
 DEFAULT_IMAGE = Path(".pio/build/opencm904/firmware.bin")
 
 
@@ -53,6 +55,7 @@ def run(args: argparse.Namespace) -> int:
     from uavarm.host.flash.protocol import FlashError, upload
     from uavarm.host.flash.serial_port import serial_opener
 
+    level = verbosity(args)
     console = Console(stderr=True)
     path: Path = args.image
     if not path.exists():
@@ -63,19 +66,23 @@ def run(args: argparse.Namespace) -> int:
         )
         print(f"uavarm flash: no such file: {path}{hint}", file=sys.stderr)
         return 2
+    check_input_file(path)
     try:
         image = load_image(path)
     except ImageError as exc:
         print(f"uavarm flash: refusing {path}: {exc}", file=sys.stderr)
         return 2
-    console.print(
-        f"{path}: {image.size_b} bytes, stack 0x{image.initial_sp:08X}, "
-        f"reset 0x{image.reset_vector:08X}, checksum 0x{image.checksum:02X}"
-    )
+    if not level.quiet:
+        console.print(
+            f"{path}: {image.size_b} bytes, stack 0x{image.initial_sp:08X}, "
+            f"reset 0x{image.reset_vector:08X}, checksum 0x{image.checksum:02X}"
+        )
 
     # An empty --port (PlatformIO passes "" when no upload_port is set) means auto.
     opener = serial_opener(args.port or "auto")
-    with Progress(
+    # The bar appears with the first bytes sent: finding the board and its bootloader can
+    # fail, and a bar drawn before then would suggest an upload that never started.
+    bar = Progress(
         TextColumn("[bold]flashing"),
         BarColumn(),
         DownloadColumn(),
@@ -83,30 +90,37 @@ def run(args: argparse.Namespace) -> int:
         TimeRemainingColumn(),
         console=console,
         transient=False,
-    ) as bar:
-        task = bar.add_task("flash", total=len(image.payload))
-
-        def on_progress(sent_b: int, total_b: int) -> None:
-            bar.update(task, completed=sent_b, total=total_b)
-
-        def on_event(message: str) -> None:
-            bar.console.print(f"  {message}")
-
-        try:
-            result = upload(
-                image,
-                open_app=None if args.in_bootloader else opener,
-                open_boot=opener,
-                progress=on_progress,
-                on_event=on_event,
-            )
-        except FlashError as exc:
-            bar.stop()
-            print(f"uavarm flash: {exc}", file=sys.stderr)
-            return 1
-    retries = f", {result.fails} failed attempt(s) retried" if result.fails else ""
-    console.print(
-        f"flashed {result.payload_b} bytes to {result.port} in {result.duration_s:.1f} s"
-        f"{retries}; the application is starting"
+        disable=level.quiet or not console.is_terminal,
     )
+    task = bar.add_task("flash", total=len(image.payload), start=False)
+
+    def on_progress(sent_b: int, total_b: int) -> None:
+        if not bar.live.is_started:
+            bar.start()
+            bar.start_task(task)
+        bar.update(task, completed=sent_b, total=total_b)
+
+    def on_event(message: str) -> None:
+        if not level.quiet:
+            bar.console.print(f"  {message}", highlight=False)
+
+    try:
+        result = upload(
+            image,
+            open_app=None if args.in_bootloader else opener,
+            open_boot=opener,
+            progress=on_progress,
+            on_event=on_event,
+        )
+    except FlashError as exc:
+        bar.stop()
+        print(f"uavarm flash: {exc}", file=sys.stderr)
+        return 1
+    bar.stop()
+    retries = f", {result.fails} failed attempt(s) retried" if result.fails else ""
+    if not level.quiet:
+        console.print(
+            f"flashed {result.payload_b} bytes to {result.port} in {result.duration_s:.1f} s"
+            f"{retries}; the application is starting"
+        )
     return 0

@@ -5,7 +5,9 @@ servo bus (``uavarm sim servos --pty``); ``--port DEVICE|auto`` talks to a real 
 damages ``--garbage`` of the bytes on the wire (bit flips in frames, garbage between frames,
 both directions) and reports what was sent, answered, lost and executed twice (see
 :mod:`uavarm.host.loopback`). Exit code 0 when nothing was lost or duplicated and every
-answer was the expected one, 1 otherwise, 2 when the loopback could not run.
+answer was the expected one, 1 otherwise (also when it could not run: no handshake, the
+firmware refused or stopped answering), 2 for bad options. A terminal shows the commands
+sent as a progress bar (``-q``: none).
 """
 
 from __future__ import annotations
@@ -19,6 +21,8 @@ import subprocess
 import sys
 from collections.abc import Iterator
 from typing import Any
+
+from uavarm.cliutil import EXIT_FAILED, EXIT_UNAVAILABLE, Steps, UsageError, verbosity
 
 SERVO_PTY = re.compile(r"/dev/\S+")
 
@@ -156,10 +160,30 @@ def _print_table(data: dict[str, Any]) -> None:
     console.print("[green]OK[/green]" if data["ok"] else "[red]FAILED[/red]")
 
 
+def _run_with_progress(path: str, options: Any, steps: Steps) -> Any:
+    """Run the loopback on ``path``, the commands sent so far shown as a bar."""
+    from uavarm.host.link.ports import serial_opener
+    from uavarm.host.loopback.runner import LoopbackRun, monotonic_us
+
+    with steps.step(f"{options.count} commands", total=options.count) as step:
+        runs: list[LoopbackRun] = []
+        shown_us = [0]
+
+        def clock() -> int:
+            # The run asks for the time all along: a throttled hook into its progress.
+            now = monotonic_us()
+            if runs and now - shown_us[0] >= 100_000:
+                shown_us[0] = now
+                step.update(min(runs[0].link.stats().commands, options.count))
+            return now
+
+        runs.append(LoopbackRun(serial_opener(path), options, clock))
+        return runs[0].run()
+
+
 def run(args: argparse.Namespace) -> int:
     """Run the loopback and report."""
-    from uavarm.host.link.ports import serial_opener
-    from uavarm.host.loopback.runner import LoopbackError, LoopbackOptions, run_loopback
+    from uavarm.host.loopback.runner import LoopbackError, LoopbackOptions
 
     try:
         options = LoopbackOptions(
@@ -171,21 +195,31 @@ def run(args: argparse.Namespace) -> int:
             link_slack_ms=args.link_slack_ms,
         )  # fmt: skip
     except ValueError as exc:
-        print(f"uavarm loopback: {exc}", file=sys.stderr)
-        return 2
+        raise UsageError(str(exc)) from None
+    if args.sil:
+        from uavarm.sim.wholestack.firmware_process import native_program
+
+        try:
+            native_program()
+        except FileNotFoundError as exc:
+            print(f"uavarm loopback: {exc}", file=sys.stderr)
+            return EXIT_UNAVAILABLE
+    steps = Steps("loopback", verbosity(args))
     try:
-        if args.sil:
-            with sil_target(servos=not args.no_servos) as path:
-                report = run_loopback(serial_opener(path), options)
-        else:
-            report = run_loopback(serial_opener(args.port), options)
-    except (LoopbackError, FileNotFoundError, RuntimeError, OSError) as exc:
+        with steps, contextlib.ExitStack() as stack:
+            path = args.port
+            if args.sil:
+                with steps.step("starting the native firmware and virtual servos"):
+                    path = stack.enter_context(sil_target(servos=not args.no_servos))
+            report = _run_with_progress(path, options, steps)
+    except (LoopbackError, RuntimeError) as exc:
+        # It ran and failed: no handshake, the firmware refused, it stopped answering.
         print(f"uavarm loopback: {exc}", file=sys.stderr)
-        return 2
+        return EXIT_FAILED
     data = report.to_json()
     if args.json:
         json.dump(data, sys.stdout, indent=None, default=str)
         sys.stdout.write("\n")
     else:
         _print_table(data)
-    return 0 if report.ok else 1
+    return 0 if report.ok else EXIT_FAILED
