@@ -15,6 +15,7 @@ Requests (``op`` and its fields; ``id`` is echoed back when given):
   "max_speed_rad_s": 0}`` (point in frame M, as SET_CARTESIAN_TARGET carries it)
 - ``{"op": "stop", "kind": "decelerate"}`` (or ``"freeze"``)
 - ``{"op": "torque", "enable": true}``
+- ``{"op": "clear_faults"}`` (every latched fault whose cause has gone; or ``"faults": [names]``)
 - ``{"op": "status"}``
 
 Replies carry ``v`` (this format's version), ``ok``, ``op`` and ``outcome`` (``acked``,
@@ -41,6 +42,7 @@ from uavarm.config import ConfigError
 from uavarm.host.link.commands import CommandResult, Outcome
 from uavarm.host.link.session import LinkDownError
 from uavarm.protocol.messages import (
+    ClearFaults,
     FaultBit,
     IkBranch,
     Message,
@@ -67,11 +69,14 @@ SOCKET_MODE = 0o660
 
 _F32_MAX = 3.4028234663852886e38
 _PEERCRED = struct.Struct("3i")  # struct ucred: pid, uid, gid
-COMMAND_OPS = ("move_joints", "move_point", "stop", "torque")
+COMMAND_OPS = ("move_joints", "move_point", "stop", "torque", "clear_faults")
 OPS = (*COMMAND_OPS, "status")
 
 _NACK_HINTS = {
-    NackCode.WRONG_MODE: "torque off or a fault latched: `uavarm arm torque on` first",
+    NackCode.WRONG_MODE: (
+        "torque off, or a fault latched: see `uavarm arm status`, then "
+        "`uavarm arm clear-faults` and `uavarm arm torque on`"
+    ),
     NackCode.OVER_LIMIT: "outside the joint limits",
     NackCode.UNREACHABLE: "no inverse-kinematics solution within the limits",
     NackCode.SERVO_FAULT: "a servo is faulted or not answering",
@@ -167,6 +172,18 @@ def _enum_choice(req: Mapping[str, Any], key: str, cls: type[Any], default: str)
     return cls[value.upper()]
 
 
+def _fault_mask(value: Any) -> tuple[int, str]:
+    if value == "all":
+        return 0xFFFFFFFF, "all"
+    names = {b.name: b for b in FaultBit if b.name}
+    if not isinstance(value, list) or not value or not all(v in names for v in value):
+        raise BadRequest("faults: expected 'all' or a list of " + ", ".join(names))
+    mask = 0
+    for v in value:
+        mask |= int(names[v])
+    return mask, ", ".join(value)
+
+
 def parse_request(data: bytes) -> ControlRequest:
     """Parse one request message into the command it asks for.
 
@@ -219,6 +236,9 @@ def parse_request(data: bytes) -> ControlRequest:
         if not isinstance(enable, bool):
             raise BadRequest(f"enable: expected true or false, got {enable!r}")
         return ControlRequest(op, Torque(int(enable)), f"torque {'on' if enable else 'off'}", rid)
+    if op == "clear_faults":
+        mask, text = _fault_mask(req.get("faults", "all"))
+        return ControlRequest(op, ClearFaults(mask), f"clear faults ({text})", rid)
     raise BadRequest(f"op: expected one of {', '.join(OPS)}, got {op!r}")
 
 
@@ -279,6 +299,8 @@ def command_reply(req: ControlRequest, result: CommandResult) -> dict[str, Any]:
         seq=result.seq,
         attempts=result.attempts,
         rtt_ms=result.rtt_us / 1000.0,
+        # When the answer came, host CLOCK_MONOTONIC µs (the flight log's t_us clock).
+        done_us=result.done_us,
     )
     if result.outcome is Outcome.NACKED:
         try:

@@ -39,6 +39,8 @@ from uavarm.host.link.fakepeer import FakeFirmware
 from uavarm.host.link.ports import serial_opener
 from uavarm.host.log import read_log
 from uavarm.protocol.messages import (
+    ClearFaults,
+    FaultBit,
     IkBranch,
     NackCode,
     SetCartesianTarget,
@@ -78,6 +80,9 @@ def test_requests_become_the_protocols_commands() -> None:
     assert parse_request(_req(op="stop", kind="freeze")).message == Stop(int(StopKind.FREEZE))
     assert parse_request(_req(op="torque", enable=False)).message == Torque(0)
     assert parse_request(_req(op="status")).message is None
+    assert parse_request(_req(op="clear_faults")).message == ClearFaults(0xFFFFFFFF)
+    one = parse_request(_req(op="clear_faults", faults=["TRACKING_ERROR"])).message
+    assert one == ClearFaults(int(FaultBit.TRACKING_ERROR))
 
 
 @pytest.mark.parametrize(
@@ -95,6 +100,7 @@ def test_requests_become_the_protocols_commands() -> None:
         (_req(op="move_point", point_m_m=[0, 0, -0.2], ik_branch="left"), "ik_branch"),
         (_req(op="torque", enable=1), "true or false"),
         (_req(op="stop", kind="slam"), "kind"),
+        (_req(op="clear_faults", faults=["NOT_A_FAULT"]), "faults: expected"),
     ],
 )
 def test_bad_requests_are_refused_with_the_reason(data: bytes, why: str) -> None:
@@ -269,7 +275,9 @@ def test_status_tells_link_mode_joints_and_correction(tmp_path: Path) -> None:
     assert reply["firmware"]["mode"] == "HOLD" and reply["firmware"]["torque_on"] is True
     assert reply["firmware"]["faults_latched"] == []
     assert len(reply["joints"]["measured_angle_rad"]) == 2
-    assert reply["correction"]["method"] == "none" and reply["correction"]["mass_kg"] is None
+    correction = reply["correction"]
+    assert isinstance(correction["method"], str) and isinstance(correction["status"], str)
+    assert len(correction["offset_w_m"]) == 3 and correction["age_ms"] >= 0.0
     assert reply["loop"]["cycles"] > 0
 
 
@@ -365,6 +373,7 @@ def test_arm_commands_through_a_daemon_process(tmp_path: Path) -> None:
             fw.script.nack_next = NackCode.OVER_LIMIT
             refused = _arm("move", "--point", "0.1", "0", "-0.2", "--daemon", sock)
             off = _arm("torque", "off", "--daemon", sock)
+            cleared = _arm("clear-faults", "--daemon", sock)
             stopped = _arm("stop", "--daemon", sock)
             os.kill(proc.pid, signal.SIGTERM)
             _, err = proc.communicate(timeout=20)
@@ -380,11 +389,11 @@ def test_arm_commands_through_a_daemon_process(tmp_path: Path) -> None:
     assert refused.returncode == 1 and refused.stdout == ""
     assert refused.stderr.strip().count("\n") == 0  # one line
     assert "firmware refused SET_CARTESIAN_TARGET: OVER_LIMIT" in refused.stderr
-    assert off.returncode == 0 and stopped.returncode == 0
+    assert off.returncode == 0 and stopped.returncode == 0 and cleared.returncode == 0
     assert executed[0] == SetJointTarget(
         (pytest.approx(0.349066), pytest.approx(2.967060)), 1.0, 0.0
     )
-    assert executed[1:3] == [Torque(0), Stop(int(StopKind.DECELERATE))]
+    assert executed[1:4] == [Torque(0), ClearFaults(0xFFFFFFFF), Stop(int(StopKind.DECELERATE))]
     assert proc.returncode == 0, err
     assert "[control]" in err
     assert not (run_dir / "control.sock").exists()  # removed on exit

@@ -1,4 +1,4 @@
-"""``uavarm arm move|stop|torque|status``: command the arm through a running daemon.
+"""``uavarm arm move|stop|torque|clear-faults|status``: the arm through a running daemon.
 
 The daemon holds the only serial link to the firmware; these actions send one request to
 its control socket (:mod:`uavarm.host.daemon.control`) and print the answer: the firmware's
@@ -15,7 +15,7 @@ import math
 import sys
 from typing import Any
 
-MOVE_ACTIONS = ("move", "stop", "torque", "status")
+MOVE_ACTIONS = ("move", "stop", "torque", "clear-faults", "status")
 EXIT_OK = 0
 EXIT_FAILED = 1
 EXIT_BAD_INPUT = 2
@@ -46,7 +46,7 @@ def _daemon_option(parser: argparse.ArgumentParser) -> None:
 
 
 def add_move_arguments(subparsers: Any) -> None:
-    """Add ``move``, ``stop``, ``torque`` and ``status`` to the ``arm`` actions.
+    """Add ``move``, ``stop``, ``torque``, ``clear-faults`` and ``status`` to ``arm``.
 
     Parameters
     ----------
@@ -91,6 +91,13 @@ def add_move_arguments(subparsers: Any) -> None:
     tq = subparsers.add_parser("torque", help="servo torque on or off (through the daemon)")
     tq.add_argument("state", choices=("on", "off"), help="on: hold the measured position")
     _daemon_option(tq)
+    cf = subparsers.add_parser(
+        "clear-faults", help="clear latched faults whose cause has gone (through the daemon)"
+    )
+    cf.add_argument(
+        "faults", nargs="*", metavar="FAULT", help="fault names (default: all), e.g. TRACKING_ERROR"
+    )
+    _daemon_option(cf)
     ss = subparsers.add_parser(
         "status", help="link, firmware mode and faults, joints, last correction"
     )
@@ -106,6 +113,8 @@ def _request(args: argparse.Namespace) -> dict[str, Any] | str:
         return {"op": "stop", "kind": "freeze" if args.freeze else "decelerate"}
     if action == "torque":
         return {"op": "torque", "enable": args.state == "on"}
+    if action == "clear-faults":
+        return {"op": "clear_faults", "faults": [f.upper() for f in args.faults] or "all"}
     numbers = [args.duration, args.speed, *(args.joints or args.point)]
     if not all(math.isfinite(v) for v in numbers):
         return "values must be finite numbers"
