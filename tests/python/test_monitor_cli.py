@@ -45,10 +45,10 @@ def test_once_without_a_board_says_why(tmp_path: Path) -> None:
     assert "link not up" in r.stderr and "ttyNONE" in r.stderr
 
 
-def test_once_schema_mismatch_exits_2(tmp_path: Path) -> None:
+def test_once_schema_mismatch_exits_4(tmp_path: Path) -> None:
     with FakeFirmware(tmp_path, schema_hash=0xABCDEF01) as fw:
         r = _monitor("--port", str(fw.port_path), "--wait", "5")
-    assert r.returncode == 2 and "0xABCDEF01" in r.stderr
+    assert r.returncode == 4 and "0xABCDEF01" in r.stderr  # refused, as the daemon
 
 
 class Tilt:

@@ -16,7 +16,7 @@ from collections import deque
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from uavarm.cliutil import UsageError, add_json, check_positive, print_json
+from uavarm.cliutil import EXIT_REFUSED, UsageError, add_json, check_positive, print_json
 
 if TYPE_CHECKING:
     from uavarm.host.daemon.monitor import MonitorView
@@ -159,7 +159,7 @@ def _run_port(args: argparse.Namespace) -> int:
                 return 0
     except SchemaMismatchError as exc:
         print(f"uavarm monitor: refusing to operate: {exc}", file=sys.stderr)
-        return 2
+        return EXIT_REFUSED  # as the daemon: the firmware speaks another protocol
     finally:
         link.close()
 

@@ -26,7 +26,8 @@ def run_argv(argv: list[str]) -> int:
     if argv and argv[0] in ("-h", "--help") and len(argv) == 1:
         print("usage: uavarm sim [flight|servos] [options]\n\n"
               "  flight  a simulated flight (default); `uavarm sim flight --help`\n"
-              "  servos  the virtual XL-320 bus on a pty; `uavarm sim servos --help`")
+              "  servos  the virtual XL-320 bus on a pty; `uavarm sim servos --help`\n\n"
+              "both take -v/--verbose and -q/--quiet (docs/cli.md)")
         return 0
     wanted = _PARTS[part]
     try:
