@@ -115,6 +115,36 @@ TEST_CASE("dxl manager: falls back to per-servo reads when sync read gets no ans
     CHECK_EQ(m.faults(), 0u);
 }
 
+TEST_CASE("dxl manager: per-servo reads stamp each joint with the time it was read") {
+    Rig rig;
+    rig.s1.sync_read_unsupported = true;
+    rig.s2.sync_read_unsupported = true;
+    ServoManager m(rig.bus, default_servo_config());
+    REQUIRE(boot(rig, m));
+    REQUIRE(!m.boot_report().sync_read);
+    for (int k = 0; k < 20; ++k) {
+        run_for(rig, m, 2500);
+        const Measured& meas = m.measured();
+        // Joint 1's read follows joint 0's by one transaction (~0.3 ms of wire and delay),
+        // and the latest read's time is the newer of the two.
+        CHECK(meas.joint[0].t_us != meas.joint[1].t_us);
+        const uint64_t newest =
+            meas.joint[0].t_us > meas.joint[1].t_us ? meas.joint[0].t_us : meas.joint[1].t_us;
+        CHECK_EQ(meas.t_us, newest);
+        CHECK(rig.clock.t_us - meas.joint[0].t_us < 2 * 2500);
+        CHECK(rig.clock.t_us - meas.joint[1].t_us < 2 * 2500);
+    }
+}
+
+TEST_CASE("dxl manager: a sync read stamps both joints with its one time") {
+    Rig rig;
+    ServoManager m(rig.bus, default_servo_config());
+    REQUIRE(boot(rig, m));
+    run_for(rig, m, 10000);
+    CHECK_EQ(m.measured().joint[0].t_us, m.measured().t_us);
+    CHECK_EQ(m.measured().joint[1].t_us, m.measured().t_us);
+}
+
 TEST_CASE("dxl manager: torque on holds, then goals move the servos to the joint angles") {
     Rig rig;
     rig.s1.ticks_per_ms = 5.0f;

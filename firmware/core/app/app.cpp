@@ -224,9 +224,17 @@ void App::update_measured(uint64_t now_us) {
     const dxl::Measured& m = servos_.measured();
     if (m.seq == measured_seq_) return;
     measured_seq_ = m.seq;
+    // Each joint with the time its own servo was read: with per-servo reads the other joint's
+    // value is a transaction older, and feeding it again with the newer time would look like
+    // a joint that stood still and then jumped.
+    for (int j = 0; j < 2; ++j) {
+        if (m.joint[j].valid && m.joint[j].t_us != est_t_us_[j]) {
+            est_t_us_[j] = m.joint[j].t_us;
+            est_[j].update(m.joint[j].angle_rad, m.joint[j].t_us);
+        }
+    }
     if (!m.joint[0].valid || !m.joint[1].valid) return;
     measured_t_us_ = m.t_us;
-    for (int j = 0; j < 2; ++j) est_[j].update(m.joint[j].angle_rad, m.t_us);
     if (mode_ == Mode::kBoot && servos_.ready()) mode_ = Mode::kIdle;
     // With torque off the plan follows the arm, so torque-on holds where it is.
     if (!torque_wanted_) {

@@ -155,6 +155,7 @@ private:
     dxl::ServoManager servos_;
     Schedule sched_;
     JointEstimator est_[2];
+    uint64_t est_t_us_[2] = {};  // time of the servo read each estimator last took
     StandingOffset standing_;  // servo sag under load, for the preview
 
     proto::Mode mode_ = proto::Mode::kBoot;

@@ -1,6 +1,15 @@
 // Rate and acceleration of a joint from its sampled angle: a fading-memory polynomial
 // (alpha-beta-gamma) filter. The servos report position at ~400 Hz in 0.29 deg ticks (0.11
 // deg at joint 2 behind the 8/3 stage); differencing that twice would be mostly noise.
+//
+// The samples are not evenly spaced (a per-servo read, a retried transaction, a late loop
+// pass: from microseconds to tens of milliseconds apart), so the gains are not fixed: the
+// filter forgets with a fixed time constant, and each update's discount is
+// theta = exp(-dt / time_constant) for that update's spacing dt, from which the critically
+// damped fading-memory gains follow (alpha = 1 - theta^3, beta = 1.5 (1 - theta^2)(1 - theta),
+// gamma = 0.5 (1 - theta)^3). A sample microseconds after the previous one then moves the
+// estimate by almost nothing (theta near 1), and one after a long gap is taken nearly at face
+// value (theta near 0), where fixed gains divided a tick of noise by the tiny dt (and dt^2).
 #pragma once
 
 #include <cstdint>
@@ -9,8 +18,12 @@ namespace uavarm::app {
 
 class JointEstimator {
 public:
-    // theta in (0, 1): memory of the filter; larger is smoother and slower.
-    explicit JointEstimator(float theta = 0.85f);
+    // theta = 0.85 at the 2.5 ms bus cycle, the filter the firmware was tuned with.
+    static constexpr float kDefaultTimeConstantS = 0.01538f;
+    // Longer gaps (a servo silent, the loop stalled) restart the filter at the new sample.
+    static constexpr uint64_t kMaxGapUs = 100000;
+
+    explicit JointEstimator(float time_constant_s = kDefaultTimeConstantS);
 
     void reset(float angle_rad, uint64_t t_us);
     // A new sample at t_us (ignored unless strictly after the previous one).
@@ -22,7 +35,7 @@ public:
     float accel_rad_s2() const { return a_; }
 
 private:
-    float alpha_, beta_, gamma_;
+    float inv_tau_;  // 1 / time constant, 1/s
     float x_ = 0.0f, v_ = 0.0f, a_ = 0.0f;
     uint64_t t_us_ = 0;
     bool valid_ = false;

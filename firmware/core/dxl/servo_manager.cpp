@@ -492,6 +492,7 @@ void ServoManager::take_state(size_t servo, const Reply& r) {
     m.rate_rad_s = speed_raw_to_joint_rad_s(j, speed);
     m.load = load_raw_to_fraction(load);
     m.torque_nm = load_raw_to_joint_torque_nm(j, load);
+    m.t_us = master_.tx_done_us();
     m.valid = true;
 }
 

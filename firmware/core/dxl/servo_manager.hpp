@@ -65,6 +65,9 @@ struct BootReport {
 
 struct JointMeasurement {
     bool valid = false;
+    // When this servo was asked (end of the read instruction that it answered): with
+    // per-servo reads the two joints are read a transaction apart, each with its own time.
+    uint64_t t_us = 0;
     uint16_t tick = 0;
     float angle_rad = 0.0f;
     float rate_rad_s = 0.0f;
@@ -74,7 +77,7 @@ struct JointMeasurement {
 };
 
 struct Measured {
-    uint64_t t_us = 0;  // when the servos were asked (end of the read instruction)
+    uint64_t t_us = 0;  // when the latest read was asked (end of the read instruction)
     uint32_t seq = 0;   // counts completed reads
     JointMeasurement joint[kMaxServos];
 };
