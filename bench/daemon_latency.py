@@ -16,8 +16,8 @@ Set-up, two processes sharing CLOCK_MONOTONIC (``time.monotonic_ns``):
 - the daemon as ``uavarm daemon`` assembles it (``build_loop``: link over the pty, the udp
   flight-stack adapter on 127.0.0.1, a flight log in a temporary directory) and run by the
   real-time runner (``run_realtime``: it sleeps on the pty and cycles as a WRENCH arrives),
-  with the ``feedforward`` correction of ``uavarm.host.correct`` behind a small adapter, or the
-  zero step when that package cannot be imported (the result says which).
+  with the ``feedforward`` corrector of ``uavarm.host.correct`` as its correction step (it
+  reads the loop's snapshot as it is).
 
 Latency of a sample: from the WRENCH write to the return of the flight-stack adapter's
 ``publish`` of the first correction computed with it (the datagram is in the kernel then).
@@ -102,8 +102,8 @@ def _swing(t_s: float) -> tuple[tuple[float, float, float], tuple[float, float, 
 
 def serve_stand_in(record_path: str, daemon_port: int) -> None:
     """Run the firmware + flight-stack stand-in until SIGTERM; print the pty path first."""
+    from uavarm.host.cycle import AttitudeSetpoint, UavStateEstimate
     from uavarm.host.flightstack import wire
-    from uavarm.host.flightstack.types import AttitudeSetpoint, UavStateEstimate
     from uavarm.protocol import messages as m
     from uavarm.protocol.framing import StreamDecoder, encode_frame
 
@@ -232,54 +232,11 @@ def serve_stand_in(record_path: str, daemon_port: int) -> None:
 
 
 def feedforward_step() -> tuple[Callable[[Any], Any], str]:
-    """Return the daemon step running ``uavarm.host.correct``'s feedforward (or the zero step)."""
-    from uavarm.host.daemon.step import CorrectionCommand, ZeroCorrection
+    """Return the daemon step running ``uavarm.host.correct``'s feedforward, and its name."""
+    from uavarm.host.correct import make_corrector
 
-    try:
-        from uavarm.host.correct import (
-            CorrectionStatus,
-            TelemetrySnapshot,
-            UavState,
-            WrenchPreview,
-            WrenchSample,
-            make_corrector,
-        )
-    except ImportError as exc:
-        return ZeroCorrection(), f"zero (uavarm.host.correct not importable: {exc})"
-    corrector = make_corrector("feedforward")
-    cache: list[Any] = [None, None]  # the daemon's last preview and its conversion
-
-    def step(snap: Any) -> CorrectionCommand:
-        w = snap.wrench
-        measured = None
-        if w is not None:
-            msg = w.message
-            measured = WrenchSample(round(w.t_us), tuple(msg.measured_force_b_n),
-                                    tuple(msg.measured_torque_b_nm))  # fmt: skip
-        p = snap.preview
-        if p is not cache[0]:  # a new preview arrives at 50 Hz: convert it once
-            ok = p is not None and p.force_b_n.shape[0] > 0 and np.isfinite(p.force_b_n).all()
-            cache[:] = [p, None]
-            if ok:
-                cache[1] = WrenchPreview(
-                    round(p.t0_us), p.dt_us, np.hstack((p.force_b_n, p.torque_b_nm)), p.rx_us
-                )
-        preview = cache[1]
-        fl = snap.flight
-        est = fl.state
-        state = UavState(snap.now_us) if est is None else UavState(
-            fl.state_rx_us, est.pos_w_m, est.vel_w_mps, est.roll_rad, est.pitch_rad, est.yaw_rad,
-            est.ref_pos_w_m, est.ref_yaw_rad, est.ref_vel_w_mps)  # fmt: skip
-        c = corrector.step(TelemetrySnapshot(snap.now_us, measured, preview, fl.setpoint), state)
-        if c.status is CorrectionStatus.OFF_RESIDUAL:
-            status = f"off:{c.reason}"
-        elif c.status in (CorrectionStatus.ACTIVE, CorrectionStatus.FADING):
-            status = "active"
-        else:
-            status = "idle"
-        return CorrectionCommand(c.roll_rad, c.pitch_rad, c.yaw_rad, c.offset_w_m, c.mass_kg,
-                                 c.mode, status)  # fmt: skip
-
+    # A corrector is the daemon's step as it is: it reads the loop's snapshot directly.
+    step = make_corrector("feedforward")
     return step, "feedforward (uavarm.host.correct, no identified model: tilt only)"
 
 
@@ -290,6 +247,7 @@ class _TimedPublish:
         self.inner = inner
         self.loop: Any = None
         self.published: dict[int, int] = {}  # WRENCH t_us -> publish-return ns
+        self.newest_wrench_fw_us: int | None = None  # firmware t_us of the newest WRENCH read
         self._stop = stop
         self._wanted = wanted
         self.active = 0
@@ -307,15 +265,15 @@ class _TimedPublish:
         return self.inner.poll(now_us)
 
     def publish(self, out: Any) -> None:
-        from uavarm.host.flightstack.types import CorrectionFlags
+        from uavarm.host.cycle import CorrectionFlags
 
         self.inner.publish(out)
         t_ns = time.monotonic_ns()
         self.outputs += 1
         self.active += bool(out.flags & CorrectionFlags.ACTIVE)
-        w = self.loop.store.wrench if self.loop is not None else None
-        if w is not None and w.message.t_us not in self.published:
-            self.published[w.message.t_us] = t_ns
+        fw_t_us = self.newest_wrench_fw_us
+        if fw_t_us is not None and fw_t_us not in self.published:
+            self.published[fw_t_us] = t_ns
             if len(self.published) >= self._wanted:
                 self._stop.set()
 
@@ -336,6 +294,7 @@ def measure_daemon_latency(
     from uavarm.host.daemon.runner import run_realtime
     from uavarm.host.flightstack.udp import UdpFlightStack, UdpSpec
     from uavarm.host.link.ports import serial_opener
+    from uavarm.protocol.messages import Wrench
 
     step, step_name = feedforward_step()
     stop = threading.Event()
@@ -369,6 +328,16 @@ def measure_daemon_latency(
                 return result
 
             loop.cycle = timed_cycle  # type: ignore[method-assign]
+            poll_link = loop.poll_link
+
+            def noting_poll(now_us: int) -> Any:
+                result = poll_link(now_us)
+                for r in result.received:
+                    if isinstance(r.message, Wrench):  # the stand-in recorded its t_us
+                        adapter.newest_wrench_fw_us = r.message.t_us
+                return result
+
+            loop.poll_link = noting_poll  # type: ignore[method-assign]
             timer = threading.Timer(timeout_s, stop.set)
             timer.start()
             try:

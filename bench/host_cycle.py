@@ -22,18 +22,16 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
-from uavarm.host.correct import (
-    MODES,
-    CorrectionConfig,
-    TelemetrySnapshot,
-    UavState,
+from uavarm.host.correct import METHODS, CorrectionConfig, make_corrector
+from uavarm.host.correct.frames import G_MPS2
+from uavarm.host.cycle import (
+    AttitudeSetpoint,
+    Snapshot,
+    UavStateEstimate,
+    VehicleInertia,
     WrenchPreview,
     WrenchSample,
-    make_corrector,
 )
-from uavarm.host.correct.frames import G_MPS2
-from uavarm.host.correct.types import VehicleInertia
-from uavarm.host.flightstack.types import AttitudeSetpoint
 from uavarm.host.ident import DisturbanceModel, load_model
 from uavarm.host.ident.synthetic import SyntheticFlight, generate, truth_model
 
@@ -71,9 +69,9 @@ class HostCycle:
     meets_budget: bool
 
 
-def _snapshots(seconds: float, seed: int) -> list[tuple[TelemetrySnapshot, UavState]]:
+def _snapshots(seconds: float, seed: int) -> list[Snapshot]:
     d = generate(SyntheticFlight(duration_s=seconds, seed=seed))
-    out: list[tuple[TelemetrySnapshot, UavState]] = []
+    out: list[Snapshot] = []
     preview: WrenchPreview | None = None
     n = d.t_s.size
     for k in range(n):
@@ -82,7 +80,7 @@ def _snapshots(seconds: float, seed: int) -> list[tuple[TelemetrySnapshot, UavSt
             idx = np.minimum(np.arange(k, k + 32), n - 1)
             preview = WrenchPreview(t_us, 10_000, d.wrench[idx], t_us)
         w = WrenchSample(t_us, tuple(d.wrench[k, :3]), tuple(d.wrench[k, 3:]))  # type: ignore[arg-type]
-        state = UavState(
+        state = UavStateEstimate(
             t_us,
             tuple(d.pos_w[k]),  # type: ignore[arg-type]
             tuple(d.vel_w[k]),  # type: ignore[arg-type]
@@ -96,11 +94,11 @@ def _snapshots(seconds: float, seed: int) -> list[tuple[TelemetrySnapshot, UavSt
         setpoint = AttitudeSetpoint(
             t_us, state.roll_rad, state.pitch_rad, state.yaw_rad, UAV_MASS_KG * G_MPS2
         )
-        snap = TelemetrySnapshot(
-            t_us, w, preview, desired=setpoint, true_wrench=w, true_preview=preview,
+        snap = Snapshot(
+            t_us, w, preview, setpoint=setpoint, state=state, true_wrench=w, true_preview=preview,
             inertia=VEHICLE_INERTIA,
         )  # fmt: skip
-        out.append((snap, state))
+        out.append(snap)
     return out
 
 
@@ -116,15 +114,15 @@ def measure_host_cycle(
         motor_time_constant_s=0.03,
     )  # fmt: skip
     timings: list[ModeTiming] = []
-    for mode in MODES:
+    for mode in METHODS:
         corr = make_corrector(mode, cfg, m)
         samples = np.empty(len(stream))
         cpu = np.empty(len(stream))
         gc.collect()
-        for i, (snap, state) in enumerate(stream):
+        for i, snap in enumerate(stream):
             c0 = time.thread_time_ns()
             t0 = time.perf_counter_ns()
-            corr.step(snap, state)
+            corr.step(snap)
             samples[i] = (time.perf_counter_ns() - t0) * 1e-3
             cpu[i] = (time.thread_time_ns() - c0) * 1e-3
         timings.append(

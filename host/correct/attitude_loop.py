@@ -30,7 +30,7 @@ import math
 from dataclasses import dataclass
 
 from uavarm.host.correct.config import CorrectionConfig
-from uavarm.host.correct.types import Vec3
+from uavarm.host.cycle import Vec3
 
 
 @dataclass(frozen=True)

@@ -16,16 +16,17 @@ from dataclasses import dataclass
 from typing import ClassVar
 
 from uavarm.host.correct.config import CorrectionConfig
+from uavarm.host.correct.frames import G_MPS2
 from uavarm.host.correct.gate import GateState, PreviewCheck, ResidualGate
 from uavarm.host.correct.mass import MassState, MassUpdater
 from uavarm.host.correct.shaping import RateLimiter, clamp, clamp_tilt, staleness_fade
 from uavarm.host.correct.tracking import ModelTracker
-from uavarm.host.correct.types import (
+from uavarm.host.cycle import (
     ZERO3,
     Correction,
     CorrectionStatus,
-    TelemetrySnapshot,
-    UavStateLike,
+    Snapshot,
+    UavStateEstimate,
     Vec3,
     WrenchSample,
 )
@@ -50,9 +51,13 @@ class RawCorrection:
 
 
 class Corrector(ABC):
-    """One correction method; call :meth:`step` once per daemon cycle (100 Hz)."""
+    """One correction method; call :meth:`step` once per daemon cycle (100 Hz).
 
-    mode: ClassVar[str] = ""
+    A corrector is itself the daemon's correction step (``corrector(snapshot)`` is
+    :meth:`step`).
+    """
+
+    method: ClassVar[str] = ""
     oracle: ClassVar[bool] = False
     uses_gate: ClassVar[bool] = True
 
@@ -91,11 +96,11 @@ class Corrector(ABC):
             if (model.thesis_axis(a) if thesis_forms else model.axes.get(a)) is not None
         )
         if "x" not in axes and "y" not in axes:
-            raise ValueError(f"{self.mode} mode needs an x or y model ({form} form)")
+            raise ValueError(f"{self.method} method needs an x or y model ({form} form)")
         self.tracker = ModelTracker(model, self.config, thesis=thesis_forms, axes=axes)
 
     # ---- what a method provides ----------------------------------------------------------
-    def _wrench(self, snapshot: TelemetrySnapshot) -> WrenchSample | None:
+    def _wrench(self, snapshot: Snapshot) -> WrenchSample | None:
         """Return the wrench this method relies on (the oracle: the true one)."""
         return snapshot.measured
 
@@ -105,12 +110,12 @@ class Corrector(ABC):
 
     @abstractmethod
     def _compute(
-        self, snapshot: TelemetrySnapshot, state: UavStateLike, mass: MassState
+        self, snapshot: Snapshot, state: UavStateEstimate, mass: MassState
     ) -> RawCorrection:
         """Compute the raw additions for this cycle."""
 
     # ---- shared ----------------------------------------------------------------------------
-    def _gate_state(self, snapshot: TelemetrySnapshot) -> GateState:
+    def _gate_state(self, snapshot: Snapshot) -> GateState:
         c = self.config
         ratios: dict[str, float] = {}
         self._preview_check.add(snapshot.preview)
@@ -124,8 +129,40 @@ class Corrector(ABC):
             ratios.update(self.tracker.ratios)
         return self._gate.update(snapshot.now_us * 1e-6, ratios)
 
-    def step(self, snapshot: TelemetrySnapshot, state: UavStateLike) -> Correction:
-        """Compute this cycle's correction."""
+    def __call__(self, snapshot: Snapshot) -> Correction:
+        """Run :meth:`step` (the daemon's correction step)."""
+        return self.step(snapshot)
+
+    def describe(self) -> tuple[str, ...]:
+        """Return what this corrector will do, one line per fact (logged at the daemon's start)."""
+        c = self.config
+        details = self._describe()
+        lines = [f"correction method {self.method}" + (f": {details}" if details else "")]
+        if not math.isfinite(c.uav_mass_kg):
+            what = (
+                "no mass parameter is published (NaN: the flight stack keeps its own)"
+                if self.method == "none"
+                else "no mass parameter is published (NaN: the flight stack keeps its own); "
+                "the tilt is computed from the flight stack's desired thrust"
+            )
+            lines.append(f"[correction] uav_mass_kg is not configured: {what}")
+        return tuple(lines)
+
+    def _describe(self) -> str:
+        """Return the method's own details for :meth:`describe` (empty: none)."""
+        return ""
+
+    def step(self, snapshot: Snapshot) -> Correction:
+        """Compute this cycle's correction.
+
+        Nothing is computed (and no filter advances) until the flight stack has reported a
+        UAV state: the answer is then ``NO_DATA``.
+        """
+        state = snapshot.state
+        if state is None:
+            return Correction(
+                method=self.method, status=CorrectionStatus.NO_DATA, oracle=self.oracle
+            )
         c = self.config
         now = snapshot.now_us
         dt = (
@@ -168,11 +205,11 @@ class Corrector(ABC):
         tr, tp, ty = raw.torque_roll_rad * k, raw.torque_pitch_rad * k, raw.torque_yaw_rad * k
         torque_eq = self._torque_equivalent((tr, tp, ty), dt)
         if self.tracker is not None:
-            self.tracker.record_applied(roll - tr, pitch - tp, mass.mass_kg, torque_eq)
+            tilted_kg = _tilted_mass_kg(snapshot, mass)
+            self.tracker.record_applied(roll - tr, pitch - tp, tilted_kg, torque_eq)
         status, reason = self._status(source, raw, gate, fade, wrench_age, state_age)
         return Correction(
-            t_us=now,
-            mode=self.mode,
+            method=self.method,
             roll_rad=roll,
             pitch_rad=pitch,
             yaw_rad=yaw,
@@ -205,3 +242,18 @@ class Corrector(ABC):
             age = max(wrench_age_s, state_age_s)
             return CorrectionStatus.FADING, f"telemetry {age * 1e3:.0f} ms old; {note}".rstrip("; ")
         return CorrectionStatus.ACTIVE, note
+
+
+def _tilted_mass_kg(snapshot: Snapshot, mass: MassState) -> float:
+    """Return the mass whose thrust the applied tilt turns (for the model's residual check).
+
+    The mass parameter when known; without one, the flight stack's desired thrust over g
+    (what the tilt really turns), so that an unconfigured UAV mass does not make the check
+    count the correction's own force as a model error. NaN when neither is known.
+    """
+    if math.isfinite(mass.mass_kg):
+        return mass.mass_kg
+    sp = snapshot.setpoint
+    if sp is not None and sp.thrust_n > 0.0:
+        return sp.thrust_n / G_MPS2
+    return math.nan

@@ -158,6 +158,14 @@ class CorrectionConfig:
             raise ValueError("correction.motor_time_constant_s must be >= 0")
         if self.yaw_method not in YAW_METHODS:
             raise ValueError(f"correction.yaw_method must be one of {YAW_METHODS}")
+        masses = (("uav_mass_kg", "positive"), ("arm_mass_kg", ">= 0"), ("payload_kg", ">= 0"))
+        for name, rule in masses:
+            v = getattr(self, name)
+            ok = isinstance(v, int | float) and (
+                math.isnan(v) or (0.0 < v < math.inf if rule == "positive" else 0.0 <= v < math.inf)
+            )
+            if not ok:
+                raise ValueError(f"correction.{name} must be {rule} (or NaN: unknown)")
         for name in ("thesis_model", "mirrored_model", "yaw_model"):
             if getattr(self, name) not in MODEL_CHOICES:
                 raise ValueError(f"correction.{name} must be one of {MODEL_CHOICES}")
@@ -181,11 +189,26 @@ def correction_config_from_table(table: Mapping[str, Any]) -> CorrectionConfig:
     ValueError
         On an unknown key or an out-of-range value.
     """
+    defaults = CorrectionConfig()
     known = {f.name for f in fields(CorrectionConfig)}
     unknown = sorted(set(table) - known)
     if unknown:
         raise ValueError(f"correction: unknown key(s) {', '.join(unknown)}")
-    try:
-        return replace(CorrectionConfig(), **dict(table))
-    except TypeError as exc:
-        raise ValueError(f"correction: {exc}") from exc
+    values = {key: _typed(key, value, getattr(defaults, key)) for key, value in table.items()}
+    return replace(defaults, **values)
+
+
+def _typed(key: str, value: Any, default: Any) -> Any:
+    """Check ``value`` against the kind of the field's default (numbers become floats)."""
+    if isinstance(default, bool):
+        if not isinstance(value, bool):
+            raise ValueError(f"correction.{key}: expected true or false, got {value!r}")
+        return value
+    if isinstance(default, str):
+        if not isinstance(value, str):
+            raise ValueError(f"correction.{key}: expected text, got {value!r}")
+        return value
+    # float fields, and the optional ones (default None: a number when given)
+    if isinstance(value, bool) or not isinstance(value, int | float):
+        raise ValueError(f"correction.{key}: expected a number, got {value!r}")
+    return float(value)

@@ -12,35 +12,35 @@ from uavarm.host.correct.oracle import OracleCorrector
 from uavarm.host.correct.thesis import ThesisCorrector
 from uavarm.host.ident.model import DisturbanceModel
 
-MODES = ("none", "thesis", "feedforward", "mirrored", "oracle")
+METHODS = ("none", "thesis", "feedforward", "mirrored", "oracle")
 NEEDS_MODEL = ("thesis", "mirrored")
 
 
 def make_corrector(
-    mode: str,
+    method: str,
     config: CorrectionConfig | None = None,
     model: DisturbanceModel | None = None,
     arm: ArmParams | None = None,
 ) -> Corrector:
-    """Build the corrector of ``mode``; ``arm`` fills masses the config leaves open.
+    """Build the corrector of ``method``; ``arm`` fills masses the config leaves open.
 
     Raises
     ------
     ValueError
-        For an unknown mode, or a model-based mode without a model.
+        For an unknown method, or a model-based method without a model.
     """
     cfg = (config or CorrectionConfig()).with_arm(arm or ArmParams())
-    if mode not in MODES:
-        raise ValueError(f"unknown correction mode {mode!r}; modes: {', '.join(MODES)}")
-    if mode in NEEDS_MODEL and model is None:
-        raise ValueError(f"correction mode {mode} needs an identified model (uavarm identify)")
-    if mode == "none":
+    if method not in METHODS:
+        raise ValueError(f"unknown correction method {method!r}; methods: {', '.join(METHODS)}")
+    if method in NEEDS_MODEL and model is None:
+        raise ValueError(f"correction method {method} needs an identified model (uavarm identify)")
+    if method == "none":
         return NoneCorrector(cfg)
-    if mode == "feedforward":
+    if method == "feedforward":
         return FeedforwardCorrector(cfg, model)
-    if mode == "oracle":
+    if method == "oracle":
         return OracleCorrector(cfg, model)
     assert model is not None
-    if mode == "thesis":
+    if method == "thesis":
         return ThesisCorrector(cfg, model)
     return MirroredCorrector(cfg, model)

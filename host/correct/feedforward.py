@@ -1,4 +1,4 @@
-"""Mode ``feedforward``: tilt and yaw that cancel the arm's wrench, led through the preview.
+"""Method ``feedforward``: tilt and yaw that cancel the arm's wrench, led through the preview.
 
 Tilt: :func:`uavarm.host.correct.frames.tilt_for_force` turns the thrust so that its horizontal
 part cancels the arm's horizontal force (exact for the desired thrust vector, not a small-angle
@@ -42,9 +42,9 @@ from uavarm.host.correct.frames import (
 from uavarm.host.correct.mass import MassState
 from uavarm.host.correct.plan import PlanHistory
 from uavarm.host.correct.tracking import ModelTracker
-from uavarm.host.correct.types import (
-    TelemetrySnapshot,
-    UavStateLike,
+from uavarm.host.cycle import (
+    Snapshot,
+    UavStateEstimate,
     Vec3,
     WrenchPreview,
     WrenchSample,
@@ -91,7 +91,7 @@ def yaw_gain_from_model(model: DisturbanceModel) -> float | None:
 class FeedforwardCorrector(Corrector):
     """Cancel the predicted arm force and torque, led by the attitude loop's delay."""
 
-    mode = "feedforward"
+    method = "feedforward"
 
     def __init__(self, config: CorrectionConfig, model: DisturbanceModel | None = None) -> None:
         super().__init__(config)
@@ -136,16 +136,35 @@ class FeedforwardCorrector(Corrector):
             axes = tuple(a for a in ("x", "y", "yaw") if a in model.axes)
             self.tracker = ModelTracker(model, config, thesis=False, axes=axes)
 
-    def _preview(self, snapshot: TelemetrySnapshot) -> WrenchPreview | None:
+    def _describe(self) -> str:
+        if self.yaw_from_loop:
+            yaw = "yaw through the configured attitude loop"
+        elif self.yaw is not None:
+            yaw = f"yaw from the {self.yaw.source}"
+        else:
+            yaw = "yaw not corrected (no yaw model, no attitude loop configured)"
+        torque = (
+            "torque fed forward"
+            if self.torque_ff is not None
+            else "torque not fed forward (no attitude loop: [correction] uav_j*_kgm2)"
+        )
+        model = (
+            "residuals checked against the identified model"
+            if self.tracker is not None
+            else "no identified model to check residuals against"
+        )
+        return f"tilt from WRENCH_PREVIEW; {yaw}; {torque}; {model}"
+
+    def _preview(self, snapshot: Snapshot) -> WrenchPreview | None:
         return snapshot.preview
 
-    def _usable_preview(self, snapshot: TelemetrySnapshot) -> WrenchPreview | None:
+    def _usable_preview(self, snapshot: Snapshot) -> WrenchPreview | None:
         p = self._preview(snapshot)
         if p is not None and snapshot.now_us - p.received_us <= self.config.preview_max_age_s * 1e6:
             return p
         return None
 
-    def _follow_plan(self, snapshot: TelemetrySnapshot, now_wrench: WrenchSample) -> None:
+    def _follow_plan(self, snapshot: Snapshot, now_wrench: WrenchSample) -> None:
         """Keep the previews, and the plan's offset from the wrench the arm really exerts.
 
         The offset (measured minus planned at the measurement's time: servo sag under load,
@@ -172,7 +191,7 @@ class FeedforwardCorrector(Corrector):
             self._anchor = self._anchor + gain * (offset - self._anchor)
         self._anchor_t_us = now_wrench.t_us
 
-    def _plan_at(self, snapshot: TelemetrySnapshot, lead_s: float) -> tuple[FloatArray | None, str]:
+    def _plan_at(self, snapshot: Snapshot, lead_s: float) -> tuple[FloatArray | None, str]:
         """Return the plan ``lead_s`` ahead, as the arm will follow it (``arm_lag_s`` later)."""
         p = self._usable_preview(snapshot)
         if p is None:
@@ -187,14 +206,14 @@ class FeedforwardCorrector(Corrector):
         return w, note
 
     def _target(
-        self, snapshot: TelemetrySnapshot, now_wrench: WrenchSample
+        self, snapshot: Snapshot, now_wrench: WrenchSample
     ) -> tuple[FloatArray, str]:
         w, note = self._plan_at(snapshot, self.config.lead_s)
         return (now_wrench.as_array(), note) if w is None else (w, note)
 
     def _torque_target(
         self,
-        snapshot: TelemetrySnapshot,
+        snapshot: Snapshot,
         now_wrench: WrenchSample,
         mass_kg: float,
         command_rad: tuple[float, float],
@@ -221,7 +240,7 @@ class FeedforwardCorrector(Corrector):
             )
         return (t[0], t[1], t[2] + extra), note
 
-    def _coupling_nm(self, snapshot: TelemetrySnapshot, command_rad: tuple[float, float]) -> float:
+    def _coupling_nm(self, snapshot: Snapshot, command_rad: tuple[float, float]) -> float:
         """Return the yaw torque the roll/pitch acceleration torque_lead_s ahead asks for."""
         response, inertia = self._response, snapshot.inertia
         if response is None:
@@ -235,13 +254,13 @@ class FeedforwardCorrector(Corrector):
         alpha = response.acceleration_ahead(self.config.torque_lead_s, j_xy)
         return yaw_torque_of_base_acceleration(j, alpha)
 
-    def _level_model(self, snapshot: TelemetrySnapshot, from_preview: bool) -> bool:
+    def _level_model(self, snapshot: Snapshot, from_preview: bool) -> bool:
         """Tell whether the wrench used is the firmware's level-UAV model (not the truth)."""
         return True
 
     def _torque_offsets(
         self,
-        snapshot: TelemetrySnapshot,
+        snapshot: Snapshot,
         now_wrench: WrenchSample,
         mass_kg: float,
         command_rad: tuple[float, float],
@@ -273,7 +292,7 @@ class FeedforwardCorrector(Corrector):
                 return mz
         return hist[0][1]
 
-    def _yaw_offset(self, snapshot: TelemetrySnapshot, now_wrench: WrenchSample) -> float:
+    def _yaw_offset(self, snapshot: Snapshot, now_wrench: WrenchSample) -> float:
         inv = self.yaw
         assert inv is not None
         c = self.config
@@ -291,7 +310,7 @@ class FeedforwardCorrector(Corrector):
         return total
 
     def _compute(
-        self, snapshot: TelemetrySnapshot, state: UavStateLike, mass: MassState
+        self, snapshot: Snapshot, state: UavStateEstimate, mass: MassState
     ) -> RawCorrection:
         now_wrench = self._wrench(snapshot)
         if now_wrench is None:
@@ -300,7 +319,7 @@ class FeedforwardCorrector(Corrector):
             self.tracker.advance(snapshot, state, now_wrench.as_array())
         self._follow_plan(snapshot, now_wrench)
         w, note = self._target(snapshot, now_wrench)
-        desired = snapshot.desired
+        desired = snapshot.setpoint
         if desired is not None and desired.thrust_n > 0.0:
             thrust, roll0, pitch0 = desired.thrust_n, desired.roll_rad, desired.pitch_rad
         elif math.isfinite(mass.mass_kg):

@@ -24,7 +24,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from uavarm.host.correct.types import WrenchPreview, WrenchSample
+from uavarm.host.cycle import WrenchPreview, WrenchSample
 
 
 @dataclass(frozen=True)

@@ -16,7 +16,7 @@ from dataclasses import dataclass
 from uavarm.host.correct.config import CorrectionConfig
 from uavarm.host.correct.frames import G_MPS2
 from uavarm.host.correct.shaping import RateLimiter
-from uavarm.host.correct.types import TelemetrySnapshot
+from uavarm.host.cycle import Snapshot
 
 
 @dataclass(frozen=True)
@@ -81,7 +81,7 @@ class MassUpdater:
         payload = payload_kg if payload_kg is not None else c.payload_kg
         return c.uav_mass_kg + c.arm_mass_kg + payload
 
-    def update(self, snapshot: TelemetrySnapshot) -> MassState:
+    def update(self, snapshot: Snapshot) -> MassState:
         """Advance to ``snapshot.now_us``."""
         c = self.config
         t_s = snapshot.now_us * 1e-6

@@ -1,4 +1,4 @@
-"""Mode ``mirrored`` (thesis section 8.2): the mirrored predicted deviation as a reference offset.
+"""Method ``mirrored`` (thesis section 8.2): the mirrored predicted deviation as a reference offset.
 
 The model predicts the position deviation the arm causes (eq. 53 from the zero state of eq.
 54, by default with the selected structures, whose position feedback keeps it bounded); its
@@ -14,14 +14,14 @@ from uavarm.host.correct.base import Corrector, RawCorrection
 from uavarm.host.correct.config import CorrectionConfig
 from uavarm.host.correct.frames import heading_to_world
 from uavarm.host.correct.mass import MassState
-from uavarm.host.correct.types import TelemetrySnapshot, UavStateLike
+from uavarm.host.cycle import Snapshot, UavStateEstimate
 from uavarm.host.ident.model import AxisModel, DisturbanceModel
 
 
 class MirroredCorrector(Corrector):
     """Position-reference offset = minus the predicted deviation."""
 
-    mode = "mirrored"
+    method = "mirrored"
 
     def __init__(self, config: CorrectionConfig, model: DisturbanceModel) -> None:
         super().__init__(config)
@@ -42,7 +42,7 @@ class MirroredCorrector(Corrector):
         )
         if "x" not in axes and "y" not in axes:
             raise ValueError(
-                f"mirrored mode needs an x or y model with a position term ({form} form)"
+                f"mirrored method needs an x or y model with a position term ({form} form)"
             )
         self._attach_tracker(model, form, axes)
         self.lead_s = (
@@ -50,7 +50,7 @@ class MirroredCorrector(Corrector):
         )
 
     def _compute(
-        self, snapshot: TelemetrySnapshot, state: UavStateLike, mass: MassState
+        self, snapshot: Snapshot, state: UavStateEstimate, mass: MassState
     ) -> RawCorrection:
         tracker = self.tracker
         assert tracker is not None  # set in __init__

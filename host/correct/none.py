@@ -1,14 +1,14 @@
-"""Mode ``none``: no attitude or reference correction; the mass parameter still updates."""
+"""Method ``none``: no attitude or reference correction; the mass parameter still updates."""
 
 from __future__ import annotations
 
 from uavarm.host.correct.base import Corrector, RawCorrection
 from uavarm.host.correct.gate import GateState
 from uavarm.host.correct.mass import MassState
-from uavarm.host.correct.types import (
+from uavarm.host.cycle import (
     CorrectionStatus,
-    TelemetrySnapshot,
-    UavStateLike,
+    Snapshot,
+    UavStateEstimate,
     WrenchSample,
 )
 
@@ -16,11 +16,11 @@ from uavarm.host.correct.types import (
 class NoneCorrector(Corrector):
     """Zero corrections (the baseline of every comparison)."""
 
-    mode = "none"
+    method = "none"
     uses_gate = False
 
     def _compute(
-        self, snapshot: TelemetrySnapshot, state: UavStateLike, mass: MassState
+        self, snapshot: Snapshot, state: UavStateEstimate, mass: MassState
     ) -> RawCorrection:
         return RawCorrection(note="compensation off")
 
@@ -33,4 +33,4 @@ class NoneCorrector(Corrector):
         wrench_age_s: float,
         state_age_s: float,
     ) -> tuple[CorrectionStatus, str]:
-        return CorrectionStatus.DISABLED, "compensation off (mode none)"
+        return CorrectionStatus.DISABLED, "compensation off (method none)"

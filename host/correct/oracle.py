@@ -1,7 +1,7 @@
-"""Mode ``oracle`` (SIMULATOR ONLY): feed-forward from the simulator's TRUE wrench.
+"""Method ``oracle`` (SIMULATOR ONLY): feed-forward from the simulator's TRUE wrench.
 
 The same tilt and torque offsets as ``feedforward``, but from the ground-truth wrench that only
-the simulator can supply (``TelemetrySnapshot.true_wrench``): the firmware's plan ahead is
+the simulator can supply (``Snapshot.true_wrench``): the firmware's plan ahead is
 anchored on the truth instead of on the measured wrench (no measurement delay or noise), or a
 true future (``true_preview``) is used when one is given. It shows what cancelling the arm's
 true wrench through the adder achieves; no residual gate (there is nothing to distrust). It is
@@ -17,29 +17,32 @@ from dataclasses import replace
 from uavarm.host.correct.base import RawCorrection
 from uavarm.host.correct.feedforward import FeedforwardCorrector
 from uavarm.host.correct.mass import MassState
-from uavarm.host.correct.types import TelemetrySnapshot, UavStateLike, WrenchPreview, WrenchSample
+from uavarm.host.cycle import Snapshot, UavStateEstimate, WrenchPreview, WrenchSample
 
 
 class OracleCorrector(FeedforwardCorrector):
     """Feed-forward from ground truth (simulator only)."""
 
-    mode = "oracle"
+    method = "oracle"
     oracle = True
     uses_gate = False
 
-    def _wrench(self, snapshot: TelemetrySnapshot) -> WrenchSample | None:
+    def _wrench(self, snapshot: Snapshot) -> WrenchSample | None:
         return snapshot.true_wrench
 
-    def _preview(self, snapshot: TelemetrySnapshot) -> WrenchPreview | None:
+    def _preview(self, snapshot: Snapshot) -> WrenchPreview | None:
         # A true future when the simulator has one; else the plan, anchored on the truth.
         return snapshot.true_preview if snapshot.true_preview is not None else snapshot.preview
 
-    def _level_model(self, snapshot: TelemetrySnapshot, from_preview: bool) -> bool:
+    def _level_model(self, snapshot: Snapshot, from_preview: bool) -> bool:
         # The truth already has every term; only the firmware's plan (no true future) lacks one.
         return from_preview and snapshot.true_preview is None
 
+    def _describe(self) -> str:
+        return f"SIMULATOR GROUND TRUTH (oracle); {super()._describe()}"
+
     def _compute(
-        self, snapshot: TelemetrySnapshot, state: UavStateLike, mass: MassState
+        self, snapshot: Snapshot, state: UavStateEstimate, mass: MassState
     ) -> RawCorrection:
         if snapshot.true_wrench is None:
             return RawCorrection(ok=False, note="oracle needs the simulator's true wrench")

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 from collections import deque
 
-from uavarm.host.correct.types import WrenchPreview
+from uavarm.host.cycle import WrenchPreview
 from uavarm.host.ident.arrays import FloatArray
 
 

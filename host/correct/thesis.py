@@ -1,4 +1,4 @@
-"""Mode ``thesis``: Euler-angle adjustment of eq. 55 with the sawtooth of fig. 19.
+"""Method ``thesis``: Euler-angle adjustment of eq. 55 with the sawtooth of fig. 19.
 
 The identified model (by default the thesis's own forms: eq. 42 shared by x and y, eq. 46)
 predicts the acceleration and yaw deviation the arm causes; their mirror images are the
@@ -23,7 +23,7 @@ from uavarm.host.correct.config import CorrectionConfig
 from uavarm.host.correct.frames import G_MPS2
 from uavarm.host.correct.mass import MassState
 from uavarm.host.correct.sawtooth import Sawtooth
-from uavarm.host.correct.types import TelemetrySnapshot, UavStateLike
+from uavarm.host.cycle import Snapshot, UavStateEstimate
 from uavarm.host.ident.model import DisturbanceModel
 
 
@@ -39,7 +39,7 @@ def choose_q(config: CorrectionConfig, model: DisturbanceModel) -> tuple[float, 
 class ThesisCorrector(Corrector):
     """Eq. 55 with the sawtooth weighting."""
 
-    mode = "thesis"
+    method = "thesis"
 
     def __init__(self, config: CorrectionConfig, model: DisturbanceModel) -> None:
         super().__init__(config)
@@ -49,8 +49,11 @@ class ThesisCorrector(Corrector):
             config.sawtooth_s, config.sawtooth_trigger_mps2, config.sawtooth_rearm_s
         )
 
+    def _describe(self) -> str:
+        return f"eq. 55 with the sawtooth; q = {self.q_rad_per_mps2:.4f} ({self.q_source})"
+
     def _compute(
-        self, snapshot: TelemetrySnapshot, state: UavStateLike, mass: MassState
+        self, snapshot: Snapshot, state: UavStateEstimate, mass: MassState
     ) -> RawCorrection:
         c = self.config
         tracker = self.tracker

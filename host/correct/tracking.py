@@ -19,7 +19,7 @@ import numpy as np
 from uavarm.host.correct.config import CorrectionConfig
 from uavarm.host.correct.frames import G_MPS2
 from uavarm.host.correct.gate import QuietBaseline, RunningRms
-from uavarm.host.correct.types import TelemetrySnapshot, UavStateLike
+from uavarm.host.cycle import Snapshot, UavStateEstimate
 from uavarm.host.ident.arrays import FloatArray
 from uavarm.host.ident.model import DisturbanceModel
 from uavarm.host.predict import AxisHorizon, MeasuredSample, OneStepResidual, StreamingPredictor
@@ -109,7 +109,7 @@ class ModelTracker:
         self._torque_eq = torque_eq_b_nm
 
     def advance(
-        self, snapshot: TelemetrySnapshot, state: UavStateLike, wrench_b: FloatArray
+        self, snapshot: Snapshot, state: UavStateEstimate, wrench_b: FloatArray
     ) -> None:
         """Run the model steps due by ``snapshot.now_us`` with the latest wrench and state."""
         now = snapshot.now_us
@@ -128,7 +128,7 @@ class ModelTracker:
             self.last_step_us = self._next_us
             self._next_us += self.ts_us
 
-    def _plan_still(self, snapshot: TelemetrySnapshot) -> bool:
+    def _plan_still(self, snapshot: Snapshot) -> bool:
         """Tell whether the firmware's plan holds the arm still (a flat, fresh preview).
 
         The measured wrench is not enough: a UAV shaken by very noisy state estimates shakes
@@ -140,7 +140,7 @@ class ModelTracker:
         return bool(np.all(np.abs(p.wrench_b - p.wrench_b[0]) <= self._quiet.band))
 
     def _step(
-        self, t_s: float, state: UavStateLike, wrench_b: FloatArray, still_s: float = 0.0
+        self, t_s: float, state: UavStateEstimate, wrench_b: FloatArray, still_s: float = 0.0
     ) -> None:
         c = self.config
         quiet_s = self._quiet.update(t_s, wrench_b)
@@ -176,7 +176,7 @@ class ModelTracker:
             absolute = self._abs[a].update(t_s, r.residual[a]) / floor
             self.ratios[f"model {a}"] = min(rel, absolute)
 
-    def horizon(self, snapshot: TelemetrySnapshot) -> tuple[Mapping[str, AxisHorizon], bool]:
+    def horizon(self, snapshot: Snapshot) -> tuple[Mapping[str, AxisHorizon], bool]:
         """Predict the deviation over the horizon after the latest step (and: was it previewed?).
 
         Without a usable preview the latest wrench is held.

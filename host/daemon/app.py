@@ -10,13 +10,15 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
-from uavarm.config import ConfigError
+from uavarm.cliutil import EXIT_FAILED, EXIT_REFUSED, EXIT_USAGE
+from uavarm.config import ConfigError, arm_params_from_table
+from uavarm.host.cycle import CorrectionStep
 from uavarm.host.daemon.config import DaemonConfig
 from uavarm.host.daemon.control import ControlServer, default_control_socket
 from uavarm.host.daemon.loop import DaemonLoop, EventSink
+from uavarm.host.daemon.plugin import build_step, describe_step
 from uavarm.host.daemon.runner import monotonic_us, run_realtime, stop_on_signals
 from uavarm.host.daemon.sdnotify import SystemdNotifier
-from uavarm.host.daemon.step import CorrectionStep, build_step
 from uavarm.host.flightstack import FlightStackAdapter, FlightStackSpecError, open_flight_stack
 from uavarm.host.link.ports import serial_opener
 from uavarm.host.link.session import Link, LinkConfig, LinkEvent, SchemaMismatchError
@@ -40,6 +42,7 @@ def _config_json(config: DaemonConfig) -> dict[str, Any]:
         value = getattr(config, f.name)
         out[f.name] = value.value if hasattr(value, "value") else value
     out["correction"] = dict(config.correction)
+    out["arm"] = dict(config.arm)
     return json.loads(json.dumps(out, default=str))  # type: ignore[no-any-return]
 
 
@@ -61,18 +64,26 @@ def build_loop(
 ) -> DaemonLoop:
     """Make the loop with a new flight log (pieces may be passed in, as the simulator does).
 
+    Without ``step`` the configured factory makes it (the project's own by default, which
+    reads and checks the model file whatever the method). ``flight_stack`` is required for
+    the ``sim`` adapter: only the simulator can feed it.
+
     Raises
     ------
     ConfigError
-        Unusable model path, flight stack or correction factory.
+        Unusable model file, flight stack or correction settings.
     """
     if config.model is not None and not Path(config.model).is_file():
         raise ConfigError(f"--model {config.model}: no such file")
-    chosen_step = step if step is not None else build_step(config.correction, config.model)
+    if step is not None:
+        chosen_step = step
+    else:
+        arm = arm_params_from_table(dict(config.arm)) if config.arm else None
+        chosen_step = build_step(config.correction, config.model, arm)
     try:
         stack = flight_stack if flight_stack is not None else open_flight_stack(config.flight_stack)
     except FlightStackSpecError as exc:
-        raise ConfigError(f"--flight-stack: {exc}") from exc
+        raise ConfigError(f"--flight-stack {config.flight_stack}: {exc}") from exc
     link = Link(opener or serial_opener(config.port, config.baudrate), link_config(config))
     log = None
     if write_log:  # False only for simulated flights whose log nobody reads
@@ -89,8 +100,8 @@ def build_loop(
         )
     loop = DaemonLoop(link, stack, chosen_step, log, config, on_event)
     loop.event(clock(), "start", f"daemon started: port {config.port}, flight stack {stack.name}")
-    if config.correction.get("factory") is None:
-        loop.event(clock(), "start", "no [correction] factory configured: zero corrections")
+    for line in describe_step(chosen_step):
+        loop.event(clock(), "start", line)
     return loop
 
 
@@ -122,7 +133,8 @@ def run_daemon(config: DaemonConfig, stop: threading.Event | None = None) -> int
         if control is not None:
             control.close()
         print(f"uavarm daemon: {exc}", file=sys.stderr)
-        return 1
+        # Bad settings are refused for good (2); an I/O failure may pass on a restart (1).
+        return EXIT_USAGE if isinstance(exc, ConfigError) else EXIT_FAILED
     stop_event = stop or threading.Event()
     assert loop.log is not None
     print(f"uavarm daemon: logging to {loop.log.directory}", file=sys.stderr, flush=True)
@@ -146,6 +158,6 @@ def run_daemon(config: DaemonConfig, stop: threading.Event | None = None) -> int
         stopping()
         close_loop(loop, "schema mismatch")
         print(f"uavarm daemon: refusing to operate: {exc}", file=sys.stderr)
-        return 2
+        return EXIT_REFUSED
     close_loop(loop, f"signal (stop policy: {summary.stop_outcome})")
     return 0

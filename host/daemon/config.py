@@ -1,8 +1,9 @@
 """The daemon's settings: one TOML file for everything the command line takes.
 
-``uavarm daemon --config daemon.toml`` reads ``[daemon]``, ``[link]`` and ``[correction]``
-(other sections, such as the shared ``[arm]``, are left to their owners); command-line options
-override the file. See ``configs/daemon.example.toml``.
+``uavarm daemon --config daemon.toml`` reads ``[daemon]``, ``[link]``, ``[correction]`` (handed
+to the correction factory whole) and the shared ``[arm]`` section (``uavarm.config``'s format,
+checked here and handed to the factory); any other section, or a key outside a section, is
+refused by name. Command-line options override the file. See ``configs/daemon.example.toml``.
 """
 
 from __future__ import annotations
@@ -14,7 +15,7 @@ from dataclasses import dataclass, field, fields, replace
 from pathlib import Path
 from typing import Any
 
-from uavarm.config import ConfigError, load_toml
+from uavarm.config import ConfigError, arm_params_from_table, load_toml
 
 
 class StopPolicy(enum.Enum):
@@ -50,6 +51,8 @@ class DaemonConfig:
     command_timeout_ms: float = 50.0
     command_retries: int = 3
     correction: Mapping[str, Any] = field(default_factory=dict)
+    # The [arm] table as written (checked on loading; empty: the default arm).
+    arm: Mapping[str, Any] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
         checks = (
@@ -118,8 +121,32 @@ def _coerce(name: str, value: Any, where: str) -> Any:
     return value
 
 
+# Sections handed on whole: to the correction factory, and the shared arm description.
+_PASSED_ON = ("correction", "arm")
+
+
+def _check_layout(table: Mapping[str, Any]) -> None:
+    sections = (*_SECTIONS, *_PASSED_ON)
+    legal = ", ".join(f"[{name}]" for name in sections)
+    for name, value in table.items():
+        if name in sections:
+            if not isinstance(value, dict):
+                raise ConfigError(f"[{name}] must be a table")
+        elif isinstance(value, dict):
+            raise ConfigError(f"unknown section [{name}]; the daemon's sections: {legal}")
+        else:
+            raise ConfigError(f"key {name!r} outside any section; the daemon's sections: {legal}")
+
+
 def config_from_table(table: Mapping[str, Any], base: Path | None = None) -> DaemonConfig:
-    """Build the config from a parsed TOML document; paths are relative to ``base``."""
+    """Build the config from a parsed TOML document; paths are relative to ``base``.
+
+    Raises
+    ------
+    ConfigError
+        An unknown section or key, a key outside a section, a wrong type or range.
+    """
+    _check_layout(table)
     values: dict[str, Any] = {}
     for section, keys in _SECTIONS.items():
         sub = table.get(section, {})
@@ -130,10 +157,10 @@ def config_from_table(table: Mapping[str, Any], base: Path | None = None) -> Dae
             raise ConfigError(f"[{section}]: unknown key(s) {', '.join(unknown)}")
         for key, value in sub.items():
             values[key] = _coerce(key, value, section)
-    correction = table.get("correction", {})
-    if not isinstance(correction, dict):
-        raise ConfigError("[correction] must be a table")
-    values["correction"] = dict(correction)
+    values["correction"] = dict(table.get("correction", {}))
+    arm = dict(table.get("arm", {}))
+    arm_params_from_table(arm)  # refuse a bad [arm] now, with its key named
+    values["arm"] = arm
     if base is not None:
         for key in ("model", "log_dir", "control_socket"):
             if key in values and not Path(values[key]).is_absolute():

@@ -362,10 +362,10 @@ def status_reply(loop: DaemonLoop, now_us: int, request_id: Any = None) -> dict[
     j = loop.store.joint
     out["joints"] = (
         {
-            "measured_angle_rad": list(j.message.measured_angle_rad),
-            "planned_angle_rad": list(j.message.planned_angle_rad),
-            "trajectory_id": j.message.trajectory_id,
-            "mode": _enum_name(Mode, j.message.mode),
+            "measured_angle_rad": list(j.measured_angle_rad),
+            "planned_angle_rad": list(j.planned_angle_rad),
+            "trajectory_id": j.trajectory_id,
+            "mode": _enum_name(Mode, j.mode),
             "age_ms": (now_us - j.rx_us) / 1000.0,
         }
         if j is not None
@@ -374,8 +374,8 @@ def status_reply(loop: DaemonLoop, now_us: int, request_id: Any = None) -> dict[
     c = loop.last_cycle
     out["correction"] = (
         {
-            "method": c.command.method,
-            "status": c.command.status,
+            "method": c.correction.method,
+            "status": c.correction.status_text,
             "roll_rad": c.output.roll_rad,
             "pitch_rad": c.output.pitch_rad,
             "yaw_rad": c.output.yaw_rad,

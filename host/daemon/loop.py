@@ -17,16 +17,18 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
+from uavarm.host.cycle import (
+    Correction,
+    CorrectionStatus,
+    CorrectionStep,
+    Snapshot,
+    correction_flags,
+)
 from uavarm.host.daemon import records
 from uavarm.host.daemon.config import DaemonConfig, StopPolicy
-from uavarm.host.daemon.step import CorrectionCommand, CorrectionStep
-from uavarm.host.daemon.telemetry import TelemetrySnapshot, TelemetryStore
+from uavarm.host.daemon.telemetry import TelemetryStore
 from uavarm.host.flightstack.adapter import FlightStackAdapter
-from uavarm.host.flightstack.types import (
-    CorrectionFlags,
-    CorrectionOutput,
-    apply_correction,
-)
+from uavarm.host.flightstack.types import CorrectionOutput, apply_correction
 from uavarm.host.link.commands import CommandResult
 from uavarm.host.link.session import Link, LinkEvent, PollResult, SchemaMismatchError
 from uavarm.host.log.writer import FlightLogWriter
@@ -39,8 +41,8 @@ EventSink = Callable[[LinkEvent], None]
 class CycleResult:
     """What one cycle did."""
 
-    snapshot: TelemetrySnapshot
-    command: CorrectionCommand  # after the shell's rules (zeroed when stale)
+    snapshot: Snapshot
+    correction: Correction  # after the shell's rules (zeroed when stale)
     output: CorrectionOutput  # as published
     compute_us: float  # snapshot to publish, wall time
 
@@ -107,7 +109,7 @@ class DaemonLoop:
         self._next_link_log_us = 0
         self._last_state_rx_us: int | None = None
         self._was_stale: bool | None = None
-        self._last_status = ""
+        self._last_status: Correction | None = None
         self._step_failing = False
         self._last_mass_kg = math.nan
         self._last_method = "none"
@@ -176,7 +178,7 @@ class DaemonLoop:
             row = records.uav_state_row(flight.state_rx_us or now_us, flight.state)
             self._append("uav_state", row)
         snap = self.store.snapshot(now_us, self.link.is_up, flight)
-        cmd = self._command(snap)
+        cmd = self._correct(snap)
         out = self._output(now_us, snap, cmd)
         self.flight_stack.publish(out)
         t_end = time.perf_counter_ns()
@@ -193,20 +195,23 @@ class DaemonLoop:
         self.last_cycle = result
         return result
 
-    def _command(self, snap: TelemetrySnapshot) -> CorrectionCommand:
+    def _correct(self, snap: Snapshot) -> Correction:
         try:
             cmd = self.step(snap)
-            ok = isinstance(cmd, CorrectionCommand) and cmd.finite()
+            ok = isinstance(cmd, Correction) and cmd.finite()
             problem = "" if ok else f"step returned an unusable correction: {cmd!r}"
         except Exception as exc:  # a failing step must not stop the daemon
-            cmd, problem = CorrectionCommand(), f"step raised {type(exc).__name__}: {exc}"
+            cmd, problem = Correction(), f"step raised {type(exc).__name__}: {exc}"
         if problem:
             self._n["step_errors"] += 1
             if not self._step_failing:
                 self.event(snap.now_us, "fault", problem)
             self._step_failing = True
-            return CorrectionCommand(
-                mass_kg=self._last_mass_kg, method=self._last_method, status="off:step_error"
+            return Correction(
+                mass_kg=self._last_mass_kg,
+                method=self._last_method,
+                status=CorrectionStatus.OFF,
+                reason="step_error",
             )
         if self._step_failing:
             self.event(snap.now_us, "fault", "step works again")
@@ -217,10 +222,12 @@ class DaemonLoop:
         if snap.stale:
             self._n["stale"] += 1
             # Zero attitude and offset; the mass parameter stays (it is not a transient).
-            return CorrectionCommand(mass_kg=cmd.mass_kg, method=cmd.method, status="stale")
+            return Correction(
+                mass_kg=cmd.mass_kg, method=cmd.method, status=CorrectionStatus.STALE
+            )
         return self._clamp(cmd)
 
-    def _clamp(self, cmd: CorrectionCommand) -> CorrectionCommand:
+    def _clamp(self, cmd: Correction) -> Correction:
         def clip(v: float, limit: float) -> float:
             return max(-limit, min(limit, v))
 
@@ -232,18 +239,7 @@ class DaemonLoop:
         self._n["clamped"] += 1
         return replace(cmd, roll_rad=r, pitch_rad=p, yaw_rad=y)
 
-    def _output(
-        self, now_us: int, snap: TelemetrySnapshot, cmd: CorrectionCommand
-    ) -> CorrectionOutput:
-        flags = CorrectionFlags.NONE
-        if cmd.status == "stale":
-            flags |= CorrectionFlags.STALE
-        elif cmd.switched_off:
-            flags |= CorrectionFlags.SWITCHED_OFF
-        elif any((cmd.roll_rad, cmd.pitch_rad, cmd.yaw_rad, *cmd.offset_w_m)):
-            flags |= CorrectionFlags.ACTIVE
-        if not snap.link_up:
-            flags |= CorrectionFlags.LINK_DOWN
+    def _output(self, now_us: int, snap: Snapshot, cmd: Correction) -> CorrectionOutput:
         out = CorrectionOutput(
             now_us,
             cmd.roll_rad,
@@ -251,13 +247,13 @@ class DaemonLoop:
             cmd.yaw_rad,
             cmd.offset_w_m,
             cmd.mass_kg,
-            flags,
+            correction_flags(cmd, snap.link_up),
         )
-        sp = snap.flight.setpoint
+        sp = snap.setpoint
         return replace(out, corrected=apply_correction(sp, out)) if sp is not None else out
 
     def _log_cycle(
-        self, now_us: int, snap: TelemetrySnapshot, cmd: CorrectionCommand, out: CorrectionOutput
+        self, now_us: int, snap: Snapshot, cmd: Correction, out: CorrectionOutput
     ) -> None:
         if snap.stale != self._was_stale:
             if snap.stale:
@@ -271,13 +267,19 @@ class DaemonLoop:
             elif self._was_stale is not None:
                 self.event(now_us, "stale", "telemetry fresh: correction resumes")
             self._was_stale = snap.stale
-        if cmd.status != self._last_status:
-            if cmd.switched_off:
-                self.event(now_us, "switch_off", f"{cmd.method}: {cmd.status.removeprefix('off:')}")
-            elif self._last_status.startswith("off") and cmd.status != "stale":
-                self.event(now_us, "switch_on", f"{cmd.method}: {cmd.status}")
-            self._last_status = cmd.status
-        self._append("correction", records.correction_row(out, cmd.method, cmd.status))
+        last = self._last_status
+        if last is None or (cmd.status, cmd.reason) != (last.status, last.reason):
+            if cmd.status.switched_off:
+                why = cmd.reason or cmd.status.value
+                self.event(now_us, "switch_off", f"{cmd.method}: {why}")
+            elif (
+                last is not None
+                and last.status.switched_off
+                and cmd.status is not CorrectionStatus.STALE
+            ):
+                self.event(now_us, "switch_on", f"{cmd.method}: {cmd.status_text}")
+            self._last_status = cmd
+        self._append("correction", records.correction_row(out, cmd.method, cmd.status_text))
         if self._link_log_period_us and now_us >= self._next_link_log_us:
             self._next_link_log_us = now_us + self._link_log_period_us
             self._append("link", records.link_row(now_us, self.link.stats(now_us)))

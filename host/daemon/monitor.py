@@ -103,7 +103,7 @@ def view_from_link(
         )
     joints: list[tuple[str, ...]] = []
     if store.joint is not None:
-        j = store.joint.message
+        j = store.joint
         for k in range(2):
             joints.append(
                 (
@@ -115,14 +115,14 @@ def view_from_link(
                 )
             )
     wrench: list[tuple[str, ...]] = []
-    if store.wrench is not None:
-        w = store.wrench.message
+    measured, planned = store.measured, store.planned
+    if measured is not None and planned is not None:
         wrench = [
-            ("force B [N]", _xyz(w.measured_force_b_n), _xyz(w.planned_force_b_n)),
-            ("torque B [N m]", _xyz(w.measured_torque_b_nm), _xyz(w.planned_torque_b_nm)),
-            ("r_c B [m]", _xyz(w.measured_combined_com_b_m), _xyz(w.planned_combined_com_b_m)),
+            ("force B [N]", _xyz(measured.force_b_n), _xyz(planned.force_b_n)),
+            ("torque B [N m]", _xyz(measured.torque_b_nm), _xyz(planned.torque_b_nm)),
+            ("r_c B [m]", _xyz(measured.com_b_m), _xyz(planned.com_b_m)),
         ]
-    age = (now_us - store.wrench.t_us) / 1000.0 if store.wrench is not None else None
+    age = (now_us - measured.t_us) / 1000.0 if measured is not None else None
     return MonitorView(
         source=link.port_name or "(no port)",
         link_state=stats.state,

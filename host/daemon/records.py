@@ -6,7 +6,8 @@ time mapped to the host clock (arrival time until the clock fit exists).
 
 from __future__ import annotations
 
-from uavarm.host.flightstack.types import CorrectionOutput, UavStateEstimate
+from uavarm.host.cycle import UavStateEstimate
+from uavarm.host.flightstack.types import CorrectionOutput
 from uavarm.host.link.session import Received
 from uavarm.host.link.stats import LinkStats
 from uavarm.host.log.schema import WRENCH_SOURCE_MEASURED, WRENCH_SOURCE_PLANNED

@@ -1,91 +1,88 @@
 """The latest firmware telemetry, on the host clock, as one frozen snapshot per cycle (pure).
 
 :class:`TelemetryStore` takes the link's :class:`~uavarm.host.link.session.Received` records
-and keeps the newest joint state, wrench and status, and assembles WRENCH_PREVIEW chunks into
-whole previews. :meth:`TelemetryStore.snapshot` is what a correction step sees.
+and turns each frame into the shared types of :mod:`uavarm.host.cycle` as it arrives: a WRENCH
+into the measured and planned :class:`~uavarm.host.cycle.WrenchSample` and the vehicle's
+:class:`~uavarm.host.cycle.VehicleInertia`, a JOINT_STATE into a
+:class:`~uavarm.host.cycle.JointSample`, WRENCH_PREVIEW chunks into one whole
+:class:`~uavarm.host.cycle.WrenchPreview`. :meth:`TelemetryStore.snapshot` freezes them with
+the flight stack's latest inputs into the :class:`~uavarm.host.cycle.Snapshot` a correction
+step sees.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import numpy as np
-import numpy.typing as npt
 
+from uavarm.host.cycle import (
+    JointSample,
+    Pair,
+    Snapshot,
+    Vec3,
+    VehicleInertia,
+    WrenchPreview,
+    WrenchSample,
+)
 from uavarm.host.flightstack.types import FlightStackInput
 from uavarm.host.link.session import Received
-from uavarm.protocol.messages import JointState, Status, Wrench, WrenchPreview
-
-FloatArray = npt.NDArray[np.float64]
-
-
-@dataclass(frozen=True)
-class Timed:
-    """A message with its sample time on the host clock and when it arrived."""
-
-    t_us: float  # host time of the firmware sample (arrival time before any clock fit)
-    rx_us: int
+from uavarm.protocol.messages import JointState, Status, Wrench
+from uavarm.protocol.messages import WrenchPreview as WrenchPreviewChunk
 
 
-@dataclass(frozen=True)
-class JointSample(Timed):
-    """Latest JOINT_STATE."""
-
-    message: JointState
+def _vec3(v: tuple[float, ...]) -> Vec3:
+    return (float(v[0]), float(v[1]), float(v[2]))
 
 
-@dataclass(frozen=True)
-class WrenchSample(Timed):
-    """Latest WRENCH (planned and measured)."""
-
-    message: Wrench
+def _pair(v: tuple[float, ...]) -> Pair:
+    return (float(v[0]), float(v[1]))
 
 
-@dataclass(frozen=True)
-class Preview:
-    """A whole WRENCH_PREVIEW: sample k is predicted for host time ``t0_us + k * dt_us``."""
+def joint_sample(msg: JointState, t_us: float, rx_us: int) -> JointSample:
+    """Return a JOINT_STATE sampled at host time ``t_us`` as the shared type."""
+    return JointSample(
+        t_us=round(t_us),
+        rx_us=rx_us,
+        measured_angle_rad=_pair(msg.measured_angle_rad),
+        measured_rate_rad_s=_pair(msg.measured_rate_rad_s),
+        measured_accel_rad_s2=_pair(msg.measured_accel_rad_s2),
+        planned_angle_rad=_pair(msg.planned_angle_rad),
+        planned_rate_rad_s=_pair(msg.planned_rate_rad_s),
+        planned_accel_rad_s2=_pair(msg.planned_accel_rad_s2),
+        servo_load=_pair(msg.servo_load),
+        trajectory_id=msg.trajectory_id,
+        mode=msg.mode,
+    )
 
-    preview_id: int
-    trajectory_id: int
-    t0_us: float
-    dt_us: int
-    force_b_n: FloatArray  # (n, 3)
-    torque_b_nm: FloatArray  # (n, 3)
-    rx_us: int
 
-    @property
-    def t_us(self) -> FloatArray:
-        """Host time of every sample."""
-        return self.t0_us + self.dt_us * np.arange(self.force_b_n.shape[0], dtype=np.float64)
-
-
-@dataclass(frozen=True)
-class TelemetrySnapshot:
-    """What the correction step sees in one cycle."""
-
-    now_us: int
-    link_up: bool
-    joint: JointSample | None
-    wrench: WrenchSample | None
-    preview: Preview | None
-    status: Status | None
-    flight: FlightStackInput
-    age_us: float | None  # now - sample time of the newest wrench (None: none yet)
-    stale: bool  # no link, no wrench yet, or the newest is older than the bound
+def wrench_samples(msg: Wrench, t_us: float) -> tuple[WrenchSample, WrenchSample]:
+    """Return a WRENCH sampled at host time ``t_us``: (measured, planned)."""
+    t = round(t_us)
+    measured = WrenchSample(
+        t,
+        _vec3(msg.measured_force_b_n),
+        _vec3(msg.measured_torque_b_nm),
+        _vec3(msg.measured_combined_com_b_m),
+    )
+    planned = WrenchSample(
+        t,
+        _vec3(msg.planned_force_b_n),
+        _vec3(msg.planned_torque_b_nm),
+        _vec3(msg.planned_combined_com_b_m),
+    )
+    return measured, planned
 
 
 class _PreviewAssembly:
-    def __init__(self, chunk: WrenchPreview, t0_us: float) -> None:
+    def __init__(self, chunk: WrenchPreviewChunk, t0_us: float) -> None:
         self.id = chunk.preview_id
         self.trajectory_id = chunk.trajectory_id
         self.t0_us = t0_us
         self.dt_us = chunk.dt_us
         self.total = chunk.total_samples
-        self.force = np.full((chunk.total_samples, 3), np.nan)
-        self.torque = np.full((chunk.total_samples, 3), np.nan)
+        self.wrench = np.full((chunk.total_samples, 6), np.nan)
         self.filled = np.zeros(chunk.total_samples, dtype=bool)
 
-    def fits(self, chunk: WrenchPreview) -> bool:
+    def fits(self, chunk: WrenchPreviewChunk) -> bool:
         """Tell whether a chunk belongs in this preview's sample range."""
         end = chunk.start_index + chunk.count
         return (
@@ -94,17 +91,17 @@ class _PreviewAssembly:
             and chunk.count * 3 <= len(chunk.force_b_n)
         )
 
-    def add(self, chunk: WrenchPreview) -> bool:
+    def add(self, chunk: WrenchPreviewChunk) -> bool:
         """Take a chunk that fits; True once every sample is filled."""
         n, start = chunk.count, chunk.start_index
-        self.force[start : start + n] = np.reshape(chunk.force_b_n[: 3 * n], (n, 3))
-        self.torque[start : start + n] = np.reshape(chunk.torque_b_nm[: 3 * n], (n, 3))
+        self.wrench[start : start + n, :3] = np.reshape(chunk.force_b_n[: 3 * n], (n, 3))
+        self.wrench[start : start + n, 3:] = np.reshape(chunk.torque_b_nm[: 3 * n], (n, 3))
         self.filled[start : start + n] = True
         return bool(self.filled.all())
 
 
 class TelemetryStore:
-    """Newest telemetry and assembled previews.
+    """Newest telemetry and assembled previews, as the shared types.
 
     Parameters
     ----------
@@ -114,35 +111,52 @@ class TelemetryStore:
 
     def __init__(self, stale_us: int = 50_000) -> None:
         self.stale_us = stale_us
+        self.measured: WrenchSample | None = None
+        self.planned: WrenchSample | None = None
+        self.inertia: VehicleInertia | None = None
         self.joint: JointSample | None = None
-        self.wrench: WrenchSample | None = None
-        self.preview: Preview | None = None
+        self.preview: WrenchPreview | None = None
         self.status: Status | None = None
+        self._wrench_t_us: float | None = None  # the newest wrench's host time, unrounded
         self._assembly: _PreviewAssembly | None = None
-        self.bad_previews = 0  # chunks that fit no preview (lost chunk, inconsistent sizes)
+        # Chunks that fit no preview (lost chunk, inconsistent sizes), and previews with
+        # non-finite samples.
+        self.bad_previews = 0
+
+    @property
+    def wrench(self) -> WrenchSample | None:
+        """Return the newest measured wrench (None: no WRENCH yet); ``uavarm monitor`` asks."""
+        return self.measured
 
     def reset(self) -> None:
         """Forget everything (the firmware restarted: its samples are no longer current)."""
-        self.joint = self.wrench = None
+        self.measured = self.planned = None
+        self.inertia = None
+        self.joint = None
         self.preview = None
         self.status = None
+        self._wrench_t_us = None
         self._assembly = None
 
-    def add(self, r: Received) -> Preview | None:
+    def add(self, r: Received) -> WrenchPreview | None:
         """Take one received message; returns a preview when this chunk completed one."""
         t_us = r.host_t_us if r.host_t_us is not None else float(r.rx_us)
         msg = r.message
         if isinstance(msg, JointState):
-            self.joint = JointSample(t_us, r.rx_us, msg)
+            self.joint = joint_sample(msg, t_us, r.rx_us)
         elif isinstance(msg, Wrench):
-            self.wrench = WrenchSample(t_us, r.rx_us, msg)
+            self.measured, self.planned = wrench_samples(msg, t_us)
+            self.inertia = VehicleInertia.from_six(msg.measured_combined_inertia_kgm2)
+            self._wrench_t_us = t_us
         elif isinstance(msg, Status):
             self.status = msg
-        elif isinstance(msg, WrenchPreview):
+        elif isinstance(msg, WrenchPreviewChunk):
             return self._add_chunk(msg, t_us, r.rx_us)
         return None
 
-    def _add_chunk(self, chunk: WrenchPreview, t0_us: float, rx_us: int) -> Preview | None:
+    def _add_chunk(
+        self, chunk: WrenchPreviewChunk, t0_us: float, rx_us: int
+    ) -> WrenchPreview | None:
         if chunk.total_samples == 0:
             self.bad_previews += 1
             return None
@@ -158,21 +172,36 @@ class TelemetryStore:
         if not a.add(chunk):
             return None
         self._assembly = None
-        self.preview = Preview(a.id, a.trajectory_id, a.t0_us, a.dt_us, a.force, a.torque, rx_us)
+        if not np.isfinite(a.wrench).all():
+            self.bad_previews += 1
+            self.preview = None  # nothing to go on: the older one is no longer the plan
+            return None
+        self.preview = WrenchPreview(
+            t0_us=round(a.t0_us),
+            step_us=int(a.dt_us),
+            wrench_b=a.wrench,
+            received_us=rx_us,
+            preview_id=a.id,
+            trajectory_id=a.trajectory_id,
+        )
         return self.preview
 
-    def snapshot(self, now_us: int, link_up: bool, flight: FlightStackInput) -> TelemetrySnapshot:
-        """Freeze the current state for one cycle."""
-        age = now_us - self.wrench.t_us if self.wrench is not None else None
+    def snapshot(self, now_us: int, link_up: bool, flight: FlightStackInput) -> Snapshot:
+        """Freeze the current state for one cycle (telemetry shows only while the link is up)."""
+        age = now_us - self._wrench_t_us if self._wrench_t_us is not None else None
         stale = not link_up or age is None or age > self.stale_us
-        return TelemetrySnapshot(
-            now_us,
-            link_up,
-            self.joint,
-            self.wrench,
-            self.preview,
-            self.status,
-            flight,
-            age,
-            stale,
+        return Snapshot(
+            now_us=now_us,
+            measured=self.measured if link_up else None,
+            preview=self.preview if link_up else None,
+            setpoint=flight.setpoint,
+            state=flight.state,
+            setpoint_rx_us=flight.setpoint_rx_us,
+            state_rx_us=flight.state_rx_us,
+            planned=self.planned if link_up else None,
+            inertia=self.inertia if link_up else None,
+            joint=self.joint if link_up else None,
+            link_up=link_up,
+            stale=stale,
+            age_us=age,
         )

@@ -1,42 +1,47 @@
-"""Flight-stack adapters: ``sim`` (in-process adder) and ``udp`` (datagrams on the local host)."""
+"""Flight-stack adapters: ``sim`` (in-process adder) and ``udp`` (datagrams on the local host).
+
+The setpoint, state and flag types that cross the seam are the shared vocabulary of
+:mod:`uavarm.host.cycle`; this package holds the adapters and what they publish.
+"""
 
 from __future__ import annotations
 
 from uavarm.host.flightstack.adapter import AdapterStats, FlightStackAdapter
 from uavarm.host.flightstack.sim import SimFlightStack
-from uavarm.host.flightstack.types import (
-    AttitudeSetpoint,
-    CorrectionFlags,
-    CorrectionOutput,
-    FlightStackInput,
-    UavStateEstimate,
-    apply_correction,
-)
+from uavarm.host.flightstack.types import CorrectionOutput, FlightStackInput, apply_correction
 from uavarm.host.flightstack.udp import FlightStackSpecError, UdpFlightStack, parse_udp_spec
 
 
 def open_flight_stack(spec: str, sim: SimFlightStack | None = None) -> FlightStackAdapter:
     """Open the adapter named by a ``--flight-stack`` value: ``sim`` or ``udp://HOST:PORT``.
 
-    ``sim`` uses the given in-process object (the simulator passes its own), or a fresh one.
+    ``sim`` is the simulator's in-process object, which it passes in; without one nothing
+    would ever feed the adapter, so ``sim`` alone is refused.
+
+    Raises
+    ------
+    FlightStackSpecError
+        For an unknown value, or ``sim`` without the simulator's object.
     """
     if spec == "sim":
-        return sim if sim is not None else SimFlightStack()
+        if sim is None:
+            raise FlightStackSpecError(
+                "'sim' is the simulator's in-process flight stack (uavarm sim hosts the daemon "
+                "itself); on a UAV use udp://HOST:PORT"
+            )
+        return sim
     if spec.startswith("udp://"):
         return UdpFlightStack(parse_udp_spec(spec))
-    raise FlightStackSpecError(f"unknown flight stack {spec!r}: expected 'sim' or udp://HOST:PORT")
+    raise FlightStackSpecError(f"unknown flight stack {spec!r}: expected udp://HOST:PORT")
 
 
 __all__ = [
     "AdapterStats",
-    "AttitudeSetpoint",
-    "CorrectionFlags",
     "CorrectionOutput",
     "FlightStackAdapter",
     "FlightStackInput",
     "FlightStackSpecError",
     "SimFlightStack",
-    "UavStateEstimate",
     "UdpFlightStack",
     "apply_correction",
     "open_flight_stack",

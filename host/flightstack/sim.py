@@ -10,14 +10,9 @@ from __future__ import annotations
 
 import math
 
+from uavarm.host.cycle import AttitudeSetpoint, UavStateEstimate
 from uavarm.host.flightstack.adapter import AdapterStats
-from uavarm.host.flightstack.types import (
-    AttitudeSetpoint,
-    CorrectionOutput,
-    FlightStackInput,
-    UavStateEstimate,
-    apply_correction,
-)
+from uavarm.host.flightstack.types import CorrectionOutput, FlightStackInput, apply_correction
 
 
 class SimFlightStack:

@@ -1,46 +1,18 @@
 """What passes between the daemon and the flight stack (frozen value objects).
 
-In: the attitude controller's desired attitude and thrust (the "first input of the adder",
-thesis section 8.3.1) and the UAV state estimate with its reference. Out: the correction
-(Euler-angle additions, position-reference offset, mass parameter) and the corrected attitude.
+In: the latest desired attitude and thrust and the UAV state estimate (the types themselves,
+:class:`~uavarm.host.cycle.AttitudeSetpoint` and :class:`~uavarm.host.cycle.UavStateEstimate`,
+are the shared vocabulary of ``uavarm.host.cycle``). Out: the correction as published
+(Euler-angle additions, position-reference offset, mass parameter, flags) and the corrected
+attitude.
 """
 
 from __future__ import annotations
 
-import enum
 import math
 from dataclasses import dataclass
 
-Vec3 = tuple[float, float, float]
-ZERO3: Vec3 = (0.0, 0.0, 0.0)
-
-
-@dataclass(frozen=True)
-class AttitudeSetpoint:
-    """Desired attitude and collective thrust (Euler angles, rad; thrust in N)."""
-
-    t_us: int  # sender's clock
-    roll_rad: float
-    pitch_rad: float
-    yaw_rad: float
-    thrust_n: float
-    seq: int = 0
-
-
-@dataclass(frozen=True)
-class UavStateEstimate:
-    """UAV state estimate and the tracker's reference, world frame W (z up)."""
-
-    t_us: int  # sender's clock
-    pos_w_m: Vec3
-    vel_w_mps: Vec3
-    roll_rad: float
-    pitch_rad: float
-    yaw_rad: float
-    ref_pos_w_m: Vec3
-    ref_yaw_rad: float
-    ref_vel_w_mps: Vec3
-    seq: int = 0
+from uavarm.host.cycle import AttitudeSetpoint, CorrectionFlags, UavStateEstimate, Vec3
 
 
 @dataclass(frozen=True)
@@ -51,17 +23,6 @@ class FlightStackInput:
     setpoint_rx_us: int | None = None
     state: UavStateEstimate | None = None
     state_rx_us: int | None = None
-
-
-class CorrectionFlags(enum.IntFlag):
-    """Why a correction is what it is (bit layout is part of the UDP format)."""
-
-    NONE = 0
-    ACTIVE = 1  # a correction is being applied
-    STALE = 2  # telemetry older than the bound: correction forced to zero
-    SWITCHED_OFF = 4  # residual bound exceeded: correction off until re-enabled
-    LINK_DOWN = 8  # no firmware link
-    CORRECTED_VALID = 16  # the corrected attitude fields hold a value
 
 
 @dataclass(frozen=True)

@@ -6,14 +6,10 @@ import socket
 from dataclasses import dataclass
 from urllib.parse import parse_qs, urlsplit
 
+from uavarm.host.cycle import AttitudeSetpoint, UavStateEstimate
 from uavarm.host.flightstack import wire
 from uavarm.host.flightstack.adapter import AdapterStats
-from uavarm.host.flightstack.types import (
-    AttitudeSetpoint,
-    CorrectionOutput,
-    FlightStackInput,
-    UavStateEstimate,
-)
+from uavarm.host.flightstack.types import CorrectionOutput, FlightStackInput
 
 DEFAULT_HOST = "127.0.0.1"
 # Datagrams taken per poll: bounds the work of one cycle if a sender floods the port.

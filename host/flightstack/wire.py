@@ -13,12 +13,8 @@ import math
 import struct
 from dataclasses import dataclass
 
-from uavarm.host.flightstack.types import (
-    AttitudeSetpoint,
-    CorrectionFlags,
-    CorrectionOutput,
-    UavStateEstimate,
-)
+from uavarm.host.cycle import AttitudeSetpoint, CorrectionFlags, UavStateEstimate
+from uavarm.host.flightstack.types import CorrectionOutput
 
 MAGIC = b"UAFS"
 VERSION = 1

@@ -21,8 +21,7 @@ from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
-from uavarm.host.daemon.step import CorrectionCommand, CorrectionStep
-from uavarm.host.daemon.telemetry import TelemetrySnapshot
+from uavarm.host.cycle import Correction, CorrectionStep, Snapshot
 from uavarm.sim.config import Scenario
 from uavarm.sim.wholestack.flight import StepFactory
 from uavarm.sim.world import World
@@ -77,7 +76,7 @@ class WithoutMassUpdate:
     def __init__(self, inner: CorrectionStep) -> None:
         self.inner = inner
 
-    def __call__(self, snapshot: TelemetrySnapshot) -> CorrectionCommand:
+    def __call__(self, snapshot: Snapshot) -> Correction:
         """Run the inner step and drop its mass parameter."""
         return replace(self.inner(snapshot), mass_kg=math.nan)
 

@@ -10,23 +10,21 @@ cancelling the wrench through the adder can achieve.
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from uavarm.host.correct.base import Corrector
 from uavarm.host.correct.config import CorrectionConfig
-from uavarm.host.correct.daemon_step import CorrectorStep, build_corrector
-from uavarm.host.correct.factory import MODES, NEEDS_MODEL
-from uavarm.host.correct.types import WrenchPreview, WrenchSample
-from uavarm.host.daemon.step import CorrectionCommand, CorrectionStep
-from uavarm.host.daemon.telemetry import TelemetrySnapshot as DaemonSnapshot
+from uavarm.host.correct.factory import METHODS, NEEDS_MODEL
+from uavarm.host.correct.step import build_corrector
+from uavarm.host.cycle import Correction, CorrectionStep, Snapshot, WrenchPreview, WrenchSample
 from uavarm.sim.config import Scenario
 from uavarm.sim.world import World
 
 StepFactory = Callable[[World, Scenario], CorrectionStep]
-METHODS = MODES
 ORACLE_PREVIEW_SAMPLES = 33  # as far ahead as the firmware's preview (320 ms at 10 ms)
 
 
@@ -97,7 +95,7 @@ def rehearse(scenario: Scenario, seed: int, model_path: Path | None) -> Rehearse
         mean = CycleMeanWrench(world)
         inner = inner_factory(world, sc)
 
-        def step(snapshot: DaemonSnapshot) -> CorrectionCommand:
+        def step(snapshot: Snapshot) -> Correction:
             samples.append((snapshot.now_us, mean.take()))
             return inner(snapshot)
 
@@ -121,8 +119,10 @@ class OracleStep:
     """
 
     def __init__(
-        self, inner: CorrectorStep, world: World, future: RehearsedWrench | None = None
+        self, inner: Corrector, world: World, future: RehearsedWrench | None = None
     ) -> None:
+        if not inner.oracle:
+            raise ValueError("OracleStep runs the oracle method only")
         self.inner = inner
         self.world = world
         self.future = future
@@ -134,15 +134,19 @@ class OracleStep:
         w = self._mean.take()
         return WrenchSample(now_us, (w[0], w[1], w[2]), (w[3], w[4], w[5]))
 
-    def __call__(self, snapshot: DaemonSnapshot) -> CorrectionCommand:
+    def describe(self) -> tuple[str, ...]:
+        """Return the corrector's description, labelled."""
+        return (*self.inner.describe(), f"{self.label}: the true wrench, now and rehearsed")
+
+    def __call__(self, snapshot: Snapshot) -> Correction:
         """Give the corrector the truth, then step it."""
         true_now = self.truth(snapshot.now_us)
-        self.inner.truth = lambda t: true_now
-        if self.future is not None:
-            self.inner.true_preview = self.future.ahead(
-                snapshot.now_us, ORACLE_PREVIEW_SAMPLES, snapshot.now_us
-            )
-        return self.inner(snapshot)
+        future = (
+            self.future.ahead(snapshot.now_us, ORACLE_PREVIEW_SAMPLES, snapshot.now_us)
+            if self.future is not None
+            else None
+        )
+        return self.inner(replace(snapshot, true_wrench=true_now, true_preview=future))
 
 
 def correction_options(scenario: Scenario) -> dict[str, Any]:
@@ -188,8 +192,7 @@ def make_step_factory(method: str, model_path: Path | None) -> StepFactory:
         options = correction_options(scenario)
         corrector = build_corrector(method, options, model_path, scenario.arm)
         if method == "oracle":
-            step = CorrectorStep(corrector, truth=lambda t: None)
-            return OracleStep(step, world, rehearse(scenario, world.seed, model_path))
-        return CorrectorStep(corrector)
+            return OracleStep(corrector, world, rehearse(scenario, world.seed, model_path))
+        return corrector
 
     return factory

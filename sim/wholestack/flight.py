@@ -25,12 +25,12 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from uavarm.host.correct.factory import make_corrector
+from uavarm.host.cycle import AttitudeSetpoint, CorrectionStep, UavStateEstimate
 from uavarm.host.daemon.app import build_loop, close_loop
 from uavarm.host.daemon.config import DaemonConfig
 from uavarm.host.daemon.loop import DaemonLoop
-from uavarm.host.daemon.step import CorrectionStep, ZeroCorrection
 from uavarm.host.flightstack.sim import SimFlightStack
-from uavarm.host.flightstack.types import AttitudeSetpoint, UavStateEstimate
 from uavarm.host.link.commands import Outcome
 from uavarm.host.link.transport import SerialTransport
 from uavarm.protocol import messages as m
@@ -216,7 +216,7 @@ StepFactory = Callable[[World, Scenario], CorrectionStep]
 
 
 def _default_step(world: World, scenario: Scenario) -> CorrectionStep:
-    return ZeroCorrection()
+    return make_corrector("none")  # no correction, and no mass parameter (none configured)
 
 
 def fly(

@@ -11,18 +11,19 @@ import pytest
 
 from uavarm.config import ArmParams
 from uavarm.host.arm.dynamics import arm_inertia_b, combine_with_uav
-from uavarm.host.correct import (
-    CorrectionConfig,
-    TelemetrySnapshot,
-    UavState,
+from uavarm.host.correct import CorrectionConfig, make_corrector
+from uavarm.host.correct.attitude_loop import AttitudeLoop, attitude_loop_from_config
+from uavarm.host.correct.base import Corrector
+from uavarm.host.correct.coupling import AttitudeResponse, yaw_torque_of_base_acceleration
+from uavarm.host.cycle import (
+    AttitudeSetpoint,
+    Correction,
+    Snapshot,
+    UavStateEstimate,
+    VehicleInertia,
     WrenchPreview,
     WrenchSample,
-    make_corrector,
 )
-from uavarm.host.correct.attitude_loop import AttitudeLoop, attitude_loop_from_config
-from uavarm.host.correct.coupling import AttitudeResponse, yaw_torque_of_base_acceleration
-from uavarm.host.correct.types import VehicleInertia
-from uavarm.host.flightstack.types import AttitudeSetpoint
 from uavarm.sim.armdyn import ArmModel, arm_masses
 from uavarm.sim.config import load_scenario
 from uavarm.sim.control.attitude import AttitudeController
@@ -34,6 +35,11 @@ from uavarm.sim.wholestack.compensation import correction_options
 REPO = Path(__file__).resolve().parents[2]
 UAV = UavParams()
 ARM = ArmParams(m3_kg=0.5)
+
+
+def stepped(corr: Corrector, snap: Snapshot, state: UavStateEstimate) -> Correction:
+    """Step ``corr`` on ``snap`` with the flight stack's ``state`` in it."""
+    return corr.step(replace(snap, state=state))
 
 
 def loop_of(inertia: tuple[float, float, float]) -> AttitudeLoop:
@@ -177,12 +183,12 @@ def test_feedforward_cancels_the_yaw_reaction_of_a_commanded_roll() -> None:
             t = k * 10_000
             roll = 0.03 if k >= 20 else 0.0
             w = np.tile([0.0, 0.0, -6.0, 0.0, 0.0, 0.0], (33, 1))
-            snap = TelemetrySnapshot(
+            snap = Snapshot(
                 t, WrenchSample(t, (0.0, 0.0, -6.0), (0.0, 0.0, 0.0)),
-                WrenchPreview(t, 10_000, w, t), desired=AttitudeSetpoint(t, roll, 0.0, 0.0, 20.0),
+                WrenchPreview(t, 10_000, w, t), setpoint=AttitudeSetpoint(t, roll, 0.0, 0.0, 20.0),
                 inertia=inertia if with_inertia else None,
             )  # fmt: skip
-            out.append(corr.step(snap, UavState(t)).yaw_rad)
+            out.append(stepped(corr, snap, UavStateEstimate(t)).yaw_rad)
         return np.array(out)
 
     on = yaw_offsets(cfg, True)
@@ -199,10 +205,10 @@ def test_feedforward_cancels_the_yaw_reaction_of_a_commanded_roll() -> None:
     assert np.sign(diff[peak]) == -np.sign(reaction)
 
 
-def test_the_daemon_step_passes_the_wrench_telemetrys_vehicle_inertia() -> None:
-    # From the WRENCH message to the corrector's snapshot: the measured combined tensor, in
-    # the schema's (xx yy zz xy xz yz) order; NaN telemetry gives no inertia, not a bad one.
-    from uavarm.host.correct.daemon_step import inertia_of
+def test_the_snapshot_carries_the_wrench_telemetrys_vehicle_inertia() -> None:
+    # From the WRENCH message to the corrector's snapshot (the store builds it): the measured
+    # combined tensor, in the schema's (xx yy zz xy xz yz) order; NaN telemetry gives no
+    # inertia, not a bad one.
     from uavarm.host.daemon.telemetry import TelemetryStore
     from uavarm.host.flightstack import FlightStackInput
     from uavarm.host.link.session import Received
@@ -211,11 +217,11 @@ def test_the_daemon_step_passes_the_wrench_telemetrys_vehicle_inertia() -> None:
     six = (0.07, 0.08, 0.06, 0.001, 0.016, -0.004)
     store = TelemetryStore()
     store.add(Received(1_000, 1, Wrench(measured_combined_inertia_kgm2=six), 0, 900.0))
-    got = inertia_of(store.snapshot(2_000, True, FlightStackInput()))
+    got = store.snapshot(2_000, True, FlightStackInput()).inertia
     assert got is not None
     j = got.combined_c_kgm2
     assert j[0, 2] == pytest.approx(0.016) and j[2, 0] == pytest.approx(0.016)
     assert j[1, 2] == pytest.approx(-0.004) and j[2, 2] == pytest.approx(0.06)
     bad = TelemetryStore()
     bad.add(Received(1_000, 1, Wrench(measured_combined_inertia_kgm2=(math.nan,) * 6), 0, 900.0))
-    assert inertia_of(bad.snapshot(2_000, True, FlightStackInput())) is None
+    assert bad.snapshot(2_000, True, FlightStackInput()).inertia is None

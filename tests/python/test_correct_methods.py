@@ -4,27 +4,30 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
+from dataclasses import replace
 
 import numpy as np
 import pytest
 
-from uavarm.host.correct import (
-    MODES,
+from uavarm.host.correct import METHODS, CorrectionConfig, make_corrector, yaw_gain_from_model
+from uavarm.host.correct.base import Corrector
+from uavarm.host.cycle import (
     Correction,
-    CorrectionConfig,
     CorrectionStatus,
-    TelemetrySnapshot,
-    UavState,
+    Snapshot,
+    UavStateEstimate,
     WrenchPreview,
     WrenchSample,
-    make_corrector,
-    yaw_gain_from_model,
 )
-from uavarm.host.correct.base import Corrector
 from uavarm.host.ident.synthetic import truth_model
 
 STEP_US = 10_000
 FZ = -6.0  # the arm's weight on the UAV
+
+
+def stepped(corr: Corrector, snap: Snapshot, state: UavStateEstimate) -> Correction:
+    """Step ``corr`` on ``snap`` with the flight stack's ``state`` in it."""
+    return corr.step(replace(snap, state=state))
 
 
 def wrench(t_us: int, fx: float = 0.0, fy: float = 0.0, mz: float = 0.0) -> WrenchSample:
@@ -39,13 +42,13 @@ def flat_preview(t_us: int, fx: float = 0.0, fy: float = 0.0, mz: float = 0.0) -
 def run(
     corr: Corrector,
     cycles: int,
-    snapshot: Callable[[int], TelemetrySnapshot],
-    state: Callable[[int], UavState] | None = None,
+    snapshot: Callable[[int], Snapshot],
+    state: Callable[[int], UavStateEstimate] | None = None,
 ) -> list[Correction]:
     out = []
     for k in range(cycles):
         t = k * STEP_US
-        out.append(corr.step(snapshot(t), state(t) if state else UavState(t)))
+        out.append(stepped(corr, snapshot(t), state(t) if state else UavStateEstimate(t)))
     return out
 
 
@@ -55,16 +58,16 @@ MASS = 2.0 + 0.125 + 0.06 + 0.5  # UAV + default arm (m1 + m2) + default payload
 
 def test_every_mode_builds_and_none_is_zero() -> None:
     model = truth_model()
-    for mode in MODES:
-        assert make_corrector(mode, CFG, model).mode == mode
-    out = run(make_corrector("none", CFG), 50, lambda t: TelemetrySnapshot(t, wrench(t, fx=2.0)))
+    for mode in METHODS:
+        assert make_corrector(mode, CFG, model).method == mode
+    out = run(make_corrector("none", CFG), 50, lambda t: Snapshot(t, wrench(t, fx=2.0)))
     assert all(o.roll_rad == o.pitch_rad == o.yaw_rad == 0.0 for o in out)
     assert all(o.status is CorrectionStatus.DISABLED for o in out)
     assert out[-1].mass_kg == pytest.approx(MASS)
 
 
 def test_factory_errors() -> None:
-    with pytest.raises(ValueError, match="unknown correction mode"):
+    with pytest.raises(ValueError, match="unknown correction method"):
         make_corrector("magic", CFG)
     with pytest.raises(ValueError, match="needs an identified model"):
         make_corrector("thesis", CFG)
@@ -72,7 +75,7 @@ def test_factory_errors() -> None:
 
 def test_feedforward_cancels_a_plus_x_force_with_minus_x_thrust() -> None:
     corr = make_corrector("feedforward", CFG)
-    out = run(corr, 100, lambda t: TelemetrySnapshot(t, wrench(t, fx=1.0), flat_preview(t, fx=1.0)))
+    out = run(corr, 100, lambda t: Snapshot(t, wrench(t, fx=1.0), flat_preview(t, fx=1.0)))
     last = out[-1]
     assert last.status is CorrectionStatus.ACTIVE
     assert last.pitch_rad == pytest.approx(math.atan2(-1.0, MASS * 9.80665), rel=1e-6)
@@ -80,7 +83,7 @@ def test_feedforward_cancels_a_plus_x_force_with_minus_x_thrust() -> None:
     out = run(
         make_corrector("feedforward", CFG),
         100,
-        lambda t: TelemetrySnapshot(t, wrench(t, fy=1.0), flat_preview(t, fy=1.0)),
+        lambda t: Snapshot(t, wrench(t, fy=1.0), flat_preview(t, fy=1.0)),
     )
     assert out[-1].roll_rad > 0.0
 
@@ -93,7 +96,7 @@ def test_feedforward_yaw_cancels_the_torque_through_the_yaw_model() -> None:
     out = run(
         make_corrector("feedforward", cfg, model),
         200,
-        lambda t: TelemetrySnapshot(t, wrench(t, mz=0.1), flat_preview(t, mz=0.1)),
+        lambda t: Snapshot(t, wrench(t, mz=0.1), flat_preview(t, mz=0.1)),
     )
     assert out[-1].yaw_rad == pytest.approx(-0.02)  # a +z torque is met by a -yaw offset
 
@@ -103,11 +106,11 @@ def test_feedforward_leads_through_the_preview() -> None:
     step_us = 1_000_000
     cfg = CorrectionConfig(uav_mass_kg=2.0, residual_switch=False, tilt_rate_rad_s=10.0)
 
-    def snap(t: int) -> TelemetrySnapshot:
+    def snap(t: int) -> Snapshot:
         w = np.tile([0.0, 0.0, FZ, 0.0, 0.0, 0.0], (32, 1))
         times = t + STEP_US * np.arange(32)
         w[times >= step_us, 0] = 1.0
-        return TelemetrySnapshot(
+        return Snapshot(
             t, wrench(t, fx=1.0 if t >= step_us else 0.0), WrenchPreview(t, STEP_US, w, t)
         )
 
@@ -121,7 +124,7 @@ def test_feedforward_leads_through_the_preview() -> None:
 
 def test_no_preview_falls_back_to_the_measured_wrench() -> None:
     out = run(
-        make_corrector("feedforward", CFG), 100, lambda t: TelemetrySnapshot(t, wrench(t, fx=1.0))
+        make_corrector("feedforward", CFG), 100, lambda t: Snapshot(t, wrench(t, fx=1.0))
     )
     assert out[-1].pitch_rad < 0.0
     assert "no preview" in out[-1].reason
@@ -132,7 +135,7 @@ def test_clamp_and_rate_limit() -> None:
     out = run(
         make_corrector("feedforward", cfg),
         200,
-        lambda t: TelemetrySnapshot(t, wrench(t, fx=30.0, fy=30.0)),
+        lambda t: Snapshot(t, wrench(t, fx=30.0, fy=30.0)),
     )
     tilt = [math.hypot(o.roll_rad, o.pitch_rad) for o in out]
     assert max(tilt) == pytest.approx(math.radians(5.0))
@@ -146,22 +149,22 @@ def test_staleness_fades_then_zeroes_then_ramps_back() -> None:
     corr = make_corrector("feedforward", cfg)
     age_us = {"now": 0}
 
-    def snap(t: int) -> TelemetrySnapshot:
-        return TelemetrySnapshot(t, wrench(t - age_us["now"], fx=1.0))
+    def snap(t: int) -> Snapshot:
+        return Snapshot(t, wrench(t - age_us["now"], fx=1.0))
 
     run(corr, 50, snap)
-    full = corr.step(snap(50 * STEP_US), UavState(50 * STEP_US)).pitch_rad
+    full = stepped(corr, snap(50 * STEP_US), UavStateEstimate(50 * STEP_US)).pitch_rad
     age_us["now"] = 40_000  # 40 ms old: halfway between 30 and 50 ms
-    fading = corr.step(snap(51 * STEP_US), UavState(51 * STEP_US))
+    fading = stepped(corr, snap(51 * STEP_US), UavStateEstimate(51 * STEP_US))
     assert fading.status is CorrectionStatus.FADING
     assert fading.pitch_rad == pytest.approx(0.5 * full)
     age_us["now"] = 60_000
-    stale = [corr.step(snap(k * STEP_US), UavState(k * STEP_US)) for k in range(52, 62)]
+    stale = [stepped(corr, snap(k * STEP_US), UavStateEstimate(k * STEP_US)) for k in range(52, 62)]
     for o in stale:
         assert o.status is CorrectionStatus.STALE and "ms old" in o.reason
         assert o.pitch_rad == 0.0 and o.roll_rad == 0.0 and o.yaw_rad == 0.0
     age_us["now"] = 0
-    back = [corr.step(snap(k * STEP_US), UavState(k * STEP_US)) for k in range(62, 70)]
+    back = [stepped(corr, snap(k * STEP_US), UavStateEstimate(k * STEP_US)) for k in range(62, 70)]
     assert back[0].status is CorrectionStatus.ACTIVE
     assert abs(back[0].pitch_rad) == pytest.approx(cfg.tilt_rate_rad_s * 0.01)  # from zero
     assert back[-1].pitch_rad == pytest.approx(full)
@@ -170,7 +173,7 @@ def test_staleness_fades_then_zeroes_then_ramps_back() -> None:
 def test_stale_uav_state_also_zeroes() -> None:
     corr = make_corrector("feedforward", CFG)
     out = [
-        corr.step(TelemetrySnapshot(t, wrench(t, fx=1.0)), UavState(t - 80_000))
+        stepped(corr, Snapshot(t, wrench(t, fx=1.0)), UavStateEstimate(t - 80_000))
         for t in range(0, 500_000, STEP_US)
     ]
     assert out[-1].status is CorrectionStatus.STALE and out[-1].pitch_rad == 0.0
@@ -178,14 +181,14 @@ def test_stale_uav_state_also_zeroes() -> None:
     # A state stamped in the sender's clock: its arrival time on the host decides.
     corr = make_corrector("feedforward", CFG)
     out = [
-        corr.step(TelemetrySnapshot(t, wrench(t, fx=1.0), state_rx_us=t - 5_000), UavState(123))
+        stepped(corr, Snapshot(t, wrench(t, fx=1.0), state_rx_us=t - 5_000), UavStateEstimate(123))
         for t in range(0, 500_000, STEP_US)
     ]
     assert out[-1].status is CorrectionStatus.ACTIVE
 
 
 def test_no_wrench_yet() -> None:
-    out = run(make_corrector("feedforward", CFG), 5, lambda t: TelemetrySnapshot(t, None))
+    out = run(make_corrector("feedforward", CFG), 5, lambda t: Snapshot(t, None))
     assert out[-1].status is CorrectionStatus.NO_DATA and out[-1].pitch_rad == 0.0
 
 
@@ -194,20 +197,26 @@ def test_preview_contradicting_the_measurement_switches_off() -> None:
     corr = make_corrector("feedforward", cfg)
     bad = {"on": False}
 
-    def snap(t: int) -> TelemetrySnapshot:
+    def snap(t: int) -> Snapshot:
         fx = 2.5 if bad["on"] else 0.3
         preview = flat_preview((t // 100_000) * 100_000, fx=0.3)  # a new preview every 100 ms
-        return TelemetrySnapshot(t, wrench(t, fx=fx), preview)
+        return Snapshot(t, wrench(t, fx=fx), preview)
 
     out = run(corr, 100, snap)
     assert out[-1].status is CorrectionStatus.ACTIVE
     bad["on"] = True  # the arm hits something: measured force far from the preview
-    more = [corr.step(snap(t), UavState(t)) for t in range(100 * STEP_US, 300 * STEP_US, STEP_US)]
+    more = [
+        stepped(corr, snap(t), UavStateEstimate(t))
+        for t in range(100 * STEP_US, 300 * STEP_US, STEP_US)
+    ]
     off = [o for o in more if o.status is CorrectionStatus.OFF_RESIDUAL]
     assert off and "preview force" in off[0].reason
     assert abs(more[-1].pitch_rad) < 1e-12  # ramped to zero
     bad["on"] = False
-    later = [corr.step(snap(t), UavState(t)) for t in range(300 * STEP_US, 600 * STEP_US, STEP_US)]
+    later = [
+        stepped(corr, snap(t), UavStateEstimate(t))
+        for t in range(300 * STEP_US, 600 * STEP_US, STEP_US)
+    ]
     assert later[-1].status is CorrectionStatus.ACTIVE  # re-enabled after a calm spell
 
 
@@ -215,11 +224,11 @@ def test_model_residual_switches_off() -> None:
     cfg = CorrectionConfig(uav_mass_kg=2.0)
     corr = make_corrector("thesis", cfg, truth_model())
 
-    def shaking(t: int) -> UavState:
+    def shaking(t: int) -> UavStateEstimate:
         x = 0.3 * math.sin(2 * math.pi * 3.0 * t * 1e-6)  # 100 m/s^2: nothing the arm explains
-        return UavState(t, pos_w_m=(x, 0.0, 0.0))
+        return UavStateEstimate(t, pos_w_m=(x, 0.0, 0.0))
 
-    out = run(corr, 300, lambda t: TelemetrySnapshot(t, wrench(t)), shaking)
+    out = run(corr, 300, lambda t: Snapshot(t, wrench(t)), shaking)
     off = [o for o in out if o.status is CorrectionStatus.OFF_RESIDUAL]
     assert off and "model x" in off[0].reason
 
@@ -228,13 +237,15 @@ def test_a_noisier_uav_than_identified_does_not_switch_a_quiet_model_off() -> No
     # 1 cm of white position noise, ~3x the identification flights', with the arm still: the
     # residual the model leaves then is noise, and the bound scales with it (QuietBaseline).
     # Without the scaling (residual_baseline_max = 1) the same flight switches off.
-    def noisy(seed: int) -> Callable[[int], UavState]:
+    def noisy(seed: int) -> Callable[[int], UavStateEstimate]:
         rng = np.random.default_rng(seed)
-        return lambda t: UavState(t, pos_w_m=(0.01 * rng.normal(), 0.01 * rng.normal(), 0.0))
+        return lambda t: UavStateEstimate(
+            t, pos_w_m=(0.01 * rng.normal(), 0.01 * rng.normal(), 0.0)
+        )
 
-    def offs(cfg: CorrectionConfig, state: Callable[[int], UavState]) -> int:
+    def offs(cfg: CorrectionConfig, state: Callable[[int], UavStateEstimate]) -> int:
         out = run(make_corrector("thesis", cfg, truth_model()), 600,
-                  lambda t: TelemetrySnapshot(t, wrench(t)), state)  # fmt: skip
+                  lambda t: Snapshot(t, wrench(t)), state)  # fmt: skip
         return sum(o.status is CorrectionStatus.OFF_RESIDUAL for o in out)
 
     cfg = CorrectionConfig(uav_mass_kg=2.0)
@@ -244,13 +255,13 @@ def test_a_noisier_uav_than_identified_does_not_switch_a_quiet_model_off() -> No
     corr = make_corrector("thesis", cfg, truth_model())
     state = noisy(4)
 
-    def later(t: int) -> UavState:
+    def later(t: int) -> UavStateEstimate:
         s = state(t)
         shake = 0.3 * math.sin(2 * math.pi * 3.0 * t * 1e-6) if t >= 3_000_000 else 0.0
-        return UavState(t, pos_w_m=(s.pos_w_m[0] + shake, s.pos_w_m[1], 0.0))
+        return UavStateEstimate(t, pos_w_m=(s.pos_w_m[0] + shake, s.pos_w_m[1], 0.0))
 
-    def moving(t: int) -> TelemetrySnapshot:
-        return TelemetrySnapshot(t, wrench(t, fx=0.3 * ((t // 200_000) % 2) if t >= 3e6 else 0.0))
+    def moving(t: int) -> Snapshot:
+        return Snapshot(t, wrench(t, fx=0.3 * ((t // 200_000) % 2) if t >= 3e6 else 0.0))
 
     out = run(corr, 600, moving, later)
     assert all(o.status is not CorrectionStatus.OFF_RESIDUAL for o in out[:300])
@@ -271,11 +282,11 @@ def test_a_still_plan_counts_as_quiet_when_the_shaken_arm_does_not() -> None:
         for k in range(600):
             t = k * STEP_US
             jitter = 0.2 * rng.normal()
-            snap = TelemetrySnapshot(
+            snap = Snapshot(
                 t, wrench(t, fx=jitter), flat_preview(t) if with_preview else None
             )
-            state = UavState(t, pos_w_m=(0.01 * rng.normal(), 0.01 * rng.normal(), 0.0))
-            out.append(corr.step(snap, state))
+            state = UavStateEstimate(t, pos_w_m=(0.01 * rng.normal(), 0.01 * rng.normal(), 0.0))
+            out.append(stepped(corr, snap, state))
         return sum(o.status is CorrectionStatus.OFF_RESIDUAL for o in out)
 
     assert offs(with_preview=True) == 0
@@ -298,10 +309,10 @@ def test_the_quiet_baseline_is_a_clamped_running_rms() -> None:
     assert b.factor == 10.0
 
 
-def _step_force(fx: float, fy: float, mz: float = 0.0) -> Callable[[int], TelemetrySnapshot]:
-    def snap(t: int) -> TelemetrySnapshot:
+def _step_force(fx: float, fy: float, mz: float = 0.0) -> Callable[[int], Snapshot]:
+    def snap(t: int) -> Snapshot:
         on = t >= 200_000
-        return TelemetrySnapshot(
+        return Snapshot(
             t, wrench(t, fx=fx if on else 0.0, fy=fy if on else 0.0, mz=mz if on else 0.0)
         )
 
@@ -357,7 +368,7 @@ def test_mirrored_offsets_the_reference_against_the_predicted_deviation() -> Non
         make_corrector("mirrored", cfg, model),
         150,
         _step_force(1.0, 0.0),
-        lambda t: UavState(t, yaw_rad=yaw),
+        lambda t: UavStateEstimate(t, yaw_rad=yaw),
     )
     ox, oy, _ = out[-1].offset_w_m
     assert oy < 0.0 and abs(ox) < 1e-9  # +x_H deviation mirrored to -x_H = -y_W
@@ -367,8 +378,8 @@ def test_mirrored_offsets_the_reference_against_the_predicted_deviation() -> Non
 def test_oracle_uses_the_true_wrench_and_says_so() -> None:
     cfg = CorrectionConfig(uav_mass_kg=2.0)
 
-    def snap(t: int) -> TelemetrySnapshot:
-        return TelemetrySnapshot(
+    def snap(t: int) -> Snapshot:
+        return Snapshot(
             t,
             wrench(t, fx=0.0),
             true_wrench=wrench(t, fx=1.0),
@@ -376,9 +387,9 @@ def test_oracle_uses_the_true_wrench_and_says_so() -> None:
         )
 
     out = run(make_corrector("oracle", cfg), 100, snap)
-    assert out[-1].oracle and out[-1].mode == "oracle"
+    assert out[-1].oracle and out[-1].method == "oracle"
     assert out[-1].pitch_rad < 0.0 and "oracle" in out[-1].reason
-    none = run(make_corrector("oracle", cfg), 5, lambda t: TelemetrySnapshot(t, wrench(t)))
+    none = run(make_corrector("oracle", cfg), 5, lambda t: Snapshot(t, wrench(t)))
     assert none[-1].status is CorrectionStatus.NO_DATA
 
 
@@ -386,20 +397,23 @@ def test_mass_follows_the_payload_and_the_static_force() -> None:
     cfg = CorrectionConfig(uav_mass_kg=2.0, residual_switch=False, mass_source="config")
     corr = make_corrector("none", cfg)
     payload = {"kg": 0.5}
-    snap = lambda t: TelemetrySnapshot(t, wrench(t), payload_kg=payload["kg"])  # noqa: E731
+    snap = lambda t: Snapshot(t, wrench(t), payload_kg=payload["kg"])  # noqa: E731
     out = run(corr, 10, snap)
     assert out[-1].mass_kg == pytest.approx(MASS)
     payload["kg"] = 0.0  # released the payload
-    more = [corr.step(snap(t), UavState(t)) for t in range(10 * STEP_US, 300 * STEP_US, STEP_US)]
+    more = [
+        stepped(corr, snap(t), UavStateEstimate(t))
+        for t in range(10 * STEP_US, 300 * STEP_US, STEP_US)
+    ]
     masses = [o.mass_kg for o in more]
     assert masses[0] < MASS and masses[0] > MASS - 0.5  # ramping at mass_rate_kg_s
     assert masses[-1] == pytest.approx(MASS - 0.5)
     # Estimate: the static F_z of -6 N says the arm weighs 6/g kg.
     cfg_est = CorrectionConfig(uav_mass_kg=2.0, mass_source="estimate")
-    est = run(make_corrector("none", cfg_est), 200, lambda t: TelemetrySnapshot(t, wrench(t)))
+    est = run(make_corrector("none", cfg_est), 200, lambda t: Snapshot(t, wrench(t)))
     assert est[-1].mass_kg == pytest.approx(2.0 + 6.0 / 9.80665, rel=1e-6)
     unknown = run(
-        make_corrector("none", CorrectionConfig()), 5, lambda t: TelemetrySnapshot(t, wrench(t))
+        make_corrector("none", CorrectionConfig()), 5, lambda t: Snapshot(t, wrench(t))
     )
     assert math.isnan(unknown[-1].mass_kg)
 

@@ -9,20 +9,20 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from uavarm.host.correct import (
-    Correction,
-    CorrectionConfig,
-    CorrectionStatus,
-    TelemetrySnapshot,
-    UavState,
-    WrenchPreview,
-    WrenchSample,
-    make_corrector,
-)
+from uavarm.host.correct import CorrectionConfig, make_corrector
 from uavarm.host.correct.attitude_loop import AttitudeLoop, OffsetTorque, TorqueFeedforward
+from uavarm.host.correct.base import Corrector
 from uavarm.host.correct.feedforward import FeedforwardCorrector
 from uavarm.host.correct.frames import euler_additions_for_body_offset
 from uavarm.host.correct.gate import RunningRms
+from uavarm.host.cycle import (
+    Correction,
+    CorrectionStatus,
+    Snapshot,
+    UavStateEstimate,
+    WrenchPreview,
+    WrenchSample,
+)
 from uavarm.host.ident.arrays import FloatArray
 from uavarm.sim.control.attitude import AttitudeController
 from uavarm.sim.control.types import AttitudeCommand
@@ -42,6 +42,11 @@ CFG = CorrectionConfig(
 T_STEP_US = 1_000_000
 
 
+def stepped(corr: Corrector, snap: Snapshot, state: UavStateEstimate) -> Correction:
+    """Step ``corr`` on ``snap`` with the flight stack's ``state`` in it."""
+    return corr.step(replace(snap, state=state))
+
+
 def gain(axis: int, cfg: CorrectionConfig = CFG) -> float:
     """Torque per radian of offset of the configured loop (J bw / tau)."""
     tau = cfg.yaw_tau_s if axis == 2 else cfg.attitude_tau_s
@@ -50,26 +55,26 @@ def gain(axis: int, cfg: CorrectionConfig = CFG) -> float:
 
 def torque_step(
     torque_nm: tuple[float, float, float], preview: bool = True
-) -> Callable[[int], TelemetrySnapshot]:
+) -> Callable[[int], Snapshot]:
     """The arm's torque steps to ``torque_nm`` at 1 s; the preview knows it 320 ms ahead."""
 
-    def snap(t: int) -> TelemetrySnapshot:
+    def snap(t: int) -> Snapshot:
         on = t >= T_STEP_US
         m = torque_nm if on else (0.0, 0.0, 0.0)
         w = np.tile([0.0, 0.0, FZ, 0.0, 0.0, 0.0], (33, 1))
         times = t + STEP_US * np.arange(33)
         w[times >= T_STEP_US, 3:] = torque_nm
         p = WrenchPreview(t, STEP_US, w, t) if preview else None
-        return TelemetrySnapshot(t, WrenchSample(t, (0.0, 0.0, FZ), m), p)
+        return Snapshot(t, WrenchSample(t, (0.0, 0.0, FZ), m), p)
 
     return snap
 
 
 def run(
-    cfg: CorrectionConfig, cycles: int, snap: Callable[[int], TelemetrySnapshot]
+    cfg: CorrectionConfig, cycles: int, snap: Callable[[int], Snapshot]
 ) -> list[Correction]:
     corr = make_corrector("feedforward", cfg)
-    return [corr.step(snap(k * STEP_US), UavState(k * STEP_US)) for k in range(cycles)]
+    return [stepped(corr, snap(k * STEP_US), UavStateEstimate(k * STEP_US)) for k in range(cycles)]
 
 
 def test_a_torque_is_met_by_the_opposite_offset_on_each_axis() -> None:
@@ -127,11 +132,11 @@ def test_the_tilt_clamp_still_holds() -> None:
 
 def test_after_a_gap_the_integrator_starts_over() -> None:
     # The link is down while the torque steps: the real loop absorbs it meanwhile.
-    def snap(t: int) -> TelemetrySnapshot:
+    def snap(t: int) -> Snapshot:
         s = torque_step((0.0, 0.2, 0.0), preview=False)(t)
         if 900_000 <= t < 1_500_000 and s.measured is not None:
             old = WrenchSample(890_000, (0.0, 0.0, FZ), (0.0, 0.0, 0.0))
-            return TelemetrySnapshot(t, old)
+            return Snapshot(t, old)
         return s
 
     out = run(CFG, 200, snap)
@@ -237,7 +242,8 @@ def test_the_residual_check_counts_torque_offsets_as_torque() -> None:
     worst = 0.0
     out = []
     for k in range(300):
-        out.append(corr.step(torque_step((0.0, 0.6, 0.0))(k * STEP_US), UavState(k * STEP_US)))
+        snap = torque_step((0.0, 0.6, 0.0))(k * STEP_US)
+        out.append(stepped(corr, snap, UavStateEstimate(k * STEP_US)))
         assert corr.tracker is not None
         worst = max(worst, corr.tracker.ratios.get("model x", 0.0))
     assert min(o.pitch_rad for o in out) < -0.03  # a big offset was sent ...
@@ -290,19 +296,21 @@ def test_a_standing_plan_offset_is_learnt_a_sudden_one_is_not() -> None:
     bound = cfg.preview_torque_bound_nm
     fault = {"nm": 0.0}
 
-    def snap(t: int) -> TelemetrySnapshot:
+    def snap(t: int) -> Snapshot:
         plan = flat_torque_preview((t // 100_000) * 100_000)
         wiggle = 0.8 * bound * math.sin(2.0 * math.pi * t * 1e-6)
         m = (0.6 * bound, -0.6 * bound + wiggle + fault["nm"], 0.0)
-        return TelemetrySnapshot(t, WrenchSample(t, (0.0, 0.0, FZ), m), plan)
+        return Snapshot(t, WrenchSample(t, (0.0, 0.0, FZ), m), plan)
 
     corr = make_corrector("feedforward", cfg)
-    out = [corr.step(snap(k * STEP_US), UavState(k * STEP_US)) for k in range(800)]
+    out = [stepped(corr, snap(k * STEP_US), UavStateEstimate(k * STEP_US)) for k in range(800)]
     assert all(o.status is CorrectionStatus.ACTIVE for o in out[1:])
     raw = bound * math.sqrt(0.6**2 + 0.6**2 + 0.8**2 / 2)  # what an unlearnt offset scores
     assert raw > bound
     fault["nm"] = 4.0 * bound  # now the arm hits something: far off the plan, and it stays
-    more = [corr.step(snap(k * STEP_US), UavState(k * STEP_US)) for k in range(800, 1100)]
+    more = [
+        stepped(corr, snap(k * STEP_US), UavStateEstimate(k * STEP_US)) for k in range(800, 1100)
+    ]
     off = [o for o in more if o.status is CorrectionStatus.OFF_RESIDUAL]
     assert off and "preview torque" in off[0].reason
     assert more[-1].status is CorrectionStatus.OFF_RESIDUAL  # not learnt away
@@ -316,15 +324,15 @@ def flat_torque_preview(t_us: int) -> WrenchPreview:
 def test_the_plan_is_anchored_on_the_measured_wrench() -> None:
     # The plan says 0.2 N m; the servos sag and the arm really exerts 0.25 N m: the torque
     # feed-forward meets what the arm exerts (plan + measured-minus-planned offset).
-    def snap(t: int) -> TelemetrySnapshot:
+    def snap(t: int) -> Snapshot:
         s = torque_step((0.0, 0.2, 0.0))(t)
         m = (0.0, 0.25 if t >= T_STEP_US else 0.0, 0.0)
-        return TelemetrySnapshot(t, WrenchSample(t, (0.0, 0.0, FZ), m), s.preview)
+        return Snapshot(t, WrenchSample(t, (0.0, 0.0, FZ), m), s.preview)
 
     for tau, held in ((0.1, -0.25), (None, -0.2)):
         corr = make_corrector("feedforward", replace(CFG, anchor_tau_s=tau))
         for k in range(600):
-            corr.step(snap(k * STEP_US), UavState(k * STEP_US))
+            stepped(corr, snap(k * STEP_US), UavStateEstimate(k * STEP_US))
         assert isinstance(corr, FeedforwardCorrector) and corr.torque_ff is not None
         assert corr.torque_ff.held_nm[1] == pytest.approx(held, abs=2e-3)
 

@@ -10,7 +10,8 @@ from pathlib import Path
 
 import pytest
 
-from uavarm.host.flightstack import AttitudeSetpoint, CorrectionOutput, UavStateEstimate, wire
+from uavarm.host.cycle import AttitudeSetpoint, UavStateEstimate
+from uavarm.host.flightstack import CorrectionOutput, wire
 from uavarm.host.link.fakepeer import FakeFirmware
 from uavarm.host.log import read_log
 from uavarm.protocol.messages import SCHEMA_HASH, Stop, Torque
@@ -83,7 +84,10 @@ def test_signal_stops_cleanly_with_the_torque_policy(
         assert proc.returncode == 0, err
         assert [e.message for e in fw.executed] == [expected]
     assert len(corrections) > 20  # about 100 Hz
-    assert corrections[-1].corrected is not None and corrections[-1].roll_rad == 0.0
+    last = corrections[-1]
+    # The default method (feedforward) corrects the fake's swinging arm, on the shim's setpoint.
+    assert last.corrected is not None and last.corrected.roll_rad == pytest.approx(last.roll_rad)
+    assert any(c.roll_rad != 0.0 or c.pitch_rad != 0.0 for c in corrections)
     (log_dir,) = (tmp_path / "logs").iterdir()
     log = read_log(log_dir)
     assert log.closed_cleanly and log.problems == ()
@@ -95,7 +99,7 @@ def test_signal_stops_cleanly_with_the_torque_policy(
     assert "[link_up]" in err
 
 
-def test_schema_mismatch_exits_2_naming_both_hashes(tmp_path: Path) -> None:
+def test_schema_mismatch_exits_4_naming_both_hashes(tmp_path: Path) -> None:
     with FakeFirmware(tmp_path, schema_hash=0x12345678) as fw:
         proc, _ = _start(fw, tmp_path)
         try:
@@ -103,23 +107,23 @@ def test_schema_mismatch_exits_2_naming_both_hashes(tmp_path: Path) -> None:
         finally:
             if proc.poll() is None:
                 proc.kill()
-    assert proc.returncode == 2
+    assert proc.returncode == 4  # refused to operate: not a configuration error (2)
     assert "0x12345678" in err and f"0x{SCHEMA_HASH:08X}" in err
     (log_dir,) = (tmp_path / "logs").iterdir()
     log = read_log(log_dir)
     assert log.closed_cleanly and "refused" in list(log["events"]["kind"])
 
 
-def test_bad_options_exit_1(tmp_path: Path) -> None:
+def test_bad_options_exit_2(tmp_path: Path) -> None:
     r = subprocess.run(
         [sys.executable, "-m", "uavarm", "daemon", "--model", str(tmp_path / "none.json"),
          "--log-dir", str(tmp_path)],
         capture_output=True, text=True, timeout=30,
     )  # fmt: skip
-    assert r.returncode == 1 and "no such file" in r.stderr
+    assert r.returncode == 2 and "no such file" in r.stderr
     r = subprocess.run(
         [sys.executable, "-m", "uavarm", "daemon", "--flight-stack", "tcp://x:1",
          "--log-dir", str(tmp_path)],
         capture_output=True, text=True, timeout=30,
     )  # fmt: skip
-    assert r.returncode == 1 and "unknown flight stack" in r.stderr
+    assert r.returncode == 2 and "unknown flight stack" in r.stderr

@@ -3,7 +3,8 @@ from pathlib import Path
 
 import pytest
 
-from uavarm.config import ConfigError
+from uavarm.config import ArmParams, ConfigError
+from uavarm.host.cycle import Correction, Snapshot, UavStateEstimate
 from uavarm.host.daemon.config import (
     DaemonConfig,
     StopPolicy,
@@ -11,7 +12,7 @@ from uavarm.host.daemon.config import (
     load_daemon_config,
     with_overrides,
 )
-from uavarm.host.daemon.step import ZeroCorrection, build_step
+from uavarm.host.daemon.plugin import DEFAULT_FACTORY, build_step
 
 REPO = Path(__file__).resolve().parents[2]
 
@@ -51,6 +52,13 @@ def test_file_values_and_command_line_overrides(tmp_path: Path) -> None:
         ("[daemon]\nbaudrate = 1200\n", "baudrate"),
         ("[daemon]\ncycle_on_wrench = 1\n", "expected true or false"),
         ("daemon = 3\n", r"\[daemon\] must be a table"),
+        ("[daemonn]\nport = 'x'\n", r"unknown section \[daemonn\]"),
+        ("[daemon.extra]\nport = 'x'\n", r"\[daemon\]: unknown key\(s\) extra"),
+        ("port = 'x'\n[daemon]\n", r"key 'port' outside any section"),
+        ("model = 'm.json'\n", r"key 'model' outside any section; the daemon's sections"),
+        ("[arm]\nl2_m = 'long'\n", r"arm\.l2_m"),
+        ("[arm]\nlength = 1\n", r"arm: unknown key\(s\) length"),
+        ("correction = 1\n", r"\[correction\] must be a table"),
     ],
 )
 def test_bad_values_are_clear_errors(tmp_path: Path, text: str, message: str) -> None:
@@ -65,19 +73,37 @@ def test_missing_file_is_a_clear_error(tmp_path: Path) -> None:
         load_daemon_config(tmp_path / "none.toml")
 
 
-def make_test_step(options: dict[str, object], model: str | None) -> ZeroCorrection:
+class ConstantMass:
+    """A plug-in step: nothing but a fixed mass parameter."""
+
+    def __init__(self, mass_kg: float) -> None:
+        self.mass_kg = mass_kg
+
+    def __call__(self, snapshot: Snapshot) -> Correction:
+        return Correction(mass_kg=self.mass_kg, method="test")
+
+
+def make_test_step(options: dict[str, object], model: str | None, arm: ArmParams) -> ConstantMass:
     assert options == {"gain": 2}
-    return ZeroCorrection(mass_kg=float(len(model or "")))
+    return ConstantMass(float(len(model or "")) + arm.m3_kg)
 
 
 def test_correction_factory_is_loaded_from_the_config() -> None:
     step = build_step({"factory": f"{__name__}:make_test_step", "gain": 2}, "abc")
-    assert isinstance(step, ZeroCorrection)
+    assert isinstance(step, ConstantMass) and step.mass_kg == 3.5  # the default arm's payload
+    plug_in = {"factory": f"{__name__}:make_test_step", "gain": 2}
+    light = build_step(plug_in, "abc", ArmParams(m3_kg=0.25))
+    assert isinstance(light, ConstantMass) and light.mass_kg == 3.25
+    # Without a factory: the project's own, whose default method is feedforward.
+    assert DEFAULT_FACTORY == "uavarm.host.correct.step:factory"
+    hovering = Snapshot(0, state=UavStateEstimate(0))
     default = build_step({}, None)
-    assert isinstance(default, ZeroCorrection)
-    fixed = build_step({"mass_kg": 2.5}, None)
-    assert fixed(None).mass_kg == 2.5  # type: ignore[arg-type]
-    assert math.isnan(default(None).mass_kg)  # type: ignore[arg-type]
+    assert default(hovering).method == "feedforward"
+    assert math.isnan(default(hovering).mass_kg)  # no uav_mass_kg: no mass parameter
+    fixed = build_step({"method": "none", "uav_mass_kg": 2.5}, None, ArmParams(m3_kg=0.25))
+    none = fixed(hovering)
+    assert none.method == "none" and none.roll_rad == none.pitch_rad == none.yaw_rad == 0.0
+    assert none.mass_kg == pytest.approx(2.5 + 0.125 + 0.06 + 0.25)  # UAV + [arm] m1 m2 m3
     with pytest.raises(ConfigError, match=r"package\.module:function"):
         build_step({"factory": "nocolon"}, None)
     with pytest.raises(ConfigError, match="cannot import"):
@@ -88,3 +114,41 @@ def test_correction_factory_is_loaded_from_the_config() -> None:
 
 def test_table_without_sections_gives_defaults() -> None:
     assert config_from_table({}) == DaemonConfig()
+
+
+@pytest.mark.parametrize(
+    ("table", "message"),
+    [
+        ({"method": "magic"}, r"\[correction\] unknown correction method 'magic'"),
+        ({"method": "oracle"}, "exists only in the simulator"),
+        ({"method": 3}, r"\[correction\] method: expected text"),
+        ({"method": "thesis"}, r"\[correction\] method thesis needs an identified model"),
+        ({"mode": "thesis"}, r"\[correction\] unknown key\(s\) mode"),
+        ({"mass_kg": 2.5}, r"\[correction\] unknown key\(s\) mass_kg"),
+        ({"uav_mass_kg": "heavy"}, r"\[correction\] uav_mass_kg: expected a number"),
+        ({"uav_mass_kg": -1.0}, "uav_mass_kg must be positive"),
+        ({"residual_switch": 1}, "residual_switch: expected true or false"),
+        ({"factory": 7}, r"\[correction\] factory: expected text"),
+    ],
+)
+def test_bad_correction_tables_are_refused(table: dict[str, object], message: str) -> None:
+    with pytest.raises(ConfigError, match=message):
+        build_step(table, None)
+
+
+@pytest.mark.parametrize(
+    ("content", "message"),
+    [
+        ("", "not JSON"),
+        ('{"format": "uavarm-disturbance-model", "format_', "not JSON"),
+        ('{"format": "something-else"}', "not a disturbance model"),
+    ],
+)
+@pytest.mark.parametrize("method", ["feedforward", "none", "thesis"])
+def test_a_broken_model_file_is_refused_whatever_the_method(
+    tmp_path: Path, content: str, message: str, method: str
+) -> None:
+    model = tmp_path / "model.json"
+    model.write_text(content)
+    with pytest.raises(ConfigError, match=f"model {model}: .*{message}"):
+        build_step({"method": method}, str(model))

@@ -7,17 +7,18 @@ from pathlib import Path
 
 import pytest
 
+from uavarm.host.cycle import (
+    AttitudeSetpoint,
+    Correction,
+    CorrectionFlags,
+    CorrectionStatus,
+    Snapshot,
+    UavStateEstimate,
+)
 from uavarm.host.daemon.app import build_loop, close_loop
 from uavarm.host.daemon.config import DaemonConfig
 from uavarm.host.daemon.loop import CycleResult, DaemonLoop
-from uavarm.host.daemon.step import CorrectionCommand
-from uavarm.host.daemon.telemetry import TelemetrySnapshot
-from uavarm.host.flightstack import (
-    AttitudeSetpoint,
-    CorrectionFlags,
-    SimFlightStack,
-    UavStateEstimate,
-)
+from uavarm.host.flightstack import SimFlightStack
 from uavarm.host.link.fakepeer import FakeFirmware
 from uavarm.host.link.ports import serial_opener
 from uavarm.host.log import read_log
@@ -33,11 +34,13 @@ class ConstantStep:
     """A stand-in correction: a fixed roll addition and mass, or whatever the test sets."""
 
     def __init__(self) -> None:
-        self.command = CorrectionCommand(roll_rad=ROLL, mass_kg=2.6, method="test", status="active")
+        self.command = Correction(
+            roll_rad=ROLL, mass_kg=2.6, method="test", status=CorrectionStatus.ACTIVE
+        )
         self.raise_error: Exception | None = None
-        self.snapshots: list[TelemetrySnapshot] = []
+        self.snapshots: list[Snapshot] = []
 
-    def __call__(self, snapshot: TelemetrySnapshot) -> CorrectionCommand:
+    def __call__(self, snapshot: Snapshot) -> Correction:
         self.snapshots.append(snapshot)
         if self.raise_error is not None:
             raise self.raise_error
@@ -121,7 +124,7 @@ def test_zero_correction_while_stale_and_back_after_a_reconnect(
     assert resumed >= 15  # 200 ms without a port at 100 Hz
     for c in gap[:resumed]:
         assert c.output.roll_rad == 0.0 and c.output.flags & CorrectionFlags.STALE
-        assert c.command.status == "stale" and c.output.mass_kg == 2.6
+        assert c.correction.status is CorrectionStatus.STALE and c.output.mass_kg == 2.6
     assert t_back - t_pull < 1_000_000  # reconnected and correcting again within 1 s
     assert drv.loop.link.stats().reboots == 1
 
@@ -170,7 +173,7 @@ def test_failing_step_gives_zero_and_one_fault_event(
     n = len(drv.cycles)
     drv.run(lambda: len(drv.cycles) >= n + 5)
     assert all(c.output.roll_rad == 0.0 for c in drv.cycles[n:])
-    assert drv.cycles[-1].command.status == "off:step_error"
+    assert drv.cycles[-1].correction.status_text == "off:step_error"
     assert drv.cycles[-1].output.flags & CorrectionFlags.SWITCHED_OFF
     step.raise_error = None
     drv.run(lambda: active(drv.last()))
@@ -183,17 +186,19 @@ def test_shell_clamps_and_rejects_non_finite(
     rig: tuple[Driver, ConstantStep, SimFlightStack],
 ) -> None:
     drv, step, _ = rig
-    step.command = CorrectionCommand(roll_rad=1.0, pitch_rad=-1.0, yaw_rad=3.0, status="active")
+    step.command = Correction(
+        roll_rad=1.0, pitch_rad=-1.0, yaw_rad=3.0, status=CorrectionStatus.ACTIVE
+    )
     drv.run(lambda: bool(drv.last().output.flags & CorrectionFlags.ACTIVE))
     out = drv.last().output
     assert out.roll_rad == pytest.approx(math.radians(10.0))
     assert out.pitch_rad == pytest.approx(-math.radians(10.0))
     assert out.yaw_rad == pytest.approx(math.radians(20.0))
-    step.command = CorrectionCommand(roll_rad=math.nan, status="active")
+    step.command = Correction(roll_rad=math.nan, status=CorrectionStatus.ACTIVE)
     n = len(drv.cycles)
     drv.run(lambda: len(drv.cycles) > n + 1)
     assert drv.last().output.roll_rad == 0.0
-    assert drv.last().command.status == "off:step_error"
+    assert drv.last().correction.status_text == "off:step_error"
 
 
 def test_switched_off_step_is_flagged_and_logged(
@@ -203,7 +208,9 @@ def test_switched_off_step_is_flagged_and_logged(
     drv.run(lambda: active(drv.last()))
     events: list[str] = []
     drv.loop._on_event = lambda ev: events.append(f"{ev.kind}:{ev.text}")
-    step.command = CorrectionCommand(method="thesis", status="off:residual 0.31 m/s^2 > 0.2")
+    step.command = Correction(
+        method="thesis", status=CorrectionStatus.OFF, reason="residual 0.31 m/s^2 > 0.2"
+    )
     n = len(drv.cycles)
     drv.run(lambda: len(drv.cycles) > n + 2)
     assert drv.last().output.flags & CorrectionFlags.SWITCHED_OFF
@@ -223,9 +230,10 @@ def test_everything_is_logged(
         drv.run(lambda n=n: len(drv.cycles) > n)
     drv.run(lambda: drv.loop.store.preview is not None and len(drv.cycles) > 60)
     snap = step.snapshots[-1]
-    assert snap.wrench is not None and snap.joint is not None and snap.preview is not None
+    assert snap.measured is not None and snap.joint is not None and snap.preview is not None
+    assert snap.planned is not None and snap.inertia is not None
     assert snap.preview.force_b_n.shape == (32, 3)
-    assert snap.flight.setpoint is not None and snap.flight.setpoint.seq == 4
+    assert snap.setpoint is not None and snap.setpoint.seq == 4
     corrected = drv.last().output.corrected
     assert corrected is not None and corrected.roll_rad == pytest.approx(ROLL)
     d = drv.loop.log.directory if drv.loop.log else None

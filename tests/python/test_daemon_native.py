@@ -13,12 +13,11 @@ from pathlib import Path
 
 import pytest
 
+from uavarm.host.cycle import Correction, CorrectionFlags, CorrectionStatus, Snapshot
 from uavarm.host.daemon.app import build_loop, close_loop
 from uavarm.host.daemon.config import DaemonConfig
 from uavarm.host.daemon.loop import CycleResult
-from uavarm.host.daemon.step import CorrectionCommand
-from uavarm.host.daemon.telemetry import TelemetrySnapshot
-from uavarm.host.flightstack import CorrectionFlags, SimFlightStack
+from uavarm.host.flightstack import SimFlightStack
 from uavarm.host.link.ports import serial_opener
 from uavarm.host.log import read_log
 
@@ -36,10 +35,10 @@ def now_us() -> int:
 
 
 class Pitch:
-    def __call__(self, snapshot: TelemetrySnapshot) -> CorrectionCommand:
+    def __call__(self, snapshot: Snapshot) -> Correction:
         if snapshot.stale:
-            return CorrectionCommand(method="test", status="idle")
-        return CorrectionCommand(pitch_rad=0.03, method="test", status="active")
+            return Correction(method="test", status=CorrectionStatus.NO_DATA)
+        return Correction(pitch_rad=0.03, method="test", status=CorrectionStatus.ACTIVE)
 
 
 @pytest.fixture

@@ -37,7 +37,7 @@ def test_stale_by_wrench_sample_time_and_link() -> None:
     store.add(_rx(JointState(), rx_us=1_100_000, host_t_us=None))  # no clock fit yet
     assert store.joint is not None and store.joint.t_us == 1_100_000.0
     store.reset()
-    assert store.wrench is None and store.snapshot(1_100_000, True, fs).stale
+    assert store.measured is None and store.snapshot(1_100_000, True, fs).stale
 
 
 def test_preview_chunks_assemble_in_any_order() -> None:

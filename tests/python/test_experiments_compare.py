@@ -9,7 +9,7 @@ from pathlib import Path
 import pytest
 
 from uavarm.cli import main
-from uavarm.host.daemon.step import CorrectionCommand
+from uavarm.host.cycle import Correction, CorrectionStatus
 from uavarm.sim.config import scenario_from_table
 from uavarm.sim.experiments.compare import collect
 from uavarm.sim.experiments.limits import (
@@ -104,12 +104,12 @@ def test_methods_parse_and_plain_none_needs_no_module() -> None:
 
 
 def test_mass_update_off_withholds_only_the_mass() -> None:
-    inner = lambda snapshot: CorrectionCommand(  # noqa: E731
-        pitch_rad=0.02, yaw_rad=0.01, mass_kg=3.1, method="none", status="active"
+    inner = lambda snapshot: Correction(  # noqa: E731
+        pitch_rad=0.02, yaw_rad=0.01, mass_kg=3.1, method="none", status=CorrectionStatus.ACTIVE
     )
     out = WithoutMassUpdate(inner)(None)  # type: ignore[arg-type]
     assert math.isnan(out.mass_kg)
-    assert (out.pitch_rad, out.yaw_rad, out.status) == (0.02, 0.01, "active")
+    assert (out.pitch_rad, out.yaw_rad, out.status) == (0.02, 0.01, CorrectionStatus.ACTIVE)
 
 
 @pytest.mark.skipif(not PROGRAM.is_file(), reason="native firmware not built (make native)")

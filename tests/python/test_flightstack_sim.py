@@ -1,9 +1,11 @@
 import math
 
+import pytest
+
+from uavarm.host.cycle import AttitudeSetpoint, CorrectionFlags
 from uavarm.host.flightstack import (
-    AttitudeSetpoint,
-    CorrectionFlags,
     CorrectionOutput,
+    FlightStackSpecError,
     SimFlightStack,
     apply_correction,
     open_flight_stack,
@@ -13,6 +15,8 @@ from uavarm.host.flightstack import (
 def test_adder_adds_fresh_correction_only() -> None:
     sim = SimFlightStack(max_output_age_us=50_000)
     assert open_flight_stack("sim", sim) is sim
+    with pytest.raises(FlightStackSpecError, match="simulator"):
+        open_flight_stack("sim")  # nothing would ever feed it
     desired = AttitudeSetpoint(0, 0.1, 0.2, 3.0, 15.0, seq=3)
     sim.submit_setpoint(desired, now_us=100)
     assert sim.poll(110).setpoint == desired and sim.poll(110).setpoint_rx_us == 100

@@ -6,12 +6,10 @@ from collections.abc import Iterator
 
 import pytest
 
+from uavarm.host.cycle import AttitudeSetpoint, CorrectionFlags, UavStateEstimate
 from uavarm.host.flightstack import (
-    AttitudeSetpoint,
-    CorrectionFlags,
     CorrectionOutput,
     FlightStackSpecError,
-    UavStateEstimate,
     UdpFlightStack,
     open_flight_stack,
     parse_udp_spec,

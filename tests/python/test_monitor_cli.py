@@ -5,11 +5,10 @@ import sys
 import threading
 from pathlib import Path
 
+from uavarm.host.cycle import Correction, CorrectionStatus, Snapshot
 from uavarm.host.daemon.app import build_loop, close_loop
 from uavarm.host.daemon.config import DaemonConfig
 from uavarm.host.daemon.runner import run_realtime
-from uavarm.host.daemon.step import CorrectionCommand
-from uavarm.host.daemon.telemetry import TelemetrySnapshot
 from uavarm.host.flightstack import SimFlightStack
 from uavarm.host.link.fakepeer import FakeFirmware
 from uavarm.host.link.ports import serial_opener
@@ -52,8 +51,10 @@ def test_once_schema_mismatch_exits_4(tmp_path: Path) -> None:
 
 
 class Tilt:
-    def __call__(self, snapshot: TelemetrySnapshot) -> CorrectionCommand:
-        return CorrectionCommand(pitch_rad=0.05, mass_kg=2.75, method="demo", status="active")
+    def __call__(self, snapshot: Snapshot) -> Correction:
+        return Correction(
+            pitch_rad=0.05, mass_kg=2.75, method="demo", status=CorrectionStatus.ACTIVE
+        )
 
 
 def test_once_on_a_running_daemons_log(tmp_path: Path) -> None:

@@ -14,12 +14,14 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Add the daemon's options (defaults come from the config file, then built-ins)."""
     parser.add_argument("--config", default=None, help="daemon TOML file ([daemon], [link], ...)")
     parser.add_argument("--port", default=None, help="auto (find the board by USB id) or DEVICE")
-    parser.add_argument("--model", default=None, help="identified model (model.json)")
+    parser.add_argument(
+        "--model", default=None, help="identified model (model.json); checked at start"
+    )
     parser.add_argument(
         "--flight-stack",
         dest="flight_stack",
         default=None,
-        help="udp://HOST:PORT[?reply=HOST:PORT] or sim",
+        help="udp://HOST:PORT[?reply=HOST:PORT] (sim: only inside uavarm sim)",
     )
     parser.add_argument("--log-dir", dest="log_dir", default=None, help="where flight logs go")
     parser.add_argument("--rate-hz", dest="rate_hz", type=float, default=None, help="loop rate")
