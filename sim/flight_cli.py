@@ -78,6 +78,14 @@ def run(args: argparse.Namespace) -> int:
     if args.duration is not None and not (math.isfinite(args.duration) and args.duration > 0):
         print("uavarm sim: --duration must be a positive number", file=sys.stderr)
         return 2
+    if args.seed < 0:
+        raise UsageError(f"--seed must be >= 0, got {args.seed}")
+    duration_s = scenario.duration_s if args.duration is None else args.duration
+    if not (math.isfinite(args.eval_from) and 0.0 <= args.eval_from < duration_s):
+        raise UsageError(
+            f"--eval-from must be >= 0 and before the end of the flight ({duration_s:g} s), "
+            f"got {args.eval_from:g}"
+        )
     if args.mode == "physics-only":
         if args.compensation not in PHYSICS_ONLY_COMPENSATIONS:
             print(

@@ -163,6 +163,8 @@ def load_toml(path: str | Path) -> dict[str, Any]:
         raise ConfigError(f"config file not found: {p}") from exc
     except tomllib.TOMLDecodeError as exc:
         raise ConfigError(f"{p}: {exc}") from exc
+    except UnicodeDecodeError as exc:
+        raise ConfigError(f"{p}: not a TOML file (not UTF-8 text: {exc.reason})") from exc
 
 
 def load_arm_params(path: str | Path | None) -> ArmParams:

@@ -143,6 +143,28 @@ def test_sim_model_based_compensation_without_a_model() -> None:
     assert_bad(r, "sim", "--model")
 
 
+@pytest.mark.parametrize(
+    ("argv", "flag"),
+    [
+        (["--seed", "-1"], "--seed"),
+        (["--eval-from", "100"], "--eval-from"),
+        (["--eval-from", "-1"], "--eval-from"),
+        (["--duration", "nan"], "--duration"),
+    ],
+)
+def test_sim_refuses_bad_flight_values(argv: list[str], flag: str) -> None:
+    r = uavarm("sim", "--config", SCENARIO, "--physics-only", "--duration", "3", *argv)
+    assert_bad(r, "sim", flag)
+
+
+def test_other_bad_values(tmp_path: Path) -> None:
+    assert_bad(uavarm("loopback", "--sil", "--connect-timeout", "-1"), "loopback",
+               "--connect-timeout")  # fmt: skip
+    assert_bad(uavarm("loopback", "--sil", "--garbage", "0.9"), "loopback", "garbage")
+    assert_bad(uavarm("flash", "--port", "/dev/null", tmp_path), "flash", tmp_path,
+               "is a directory")  # fmt: skip
+
+
 # ------------------------------------------------------------------ 2. unwritable outputs
 
 
@@ -290,13 +312,20 @@ def test_limits_out_checked_before_flying(tmp_path: Path, a_file: Path, kind: st
     ],
     ids=["sim", "compare", "arm", "daemon"],
 )
-@pytest.mark.parametrize("kind", ["directory", "missing"])
-def test_config_that_is_a_directory_or_missing(tmp_path: Path, argv: list[str], kind: str) -> None:
+@pytest.mark.parametrize(
+    ("kind", "reason"),
+    [("directory", "is a directory"), ("missing", "not found"), ("binary", "not a TOML file")],
+)
+def test_config_that_is_a_directory_missing_or_binary(
+    tmp_path: Path, argv: list[str], kind: str, reason: str
+) -> None:
     config = tmp_path / "conf.toml"
     if kind == "directory":
         config.mkdir()
+    elif kind == "binary":
+        config.write_bytes(bytes(range(128, 256)))
     r = uavarm(*argv, "--config", config)
-    assert_bad(r, argv[0], config, "is a directory" if kind == "directory" else "not found")
+    assert_bad(r, argv[0], config, reason)
 
 
 # ------------------------------------------------------------------ 4. wrongly typed [arm]

@@ -22,7 +22,14 @@ import sys
 from collections.abc import Iterator
 from typing import Any
 
-from uavarm.cliutil import EXIT_FAILED, EXIT_UNAVAILABLE, Steps, UsageError, verbosity
+from uavarm.cliutil import (
+    EXIT_FAILED,
+    EXIT_UNAVAILABLE,
+    Steps,
+    UsageError,
+    check_positive,
+    verbosity,
+)
 
 SERVO_PTY = re.compile(r"/dev/\S+")
 
@@ -196,6 +203,7 @@ def run(args: argparse.Namespace) -> int:
         )  # fmt: skip
     except ValueError as exc:
         raise UsageError(str(exc)) from None
+    check_positive(args.connect_timeout, "--connect-timeout")
     if args.sil:
         from uavarm.sim.wholestack.firmware_process import native_program
 
