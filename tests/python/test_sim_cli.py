@@ -58,7 +58,7 @@ def test_bad_requests_fail_cleanly(tmp_path: Path, capsys: pytest.CaptureFixture
     assert _run([*base, "--config", str(CONFIG), "--compensation", "thesis"]) == 2
     assert _run(["--physics-only", "--config", str(CONFIG), "--duration", "-3"]) == 2
     err = capsys.readouterr().err
-    assert "--config" in err and "no such file" in err and "whole stack" in err
+    assert "--config" in err and "not found" in err and "whole stack" in err
 
 
 @pytest.mark.skipif(
