@@ -154,7 +154,7 @@ class FaultBit(enum.IntFlag):
     JOINT2_LIMIT = 0x00000040  # joint 2 measured outside its limits
     TRACKING_ERROR = 0x00000080  # measured and planned angles diverge
     LOOP_OVERRUN = 0x00000100  # the control loop missed its period
-    PARAMS_DEFAULTED = 0x00000200  # stored parameters missing or corrupt
+    PARAMS_DEFAULTED = 0x00000200  # the stored record was corrupt, or values in it were refused (out of range, not finite, a limit pair out of order): those run on defaults
     PARAM_STORE_FAILED = 0x00000400  # saving parameters failed
     SERVO_BUS_OVERRUN = 0x00000800  # servo bus receive ring overflowed
     WATCHDOG_RESET = 0x00001000  # the last reset came from the watchdog

@@ -2,6 +2,8 @@
 // in app_commands.cpp, app_telemetry.cpp and app_faults.cpp.
 #include "core/app/app.hpp"
 
+#include "core/app/log_text.hpp"
+
 namespace uavarm::app {
 
 using proto::FaultBit;
@@ -91,8 +93,7 @@ void App::begin() {
     const uint64_t now = clock_.now_us();
     boot_us_ = now;
     last_step_us_ = now;
-    const hal::StoreStatus st = params_.load(board_.param_store());
-    if (st == hal::StoreStatus::kCorrupt) raise_fault(FaultBit::kParamsDefaulted, now);
+    note_params_loaded(params_.load(board_.param_store()), now);
     const hal::BootInfo info = board_.boot_info();
     if (info.fault_type != 0) raise_fault(FaultBit::kCrashReset, now);
 
@@ -203,6 +204,19 @@ void App::note_task_time(Task task, uint32_t us) {
 
 void App::log(proto::LogLevel level, const char* text, uint64_t now_us) {
     session_.log(level, text, now_us, params_.log_max_per_s());
+}
+
+void App::note_params_loaded(hal::StoreStatus st, uint64_t now_us) {
+    if (st == hal::StoreStatus::kCorrupt) {
+        raise_fault(FaultBit::kParamsDefaulted, now_us);
+        log(proto::LogLevel::kError, "params: stored record corrupt, all defaults", now_us);
+    } else if (params_.defaulted_on_load() > 0) {
+        raise_fault(FaultBit::kParamsDefaulted, now_us);
+        LogText t;
+        t.add("params: ").num(params_.defaulted_on_load()).add(" stored values refused, defaults (first id ")
+            .hex(params_.first_defaulted_id(), 2).add(")");
+        log(proto::LogLevel::kError, t.c_str(), now_us);
+    }
 }
 
 // ----------------------------------------------------------------------------- state

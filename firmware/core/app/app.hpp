@@ -80,6 +80,9 @@ private:
     void update_measured(uint64_t now_us);
     arm::JointState measured_state() const;
     void log(proto::LogLevel level, const char* text, uint64_t now_us);
+    // After a parameter load: PARAMS_DEFAULTED and a LOG line when the record was corrupt or
+    // values in it were refused.
+    void note_params_loaded(hal::StoreStatus st, uint64_t now_us);
 
     // ---- tasks: the rows of kTaskTable
     void task_link(uint64_t now_us);          // app_commands.cpp

@@ -326,11 +326,9 @@ NackCode App::cmd_params_store(const proto::ParamsStore& m, uint64_t now_us) {
     if (torque_wanted_ || servos_.torque_on()) return NackCode::kWrongMode;
     if (m.action == proto::ParamStoreAction::kLoad) {
         const hal::StoreStatus st = params_.load(board_.param_store());
-        if (st == hal::StoreStatus::kCorrupt) {
-            raise_fault(FaultBit::kParamsDefaulted, now_us);
-            return NackCode::kStoreFailed;
-        }
-        return kAccepted;
+        note_params_loaded(st, now_us);
+        // Refused values were replaced by defaults (and reported): the load itself happened.
+        return st == hal::StoreStatus::kCorrupt ? NackCode::kStoreFailed : kAccepted;
     }
     params_.set_defaults();
     return kAccepted;

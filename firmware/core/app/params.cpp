@@ -43,16 +43,21 @@ bool ParamTable::get(uint16_t id, float& value) const {
     return true;
 }
 
-NackCode ParamTable::set(uint16_t id, float value) {
-    const int i = proto::find_param_index(id);
-    if (i < 0) return NackCode::kUnknownParam;
-    const proto::ParamInfo& info = kParams[i];
+NackCode ParamTable::check_value(const proto::ParamInfo& info, float value) {
     if (!std::isfinite(value)) return NackCode::kNotFinite;
     if (value < info.min_value || value > info.max_value) return NackCode::kOverLimit;
     if (is_integer_type(info.type) && std::floor(value) != value) return NackCode::kBadValue;
-    const auto pid = static_cast<ParamId>(id);
+    const auto pid = static_cast<ParamId>(info.id);
     if ((pid == ParamId::kJ1Direction || pid == ParamId::kJ2Direction) && value == 0.0f)
         return NackCode::kBadValue;
+    return kAccepted;
+}
+
+NackCode ParamTable::set(uint16_t id, float value) {
+    const int i = proto::find_param_index(id);
+    if (i < 0) return NackCode::kUnknownParam;
+    const NackCode single = check_value(kParams[i], value);
+    if (single != kAccepted) return single;
     // A joint's limits must stay ordered whichever end changes.
     const float old = values_[i];
     values_[i] = value;
@@ -81,16 +86,49 @@ hal::StoreStatus ParamTable::load(hal::ParamStore& store) {
     size_t len = 0;
     const hal::StoreStatus status = store.load(blob, sizeof(blob), len);
     set_defaults();
+    defaulted_on_load_ = 0;
+    first_defaulted_id_ = 0;
     if (status != hal::StoreStatus::kOk) return status;
     if (len < 2) return hal::StoreStatus::kCorrupt;
     const size_t count = get_u16(blob);
     if (2 + 6 * count > len) return hal::StoreStatus::kCorrupt;
+    bool defaulted[kParamCount] = {};
+    // 1. Every value on its own; a later entry for the same id replaces an earlier one.
     for (size_t k = 0; k < count && k < 2 * kParamCount; ++k) {
         const uint8_t* p = blob + 2 + 6 * k;
         float v = 0.0f;
         std::memcpy(&v, p + 2, 4);
-        set(get_u16(p), v);  // unknown or invalid entries keep their defaults
+        const int i = proto::find_param_index(get_u16(p));
+        if (i < 0) continue;  // a parameter this firmware does not have
+        if (check_value(kParams[i], v) == kAccepted) {
+            values_[i] = v;
+            defaulted[i] = false;
+        } else {
+            values_[i] = kParams[i].default_value;
+            defaulted[i] = true;
+        }
     }
+    // 2. The ordered pairs against each other, as stored: one out of order runs on the
+    // default pair (a default end against a stored one could still be out of order).
+    const ParamId pairs[2][2] = {{ParamId::kJ1MinRad, ParamId::kJ1MaxRad},
+                                 {ParamId::kJ2MinRad, ParamId::kJ2MaxRad}};
+    for (const auto& pair : pairs) {
+        const int lo = proto::find_param_index(static_cast<uint16_t>(pair[0]));
+        const int hi = proto::find_param_index(static_cast<uint16_t>(pair[1]));
+        if (lo < 0 || hi < 0 || values_[lo] < values_[hi]) continue;
+        const int ends[2] = {lo, hi};
+        for (const int e : ends) {
+            // An end already at its default stays uncounted unless it was stored.
+            if (values_[e] != kParams[e].default_value) defaulted[e] = true;
+            values_[e] = kParams[e].default_value;
+        }
+    }
+    for (size_t i = 0; i < kParamCount; ++i) {
+        if (!defaulted[i]) continue;
+        if (defaulted_on_load_ == 0) first_defaulted_id_ = kParams[i].id;
+        defaulted_on_load_++;
+    }
+    generation_++;
     return hal::StoreStatus::kOk;
 }
 

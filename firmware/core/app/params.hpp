@@ -39,9 +39,18 @@ public:
     float value_at(size_t index) const { return values_[index]; }
 
     hal::StoreStatus save(hal::ParamStore& store) const;
-    // Loads stored values; anything missing, unknown or invalid keeps its default. The
-    // status says whether the store was empty, corrupt or good.
+    // Loads a stored record as a whole: every value is checked on its own (range, finite,
+    // whole numbers, direction), then the pairs that must stay ordered (each joint's min <
+    // max) against each other, so a pair moved beyond its default partner loads as saved.
+    // A refused value, and both ends of a pair out of order, run on their defaults and are
+    // counted in defaulted_on_load(); entries the record does not have take their defaults
+    // uncounted (never stored), unknown ids are ignored. The status says whether the store
+    // was empty, corrupt or good.
     hal::StoreStatus load(hal::ParamStore& store);
+    // Parameters the last load() put back to their defaults because the stored value was
+    // refused, and the id of the first of them in table order (0 when none).
+    uint32_t defaulted_on_load() const { return defaulted_on_load_; }
+    uint16_t first_defaulted_id() const { return first_defaulted_id_; }
 
     arm::ArmParams arm() const;
     arm::MotionLimits motion_limits() const;
@@ -67,11 +76,15 @@ public:
     uint32_t generation() const { return generation_; }
 
 private:
+    // The checks of one value on its own: kAccepted, or why not.
+    static proto::NackCode check_value(const proto::ParamInfo& info, float value);
     float by_id(proto::ParamId id) const;
     // An integer-typed parameter as stored (the table validates it as a whole number).
     uint32_t whole(proto::ParamId id) const { return static_cast<uint32_t>(by_id(id)); }
     float values_[proto::kParamCount] = {};
     uint32_t generation_ = 0;
+    uint32_t defaulted_on_load_ = 0;
+    uint16_t first_defaulted_id_ = 0;
 };
 
 }  // namespace uavarm::app

@@ -74,7 +74,7 @@ struct FaultBit {
     static constexpr uint32_t kJoint2Limit = 0x00000040u;  // joint 2 measured outside its limits
     static constexpr uint32_t kTrackingError = 0x00000080u;  // measured and planned angles diverge
     static constexpr uint32_t kLoopOverrun = 0x00000100u;  // the control loop missed its period
-    static constexpr uint32_t kParamsDefaulted = 0x00000200u;  // stored parameters missing or corrupt
+    static constexpr uint32_t kParamsDefaulted = 0x00000200u;  // the stored record was corrupt, or values in it were refused (out of range, not finite, a limit pair out of order): those run on defaults
     static constexpr uint32_t kParamStoreFailed = 0x00000400u;  // saving parameters failed
     static constexpr uint32_t kServoBusOverrun = 0x00000800u;  // servo bus receive ring overflowed
     static constexpr uint32_t kWatchdogReset = 0x00001000u;  // the last reset came from the watchdog

@@ -132,10 +132,14 @@ struct HostView {
 
 class AppRig {
 public:
-    AppRig() : app(board), host_decoder(proto::Direction::kFwToHost) {
+    // begin_now = false: the test prepares the board (stored parameters, boot info, servos
+    // that do not answer yet) and calls begin() itself.
+    explicit AppRig(bool begin_now = true)
+        : app(board), host_decoder(proto::Direction::kFwToHost) {
         board.fake_clock.t_us = 1000;
-        app.begin();
+        if (begin_now) app.begin();
     }
+    void begin() { app.begin(); }
 
     template <class M>
     uint16_t send(const M& m) {
