@@ -34,7 +34,7 @@ EXIT_OK = 0
 EXIT_FAILED = 1  # the operation ran and failed: a run failed, the link did not come up
 EXIT_USAGE = 2  # usage or input error: bad flag value, unreadable input, unwritable output
 EXIT_UNAVAILABLE = 3  # a part is not available here
-EXIT_REFUSED = 4  # the daemon only: refused to operate (schema mismatch with the firmware)
+EXIT_REFUSED = 4  # daemon, monitor: refused to operate (the firmware speaks another schema)
 
 # OSError kinds that, about a path the user gave, are input errors rather than bugs.
 _PATH_ERRORS = (PermissionError, IsADirectoryError, NotADirectoryError, FileNotFoundError,
@@ -157,19 +157,6 @@ def check_input_file(path: str | Path, flag: str | None = None) -> Path:
     if not p.is_file():
         raise UsageError(f"{where}: not a regular file")
     if not os.access(p, os.R_OK):
-        raise UsageError(f"{where}: not readable (permission denied)")
-    return p
-
-
-def check_input_dir(path: str | Path, flag: str | None = None) -> Path:
-    """Return ``path`` when it is an existing, readable directory; else raise UsageError."""
-    p = Path(path)
-    where = _label(flag, p)
-    if not p.exists():
-        raise UsageError(f"{where}: directory not found")
-    if not p.is_dir():
-        raise UsageError(f"{where}: not a directory")
-    if not os.access(p, os.R_OK | os.X_OK):
         raise UsageError(f"{where}: not readable (permission denied)")
     return p
 
