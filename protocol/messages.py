@@ -115,7 +115,7 @@ class Message:
 
 
 PROTOCOL_VERSION: Final = 1
-SCHEMA_HASH: Final = 0xF43D1B6C
+SCHEMA_HASH: Final = 0x52477544
 HEADER_BYTES: Final = 4
 CRC_BYTES: Final = 4
 MAX_BODY_BYTES: Final = 496
@@ -223,6 +223,13 @@ class FaultPolicy(enum.IntEnum):
 
     HOLD = 0  # decelerate and hold position with torque on
     TORQUE_OFF = 1  # switch servo torque off (the arm falls limp)
+
+
+class BootTorque(enum.IntEnum):
+    """Servo torque after a firmware restart or a CLEAR_FAULTS that ends a fault which took the torque (parameter boot_torque)."""
+
+    HOLD = 0  # torque on, holding the pose the servos report (the arm never drops its payload)
+    OFF = 1  # torque off until a TORQUE command (the arm hangs limp)
 
 
 class WrenchModel(enum.IntEnum):
@@ -1101,6 +1108,7 @@ class ParamId(enum.IntEnum):
     LOG_MAX_PER_S = 0x36  # LOG rate limit; excess lines are counted in LOG.suppressed and STATUS.logs_suppressed
     HEARTBEAT_TIMEOUT_MS = 0x40  # no HEARTBEAT for this long latches HEARTBEAT_TIMEOUT and applies the fault policy
     FAULT_POLICY = 0x41  # on a latched fault: 0 decelerate and hold, 1 torque off
+    BOOT_TORQUE = 0x42  # after a restart, or a CLEAR_FAULTS that ends a fault which took the torque: 0 hold the present pose with torque on, 1 torque off
 
 
 PARAMS: Final[tuple[ParamSpec, ...]] = (
@@ -1144,6 +1152,7 @@ PARAMS: Final[tuple[ParamSpec, ...]] = (
     ParamSpec(0x36, 'log_max_per_s', ParamType.U16, '1/s', 10, 0, 100, 'LOG rate limit; excess lines are counted in LOG.suppressed and STATUS.logs_suppressed', None),
     ParamSpec(0x40, 'heartbeat_timeout_ms', ParamType.U16, 'ms', 250, 20, 10000, 'no HEARTBEAT for this long latches HEARTBEAT_TIMEOUT and applies the fault policy', None),
     ParamSpec(0x41, 'fault_policy', ParamType.U8, '', 0, 0, 1, 'on a latched fault: 0 decelerate and hold, 1 torque off', 'FaultPolicy'),
+    ParamSpec(0x42, 'boot_torque', ParamType.U8, '', 0, 0, 1, 'after a restart, or a CLEAR_FAULTS that ends a fault which took the torque: 0 hold the present pose with torque on, 1 torque off', 'BootTorque'),
 )
 PARAMS_BY_ID: Final[dict[int, ParamSpec]] = {p.id: p for p in PARAMS}
 PARAMS_BY_NAME: Final[dict[str, ParamSpec]] = {p.name: p for p in PARAMS}

@@ -21,10 +21,13 @@ arm::JointAngles servo_joint_angles(AppRig& rig) {
 
 }  // namespace
 
-TEST_CASE("app: boots, pings both servos and reaches IDLE") {
+TEST_CASE("app: boots, pings both servos and holds where they are (boot_torque HOLD)") {
     static AppRig rig;
     rig.run_for(200000);
-    CHECK(rig.app.mode() == proto::Mode::kIdle);
+    CHECK(rig.app.mode() == proto::Mode::kHold);
+    CHECK(rig.app.servos().torque_on());
+    CHECK_EQ(rig.board.servo1.get16(30), 512);  // the goal is where the horn was
+    CHECK_EQ(rig.board.servo2.get16(30), 512);
     CHECK(rig.app.servos().boot_report().done);
     CHECK(rig.app.servos().boot_report().servo[0].answered);
     CHECK(rig.app.servos().boot_report().servo[1].answered);
@@ -43,11 +46,11 @@ TEST_CASE("app: HELLO with the right schema opens a session; a wrong one is refu
     CHECK(rig.view.last_hello.schema_hash == proto::kSchemaHash);
     CHECK(!rig.app.session().open());
     proto::Torque t;
-    t.enable = 1;
+    t.enable = 0;
     rig.send(t);
     rig.run_for(5000);
     CHECK(rig.view.last_nack.code == proto::NackCode::kNoSession);
-    CHECK(!rig.app.servos().torque_on());
+    CHECK(rig.app.servos().torque_on());  // not executed: still holding from boot
 
     rig.open_session();
     CHECK(rig.view.last_hello.result == proto::HelloResult::kOk);
@@ -221,6 +224,7 @@ TEST_CASE("app: garbage on the link is counted and never acted on") {
     static AppRig rig;
     rig.run_for(100000);
     rig.open_session();
+    rig.torque_off();
     const uint8_t garbage[] = {0x13, 0x37, 0x00, 0xFF, 0x01, 0x02, 0x03, 0x00, 0x05, 0x00};
     rig.send_raw(garbage, sizeof(garbage));
     rig.run_for(10000);
@@ -235,6 +239,7 @@ TEST_CASE("app: parameters: checked, read back, saved and loaded") {
     static AppRig rig;
     rig.run_for(100000);
     rig.open_session();
+    rig.torque_off();  // LOAD and DEFAULTS change the geometry: refused with torque on
     proto::SetParam sp;
     sp.param_id = static_cast<uint16_t>(proto::ParamId::kM3Kg);
     sp.value = 0.3f;

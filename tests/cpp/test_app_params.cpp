@@ -120,13 +120,12 @@ TEST_CASE("app: stored values refused at boot raise PARAMS_DEFAULTED, shown in S
     AppRig rig(false);
     Record r;
     r.add(pid(ParamId::kM3Kg), std::nanf(""));
-    r.add(pid(ParamId::kJ2MaxRad), 5.0f);
-    r.add(pid(ParamId::kJ2MinRad), 4.5f);
+    r.add(pid(ParamId::kJ2MinRad), 3.0f);  // around the servos' pi: no limit fault
     r.store_in(rig.board.store);
     rig.begin();
     CHECK((rig.app.faults_latched() & proto::FaultBit::kParamsDefaulted) != 0);
     CHECK_NEAR(rig.app.params().arm().m3_kg, default_of(ParamId::kM3Kg), 1e-6);
-    CHECK_EQ(rig.app.params().arm().joint2.min_rad, 4.5f);
+    CHECK_EQ(rig.app.params().arm().joint2.min_rad, 3.0f);
     rig.run_for(400000);
     CHECK(rig.view.statuses > 0);
     CHECK((rig.view.last_status.fault_bits & proto::FaultBit::kParamsDefaulted) != 0);
@@ -145,6 +144,7 @@ TEST_CASE("app: a clean stored record boots without PARAMS_DEFAULTED; LOAD of a 
     CHECK_NEAR(rig.app.params().arm().m3_kg, 0.3f, 1e-6);
     rig.run_for(100000);
     rig.open_session();
+    rig.torque_off();  // LOAD is refused with torque on
     Record bad;
     bad.add(pid(ParamId::kM3Kg), 99.0f);
     bad.store_in(rig.board.store);

@@ -76,20 +76,132 @@ TEST_CASE("dxl manager: boot pings, reports model 350, sets the return delay low
     CHECK_NEAR(m.measured().joint[1].angle_rad, kPi, 1e-4f);
 }
 
-TEST_CASE("dxl manager: a servo missing at boot is reported and blocks motion") {
+TEST_CASE("dxl manager: a servo missing at boot is pinged again, not latched; motion waits") {
     Rig rig;
     rig.s2.no_reply = true;
     ServoManager m(rig.bus, default_servo_config());
-    REQUIRE(boot(rig, m));
+    m.begin(rig.clock.t_us);
+    run_for(rig, m, 200000);
+    CHECK(!m.ready());
     CHECK(m.boot_report().servo[0].answered);
     CHECK(!m.boot_report().servo[1].answered);
-    CHECK(m.faults() & servo_fault(1, kFaultMissing));
-    CHECK(m.motion_blocked());
+    CHECK_EQ(m.faults(), 0u);  // nothing latched while it is being waited for
+    CHECK_EQ(m.pending_faults(), servo_fault(1, kFaultMissing));
     CHECK(!m.set_torque(true));
     const float goal[2] = {0.1f, kPi};
-    CHECK(m.set_goals(goal, 2) == GoalResult::kFaulted);
+    CHECK(m.set_goals(goal, 2) == GoalResult::kNotReady);
+    rig.s2.no_reply = false;
+    run_for(rig, m, 600000);
+    CHECK(m.ready());
+    CHECK(m.boot_report().servo[1].answered);
+    CHECK_EQ(m.faults(), 0u);
+    CHECK_EQ(m.pending_faults(), 0u);
 }
 
+TEST_CASE("dxl manager: servos powered 3 s after the board: pings back off 10 ms to 500 ms") {
+    Rig rig;
+    rig.s1.no_reply = true;
+    rig.s2.no_reply = true;
+    ServoManager m(rig.bus, default_servo_config());
+    m.begin(rig.clock.t_us);
+    const uint64_t t0 = rig.clock.t_us;
+    uint32_t retries_seen = 0;
+    uint32_t last_retry_delay = 0;
+    bool delays_grow = true;
+    while (rig.clock.t_us - t0 < 3000000) {
+        run_for(rig, m, 1000);
+        CHECK(!m.ready());
+        if (m.boot_retries() != retries_seen) {
+            retries_seen = m.boot_retries();
+            const uint32_t d = m.boot_retry_delay_us();
+            if (d < last_retry_delay || d > 500000) delays_grow = false;
+            last_retry_delay = d;
+        }
+    }
+    CHECK(delays_grow);
+    CHECK_EQ(last_retry_delay, 500000u);
+    // 10+20+...+320 ms, then every 500 ms: 11 rounds in 3 s, 2 pings (and their resends) each.
+    CHECK(retries_seen >= 9 && retries_seen <= 12);
+    CHECK(rig.bus.packets_sent <= 4u * (retries_seen + 1));
+    CHECK_EQ(m.faults(), 0u);
+    CHECK_EQ(m.pending_faults(), servo_fault(0, kFaultMissing) | servo_fault(1, kFaultMissing));
+    // Powered: the next round (at most 500 ms away) finds them and the boot completes.
+    rig.s1.no_reply = false;
+    rig.s2.no_reply = false;
+    const uint64_t t_power = rig.clock.t_us;
+    while (!m.ready() && rig.clock.t_us - t_power < 1000000) run_for(rig, m, 1000);
+    CHECK(m.ready());
+    CHECK(rig.clock.t_us - t_power <= 520000);
+    CHECK_EQ(m.faults(), 0u);
+    CHECK(m.measured().joint[0].valid && m.measured().joint[1].valid);
+}
+
+TEST_CASE("dxl manager: one missed read at boot is retried, not latched; 3 in a row latch") {
+    {
+        Rig rig;
+        rig.s2.drop_reads = 2;  // the first read and the master's resend of it
+        ServoManager m(rig.bus, default_servo_config());
+        REQUIRE(boot(rig, m));
+        CHECK_EQ(m.faults(), 0u);
+        CHECK_EQ(m.boot_report().servo[1].return_delay_reg, 5);
+    }
+    {
+        Rig rig;
+        rig.s2.drop_reads = 1000;  // answers pings, never a read
+        ServoManager m(rig.bus, default_servo_config());
+        REQUIRE(boot(rig, m));
+        CHECK(m.faults() & servo_fault(1, kFaultConfig));
+        CHECK(!(m.faults() & servo_fault(0, kFaultConfig)));
+    }
+}
+
+TEST_CASE("dxl manager: boot leaves the torque of configured servos alone") {
+    // A reset of the board in flight: the servos kept their configuration (EEPROM) and are
+    // holding their last goal with torque on. Booting again must not drop the arm.
+    Rig rig;
+    FakeXl320* servos[2] = {&rig.s1, &rig.s2};
+    for (FakeXl320* s : servos) {
+        s->set8(5, 5);
+        s->set8(17, 2);
+        s->set8(24, 1);
+        s->set16(30, 600);
+        s->advance_to(0);
+        s->advance_to(100000);
+        REQUIRE(s->get16(37) == 600);
+    }
+    rig.clock.t_us = 100000;
+    ServoManager m(rig.bus, default_servo_config());
+    REQUIRE(boot(rig, m));
+    CHECK_EQ(m.faults(), 0u);
+    for (FakeXl320* s : servos) {
+        CHECK_EQ(s->torque_off_writes, 0u);
+        CHECK_EQ(s->get8(24), 1);
+        CHECK_EQ(s->get16(30), 600);
+    }
+    CHECK(m.boot_report().servo[0].torque_on);
+    // The manager has not commanded torque since its boot: the app decides (hold or off).
+    CHECK(!m.torque_on());
+    REQUIRE(torque_on(rig, m));  // holds where they are, no jump
+    for (FakeXl320* s : servos) {
+        CHECK_EQ(s->torque_off_writes, 0u);
+        CHECK_EQ(s->get16(30), 600);
+    }
+}
+
+TEST_CASE("dxl manager: a servo with other settings is configured with torque off, then checked") {
+    Rig rig;
+    rig.s1.set8(5, 5);
+    rig.s1.set8(17, 2);
+    rig.s1.set8(24, 1);  // configured and holding
+    rig.s2.set8(24, 1);  // holding, but at the factory return delay (500 us): needs writes
+    ServoManager m(rig.bus, default_servo_config());
+    REQUIRE(boot(rig, m));
+    CHECK_EQ(m.faults(), 0u);
+    CHECK_EQ(rig.s1.torque_off_writes, 0u);
+    CHECK_EQ(rig.s2.torque_off_writes, 1u);  // the EEPROM is locked while torque is on
+    CHECK_EQ(rig.s2.get8(5), 5);
+    CHECK_EQ(rig.s1.get8(24), 1);
+}
 TEST_CASE("dxl manager: a servo with another model number is a fault") {
     Rig rig;
     rig.s1.model = 1030;

@@ -104,6 +104,10 @@ void App::begin() {
     params_generation_ = params_.generation();
     set_rates();  // every row gets its period: the schedule starts with the next step()
     servos_.begin(now);
+    // The restart policy: the servos may have kept torque on through our reset (they hold
+    // their last goal); hold where they are, or turn the torque off explicitly.
+    restore_torque_ = params_.boot_torque() == proto::BootTorque::kHold;
+    if (!restore_torque_) servos_.set_torque(false);
     board_.set_led_mode(hal::kLedBooting);
 }
 
@@ -249,7 +253,7 @@ void App::update_measured(uint64_t now_us) {
     }
     if (!m.joint[0].valid || !m.joint[1].valid) return;
     measured_t_us_ = m.t_us;
-    if (mode_ == Mode::kBoot && servos_.ready()) mode_ = Mode::kIdle;
+    if (mode_ == Mode::kBoot && servos_.ready()) finish_boot(now_us);
     // With torque off the plan follows the arm, so torque-on holds where it is.
     if (!torque_wanted_) {
         traj_.reset(arm::JointAngles{m.joint[0].angle_rad, m.joint[1].angle_rad}, now_us);
@@ -284,6 +288,7 @@ void App::plan_step(uint64_t now_us, int max_evals) {
 
 void App::task_housekeeping(uint64_t now_us) {
     update_faults(now_us);
+    log_boot_retry(now_us);
     uint8_t led = hal::kLedIdle;
     if (mode_ == Mode::kBoot) led = hal::kLedBooting;
     else if (mode_ == Mode::kFault) led = hal::kLedFault;
@@ -299,7 +304,54 @@ bool App::set_torque(bool on) {
     return ok;
 }
 
+bool App::hold_present_pose(uint64_t now_us, bool even_if_faulted) {
+    if ((!even_if_faulted && (faults_latched_ & kSevereFaults) != 0) || !servos_.ready())
+        return false;
+    const dxl::Measured& m = servos_.measured();
+    if (!m.joint[0].valid || !m.joint[1].valid) return false;
+    // The servos' own reading, not the filtered estimate: the bus holds exactly these ticks.
+    traj_.reset(arm::JointAngles{m.joint[0].angle_rad, m.joint[1].angle_rad}, now_us);
+    standing_.reset();
+    if (!set_torque(true)) return false;
+    trajectory_id_++;
+    return true;
+}
+
+void App::finish_boot(uint64_t now_us) {
+    // With fault_policy HOLD a fault latched meanwhile (a joint hanging past its limit) does
+    // not stop the hold: holding still is what that policy does anyway.
+    const bool policy_holds = params_.fault_policy() == proto::FaultPolicy::kHold;
+    if (restore_torque_ && !torque_wanted_ && !hold_present_pose(now_us, policy_holds)) {
+        restore_torque_ = false;
+        log(proto::LogLevel::kWarn, "boot: torque could not be put on: torque off", now_us);
+    }
+    if (restore_torque_ && !servos_.torque_on()) return;  // BOOT until the bus has applied it
+    const bool held = restore_torque_;
+    restore_torque_ = false;
+    mode_ = torque_wanted_ ? Mode::kHold : Mode::kIdle;
+    if (held) log(proto::LogLevel::kInfo, "boot: holding the pose the servos report", now_us);
+    // A fault latched during BOOT waited for this (the policy does nothing while booting).
+    if ((faults_latched_ & kSevereFaults) != 0) apply_fault_policy(now_us);
+}
+
+void App::log_boot_retry(uint64_t now_us) {
+    const uint32_t retries = servos_.boot_retries();
+    if (retries == boot_retries_logged_) return;
+    boot_retries_logged_ = retries;
+    const uint32_t missing = servos_.pending_faults();
+    if (missing == 0) return;
+    LogText t;
+    t.add("boot: servo");
+    for (int j = 0; j < 2; ++j)
+        if (missing & dxl::servo_fault(static_cast<size_t>(j), dxl::kFaultMissing))
+            t.add(" id ").num(servos_.config().joint[j].servo_id);
+    t.add(" not answering, ping ").num(retries + 1).add(" in ")
+        .num(servos_.boot_retry_delay_us() / 1000u).add(" ms");
+    log(proto::LogLevel::kWarn, t.c_str(), now_us);
+}
+
 NackCode App::motion_allowed() const {
+    if (mode_ == Mode::kBoot) return NackCode::kServoFault;  // servos booting
     if ((faults_latched_ & kSevereFaults) != 0 || mode_ == Mode::kFault) {
         return (faults_latched_ & kServoFaults) != 0 ? NackCode::kServoFault
                                                      : NackCode::kWrongMode;
@@ -314,6 +366,7 @@ NackCode App::motion_allowed() const {
 void App::apply_fault_policy(uint64_t now_us) {
     if (mode_ == Mode::kBoot) return;  // nothing is moving yet
     if (params_.fault_policy() == proto::FaultPolicy::kTorqueOff) {
+        if (torque_wanted_) torque_lost_to_fault_ = true;  // CLEAR_FAULTS puts it back
         set_torque(false);
     } else {
         traj_.stop_deferred(now_us, kReplanLeadUs);

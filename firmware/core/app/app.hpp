@@ -6,11 +6,13 @@
 // WRENCH_PREVIEW, STATUS), app_faults.cpp (fault evaluation and latching; the fault bit
 // groups are in fault_masks.hpp).
 //
-// Modes: BOOT (servos being pinged) -> IDLE (torque off) -> HOLD (torque on, still) <->
-// MOVING; FAULT while a severe fault is latched (the fault policy was applied: decelerate
-// and hold, or torque off) until CLEAR_FAULTS. Motion commands need an open session (a
-// HELLO with the same schema hash) and torque on; every refusal is a NACK with a reason and
-// moves nothing.
+// Modes: BOOT (servos being pinged, then the restart policy applied) -> HOLD (torque on,
+// still; boot_torque HOLD) or IDLE (torque off; boot_torque OFF); HOLD <-> MOVING, IDLE <->
+// HOLD by TORQUE; FAULT while a severe fault is latched (the fault policy was applied:
+// decelerate and hold, or torque off) until CLEAR_FAULTS, which (boot_torque HOLD) puts the
+// torque back on, holding the pose the servos report, when the fault had taken it. Motion
+// commands need an open session (a HELLO with the same schema hash) and torque on; every
+// refusal is a NACK with a reason and moves nothing.
 #pragma once
 
 #include <cstdint>
@@ -100,6 +102,15 @@ private:
     // Asks the servos for torque on/off and remembers the request (the bus applies it a
     // cycle later; modes and refusals follow the request, not the stale bus state).
     bool set_torque(bool on);
+    // Torque on, holding the pose the servos report (the plan is reset there first, so
+    // nothing moves): TORQUE 1 and the restart policy. False when the servos are not ready,
+    // a position is unknown or (unless even_if_faulted) a severe fault is latched.
+    bool hold_present_pose(uint64_t now_us, bool even_if_faulted = false);
+    // The restart policy at the end of BOOT: torque on holding (boot_torque HOLD), then HOLD
+    // once the bus has applied it; or IDLE.
+    void finish_boot(uint64_t now_us);
+    // A LOG line for each new boot ping round that found a servo missing.
+    void log_boot_retry(uint64_t now_us);
     proto::NackCode motion_allowed() const;
     void apply_fault_policy(uint64_t now_us);
     // FAULT ends once no severe fault is latched: back to HOLD or IDLE as torque was asked.
@@ -173,6 +184,12 @@ private:
     uint16_t trajectory_id_ = 0;
     uint16_t preview_id_ = 0;
     bool torque_wanted_ = false;
+    // The restart policy asks for torque on at the end of BOOT (boot_torque HOLD after a
+    // restart or a CLEAR_FAULTS that re-booted the servos); a TORQUE command cancels it.
+    bool restore_torque_ = false;
+    // A fault took the torque (policy TORQUE_OFF, or a servo re-boot): CLEAR_FAULTS puts it back.
+    bool torque_lost_to_fault_ = false;
+    uint32_t boot_retries_logged_ = 0;
 
     // Loop timing since the last STATUS.
     uint64_t last_step_us_ = 0;

@@ -254,17 +254,18 @@ NackCode App::cmd_stop(const proto::Stop& m, uint64_t now_us) {
 
 NackCode App::cmd_torque(const proto::Torque& m, uint64_t now_us) {
     if (m.enable > 1) return NackCode::kBadValue;
+    // The host decides from now on: no torque comes back by itself.
+    restore_torque_ = false;
+    torque_lost_to_fault_ = false;
     if (m.enable == 0) {
         set_torque(false);
         if (mode_ == Mode::kHold || mode_ == Mode::kMoving) mode_ = Mode::kIdle;
         return kAccepted;
     }
     if ((faults_latched_ & kSevereFaults) != 0) return NackCode::kWrongMode;
-    if (!servos_.ready() || !est_[0].valid() || !est_[1].valid()) return NackCode::kServoFault;
-    traj_.reset(arm::JointAngles{est_[0].angle_rad(), est_[1].angle_rad()}, now_us);
-    standing_.reset();
-    if (!set_torque(true)) return NackCode::kServoFault;
-    trajectory_id_++;
+    if (mode_ == Mode::kBoot || !est_[0].valid() || !est_[1].valid())
+        return NackCode::kServoFault;
+    if (!hold_present_pose(now_us)) return NackCode::kServoFault;
     mode_ = Mode::kHold;
     return kAccepted;
 }
@@ -335,10 +336,31 @@ NackCode App::cmd_params_store(const proto::ParamsStore& m, uint64_t now_us) {
 }
 
 NackCode App::cmd_clear_faults(const proto::ClearFaults& m, uint64_t now_us) {
-    if ((m.mask & faults_latched_ & kServoFaults) != 0) servos_.clear_faults(now_us);
+    const bool hold = params_.boot_torque() == proto::BootTorque::kHold;
+    const bool reboot = (m.mask & faults_latched_ & kServoFaults) != 0;
+    if (reboot) {
+        // The servos boot again (overloaded ones are rebooted): the manager forgets the
+        // torque it had commanded, so the torque is back only by the restart policy.
+        if (torque_wanted_) torque_lost_to_fault_ = true;
+        servos_.clear_faults(now_us);
+        torque_wanted_ = false;
+        if (!hold) servos_.set_torque(false);
+    }
     faults_latched_ &= ~m.mask;
     faults_active_ &= ~(m.mask & kEventFaults);  // the others follow their checks
+    const bool clear = (faults_latched_ & kSevereFaults) == 0;
+    if (reboot && clear) {
+        mode_ = Mode::kBoot;
+        restore_torque_ = hold && torque_lost_to_fault_;
+        torque_lost_to_fault_ = false;
+        return kAccepted;
+    }
     leave_fault_mode_if_clear();
+    if (clear && torque_lost_to_fault_) {
+        torque_lost_to_fault_ = false;
+        // The fault policy took the torque (TORQUE_OFF): hold where the arm hangs now.
+        if (hold && hold_present_pose(now_us)) mode_ = Mode::kHold;
+    }
     return kAccepted;
 }
 

@@ -58,8 +58,11 @@ void App::update_faults(uint64_t now_us) {
             tracking_bad_since_us_ = 0;
         }
     }
+    // Servos the boot is still pinging (not powered yet): NO_REPLY while it lasts, never
+    // latched, so that nothing but the answer is needed to go on.
+    const uint32_t waiting = map_servo_faults(servos_.pending_faults());
     // Keep the stickier bits that only events set (stop button, crash, defaults).
-    faults_active_ = active | (faults_active_ & kEventFaults);
+    faults_active_ = active | waiting | (faults_active_ & kEventFaults);
     raise_fault(active, now_us);
 }
 

@@ -194,6 +194,10 @@ proto::FaultPolicy ParamTable::fault_policy() const {
     return static_cast<proto::FaultPolicy>(static_cast<uint8_t>(by_id(ParamId::kFaultPolicy)));
 }
 
+proto::BootTorque ParamTable::boot_torque() const {
+    return static_cast<proto::BootTorque>(static_cast<uint8_t>(by_id(ParamId::kBootTorque)));
+}
+
 uint32_t ParamTable::heartbeat_timeout_us() const {
     return static_cast<uint32_t>(by_id(ParamId::kHeartbeatTimeoutMs)) * 1000u;
 }

@@ -59,6 +59,7 @@ public:
     arm::Sym3 uav_inertia_b() const;
     proto::WrenchModel wrench_model() const;
     proto::FaultPolicy fault_policy() const;
+    proto::BootTorque boot_torque() const;
     uint32_t heartbeat_timeout_us() const;
     // Telemetry rates in Hz (0 = off).
     uint32_t joint_state_hz() const { return whole(proto::ParamId::kJointStateHz); }

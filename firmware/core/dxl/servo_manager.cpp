@@ -8,7 +8,8 @@ namespace {
 // After a Reboot instruction the servo needs time before it answers again (the e-manual
 // gives no figure; the boot pings retry on top of this).
 constexpr uint32_t kRebootWaitUs = 300000;
-// Start-up block read back for verification: Return Delay Time (5) .. Torque Enable (24).
+// Start-up block read to inspect (before any write) and to verify (after the writes):
+// Return Delay Time (5) .. Torque Enable (24).
 constexpr uint16_t kVerifyAddr = xl320::kAddrReturnDelay;
 constexpr uint16_t kVerifyLen = xl320::kAddrTorqueEnable - xl320::kAddrReturnDelay + 1;
 // Per-cycle read: Present Position, Present Speed, Present Load.
@@ -61,6 +62,9 @@ void ServoManager::reconfigure(const ServoManagerConfig& config) {
     for (auto& m : misses_) m = 0;
     for (auto& a : alert_) a = false;
     reboot_mask_ = 0;
+    config_mask_ = 0;
+    boot_retries_ = 0;
+    retry_delay_us_ = 0;
     for (auto& t : goal_tick_) t = 0;
     goals_dirty_ = false;
     torque_on_ = false;
@@ -75,6 +79,15 @@ uint32_t ServoManager::severe_mask() const {
     uint32_t m = 0;
     for (size_t i = 0; i < config_.count; ++i) m |= servo_fault(i, kSevereFaults);
     return m;
+}
+
+uint32_t ServoManager::pending_faults() const {
+    // Only once a whole round went unanswered, and only while the boot is still pinging.
+    if (phase_ != Phase::kPing || boot_retries_ == 0 || retry_delay_us_ == 0) return 0;
+    uint32_t f = 0;
+    for (uint8_t i = 0; i < config_.count; ++i)
+        if (!boot_.servo[i].answered) f |= servo_fault(i, kFaultMissing);
+    return f;
 }
 
 void ServoManager::raise(size_t servo, uint32_t flag) {
@@ -99,6 +112,15 @@ uint8_t ServoManager::present_ids(uint8_t* ids, uint8_t* index) const {
 }
 
 // ---------------------------------------------------------------- boot
+//
+// Ping every servo; a round with one missing waits (10 ms, doubling to 500 ms) and pings the
+// missing ones again, for as long as it takes (a servo powered after the board). Inspect each
+// servo's settings block before writing anything: a servo that kept its settings (EEPROM) from
+// an earlier boot is left alone, torque included, so a board reset in flight never drops the
+// arm; only a servo whose settings differ (factory defaults, a replaced servo) gets torque off
+// (the EEPROM is locked while torque is on), the writes and a verify read. Then one sync read
+// probes whether the servos answer sync reads. Every boot read is tried boot_read_attempts
+// times before it counts as failed.
 
 void ServoManager::begin(uint64_t now_us) {
     faults_ = 0;
@@ -128,7 +150,9 @@ void ServoManager::start_boot(uint64_t now_us) {
     torque_pending_ = false;
     goals_dirty_ = false;
     reaction_pending_ = false;
-    // Until the servos are configured they answer after their default 500 us.
+    config_mask_ = 0;
+    retry_delay_us_ = 0;
+    // Until the servos are known to be configured they may answer after their default 500 us.
     master_.set_return_delay_us(config_.master.return_delay_us);
     phase_ = reboot_mask_ ? Phase::kReboot : Phase::kPing;
     sub_ = 0;
@@ -147,6 +171,37 @@ bool ServoManager::write_byte_all(uint16_t address, uint8_t value, uint64_t now_
     return master_.sync_write(address, 1, ids, data, n, now_us);
 }
 
+bool ServoManager::write_byte_config(uint16_t address, uint8_t value, uint64_t now_us) {
+    uint8_t ids[kMaxServos];
+    uint8_t index[kMaxServos];
+    const uint8_t n = present_ids(ids, index);
+    uint8_t sel[kMaxServos];
+    uint8_t data[kMaxServos];
+    uint8_t m = 0;
+    for (uint8_t k = 0; k < n; ++k) {
+        if (!(config_mask_ & (1u << index[k]))) continue;
+        sel[m] = ids[k];
+        data[m] = value;
+        ++m;
+    }
+    return m > 0 && master_.sync_write(address, 1, sel, data, m, now_us);
+}
+
+bool ServoManager::boot_read_exhausted() {
+    if (++attempts_ < config_.boot_read_attempts) return false;
+    attempts_ = 0;
+    return true;
+}
+
+void ServoManager::take_settings(uint8_t servo, const Reply& rep) {
+    BootServo& s = boot_.servo[servo];
+    s.return_delay_reg = rep.data[0];
+    s.cw_limit = u16(rep.data + (xl320::kAddrCwAngleLimit - kVerifyAddr));
+    s.ccw_limit = u16(rep.data + (xl320::kAddrCcwAngleLimit - kVerifyAddr));
+    s.status_return_level = rep.data[xl320::kAddrStatusReturnLevel - kVerifyAddr];
+    note_error(servo, rep.error);
+}
+
 bool ServoManager::issue_boot(uint64_t now_us) {
     uint8_t ids[kMaxServos];
     uint8_t index[kMaxServos];
@@ -160,30 +215,55 @@ bool ServoManager::issue_boot(uint64_t now_us) {
             phase_ = Phase::kPing;
             sub_ = 0;
             return issue_boot(now_us);
-        case Phase::kPing:
+        case Phase::kPing: {
+            if (now_us < next_cycle_us_) return false;  // backing off between rounds
+            while (sub_ < config_.count && boot_.servo[sub_].answered) ++sub_;
             if (sub_ < config_.count) return master_.ping(config_.joint[sub_].servo_id, now_us);
-            phase_ = Phase::kConfigure;
+            bool all = true;
+            for (uint8_t i = 0; i < config_.count; ++i) all = all && boot_.servo[i].answered;
+            if (!all) {
+                // Not powered yet, or not connected: ping the missing ones again later.
+                boot_retries_++;
+                retry_delay_us_ = retry_delay_us_ == 0 ? config_.boot_retry_first_us
+                                                        : 2u * retry_delay_us_;
+                if (retry_delay_us_ > config_.boot_retry_max_us)
+                    retry_delay_us_ = config_.boot_retry_max_us;
+                next_cycle_us_ = now_us + retry_delay_us_;
+                sub_ = 0;
+                return false;
+            }
+            retry_delay_us_ = 0;
+            phase_ = Phase::kInspect;
             sub_ = 0;
+            attempts_ = 0;
+            return issue_boot(now_us);
+        }
+        case Phase::kInspect:
+            if (sub_ < n) return master_.read(ids[sub_], kVerifyAddr, kVerifyLen, now_us);
+            phase_ = config_mask_ != 0 ? Phase::kConfigure : Phase::kProbe;
+            sub_ = 0;
+            attempts_ = 0;
+            if (config_mask_ == 0) master_.set_return_delay_us(2u * config_.return_delay_reg);
             return issue_boot(now_us);
         case Phase::kConfigure:
-            if (n == 0) {
-                phase_ = Phase::kProbe;
-                return issue_boot(now_us);
-            }
-            // Broadcast writes (no replies): torque off (unlocks EEPROM), return delay,
-            // status return level 2 (a status for every instruction).
-            if (sub_ == 0) return write_byte_all(xl320::kAddrTorqueEnable, 0, now_us);
+            // Sync writes (no replies) to the servos that need them: torque off (unlocks the
+            // EEPROM), return delay, status return level 2 (a status for every instruction).
+            if (sub_ == 0) return write_byte_config(xl320::kAddrTorqueEnable, 0, now_us);
             if (sub_ == 1)
-                return write_byte_all(xl320::kAddrReturnDelay, config_.return_delay_reg, now_us);
-            if (sub_ == 2) return write_byte_all(xl320::kAddrStatusReturnLevel, 2, now_us);
+                return write_byte_config(xl320::kAddrReturnDelay, config_.return_delay_reg,
+                                         now_us);
+            if (sub_ == 2) return write_byte_config(xl320::kAddrStatusReturnLevel, 2, now_us);
             master_.set_return_delay_us(2u * config_.return_delay_reg);
             phase_ = Phase::kVerify;
             sub_ = 0;
+            attempts_ = 0;
             return issue_boot(now_us);
         case Phase::kVerify:
+            while (sub_ < n && !(config_mask_ & (1u << index[sub_]))) ++sub_;
             if (sub_ < n) return master_.read(ids[sub_], kVerifyAddr, kVerifyLen, now_us);
             phase_ = Phase::kProbe;
             sub_ = 0;
+            attempts_ = 0;
             return issue_boot(now_us);
         case Phase::kProbe:
             if (n > 0 && sub_ == 0) return master_.sync_read(kStateAddr, kStateLen, ids, n, now_us);
@@ -215,12 +295,25 @@ void ServoManager::finish_boot_txn(uint64_t now_us) {
                 s.firmware = rep.data[2];
                 if (s.model != xl320::kModelNumber) raise(sub_, kFaultWrongModel);
                 note_error(sub_, rep.error);
+            }
+            ++sub_;  // a missing servo is pinged again in the next round
+            break;
+        }
+        case Phase::kInspect: {
+            const uint8_t servo = index[sub_];
+            const Reply& rep = master_.reply(0);
+            if (r == TxnResult::kOk && rep.len == kVerifyLen) {
+                take_settings(servo, rep);
+                BootServo& s = boot_.servo[servo];
+                s.torque_on = rep.data[xl320::kAddrTorqueEnable - kVerifyAddr] != 0;
+                if (s.return_delay_reg != config_.return_delay_reg || s.status_return_level != 2)
+                    config_mask_ = static_cast<uint8_t>(config_mask_ | (1u << servo));
                 ++sub_;
                 attempts_ = 0;
-            } else if (++attempts_ >= config_.boot_ping_attempts) {
-                raise(sub_, kFaultMissing);
+            } else if (boot_read_exhausted()) {
+                // No answer to reads (Status Return Level 0 answers pings only): configure it.
+                config_mask_ = static_cast<uint8_t>(config_mask_ | (1u << servo));
                 ++sub_;
-                attempts_ = 0;
             }
             break;
         }
@@ -231,29 +324,32 @@ void ServoManager::finish_boot_txn(uint64_t now_us) {
             const uint8_t servo = index[sub_];
             const Reply& rep = master_.reply(0);
             if (r == TxnResult::kOk && rep.len == kVerifyLen) {
+                take_settings(servo, rep);
                 BootServo& s = boot_.servo[servo];
-                s.return_delay_reg = rep.data[0];
-                s.cw_limit = u16(rep.data + (xl320::kAddrCwAngleLimit - kVerifyAddr));
-                s.ccw_limit = u16(rep.data + (xl320::kAddrCcwAngleLimit - kVerifyAddr));
-                const uint8_t level = rep.data[xl320::kAddrStatusReturnLevel - kVerifyAddr];
-                const uint8_t torque = rep.data[xl320::kAddrTorqueEnable - kVerifyAddr];
-                if (rep.data[0] != config_.return_delay_reg || level != 2 || torque != 0)
+                s.configured = true;
+                s.torque_on = rep.data[xl320::kAddrTorqueEnable - kVerifyAddr] != 0;
+                if (s.return_delay_reg != config_.return_delay_reg ||
+                    s.status_return_level != 2 || s.torque_on)
                     raise(servo, kFaultConfig);
-                note_error(servo, rep.error);
-            } else {
+                ++sub_;
+                attempts_ = 0;
+            } else if (boot_read_exhausted()) {
                 raise(servo, kFaultConfig);
+                ++sub_;
             }
-            ++sub_;
             break;
         }
         case Phase::kProbe:
-            boot_.sync_read = r == TxnResult::kOk;
-            if (boot_.sync_read) {
+            if (r == TxnResult::kOk) {
+                boot_.sync_read = true;
                 for (uint8_t k = 0; k < n; ++k) take_state(index[k], master_.reply(k));
                 measured_.t_us = master_.tx_done_us();
                 measured_.seq++;
+                ++sub_;
+            } else if (boot_read_exhausted()) {
+                boot_.sync_read = false;  // per-servo reads from now on
+                ++sub_;
             }
-            ++sub_;
             break;
         default:
             break;

@@ -1,4 +1,5 @@
-// Servo manager: boots the XL-320s (ping, configure, verify), then runs the bus cycle
+// Servo manager: boots the XL-320s (ping, inspect, configure where needed, verify), then runs
+// the bus cycle
 // (goals out by one sync write, present position/speed/load in by one sync read, or by
 // per-servo reads when the servos do not answer a sync read), turns missing replies and
 // hardware alerts into fault flags, and reacts to a fault by holding or torquing off.
@@ -18,7 +19,7 @@ namespace uavarm::dxl {
 // Fault flags, one byte per servo: servo i's flags are (flag << 8 * i).
 enum ServoFault : uint32_t {
     kFaultNoReply = 0x01,     // N consecutive cycles without a reply
-    kFaultMissing = 0x02,     // did not answer the boot ping
+    kFaultMissing = 0x02,     // not answering the boot pings yet (pending_faults() only)
     kFaultWrongModel = 0x04,  // answered with a model number other than 350
     kFaultOverload = 0x08,    // Hardware Error Status: overload
     kFaultOverheat = 0x10,    // Hardware Error Status: overheating
@@ -37,8 +38,14 @@ struct ServoManagerConfig {
     JointConfig joint[kMaxServos];
     uint32_t cycle_period_us = 2500;  // 400 Hz
     uint8_t return_delay_reg = 5;     // 2 us units: 10 us
-    uint8_t fault_after_misses = 5;
-    uint8_t boot_ping_attempts = 3;
+    uint8_t fault_after_misses = 5;  // consecutive cycles without a reply: kFaultNoReply
+    // A boot read (inspect, verify, probe) is tried this often (each try with the master's own
+    // resend) before it counts as failed: one lost reply is not a fault.
+    uint8_t boot_read_attempts = 3;
+    // Ping rounds while a servo does not answer (not powered yet): the first retry after
+    // this long, each next one after twice the last, at most boot_retry_max_us apart.
+    uint32_t boot_retry_first_us = 10000;
+    uint32_t boot_retry_max_us = 500000;
     FaultAction fault_action = FaultAction::kHold;
     MasterConfig master;
 };
@@ -54,6 +61,11 @@ struct BootServo {
     uint8_t return_delay_reg = 0;  // read back after configuration
     uint16_t cw_limit = 0;
     uint16_t ccw_limit = 0;
+    uint8_t status_return_level = 0;
+    // Torque Enable as found (before any write): on after a board reset in flight, when the
+    // servo kept holding its last goal.
+    bool torque_on = false;
+    bool configured = false;  // its settings differed and were written at this boot
 };
 
 struct BootReport {
@@ -130,9 +142,19 @@ public:
         if (waiting_ || master_.busy()) return master_.next_event_us();
         return next_cycle_us_;
     }
+    // Torque as commanded since the last boot (false until set_torque(true) took effect,
+    // whatever the servos kept from before: see BootServo::torque_on).
     bool torque_on() const { return torque_on_; }
     bool motion_blocked() const { return (faults_ & severe_mask()) != 0; }
+    // Latched faults (until clear_faults() or a new boot).
     uint32_t faults() const { return faults_; }
+    // Conditions that are being waited out, not latched: kFaultMissing for each servo that
+    // did not answer the last boot ping round (the boot keeps pinging it).
+    uint32_t pending_faults() const;
+    // Ping rounds that found a servo missing, since reconfigure(); and the wait before the
+    // next round (0 while no retry is pending).
+    uint32_t boot_retries() const { return boot_retries_; }
+    uint32_t boot_retry_delay_us() const { return retry_delay_us_; }
     const Measured& measured() const { return measured_; }
     const BootReport& boot_report() const { return boot_; }
     const ManagerStats& stats() const { return stats_; }
@@ -140,7 +162,9 @@ public:
     const ServoManagerConfig& config() const { return config_; }
 
 private:
-    enum class Phase : uint8_t { kOff, kReboot, kPing, kConfigure, kVerify, kProbe, kRun };
+    enum class Phase : uint8_t {
+        kOff, kReboot, kPing, kInspect, kConfigure, kVerify, kProbe, kRun
+    };
     enum class Step : uint8_t {
         kNone,
         kTorque,
@@ -162,6 +186,12 @@ private:
     void finish_cycle_txn(uint64_t now_us);
     bool hold_present(uint64_t now_us);
     bool write_byte_all(uint16_t address, uint8_t value, uint64_t now_us);
+    // The same to the servos that need configuring only.
+    bool write_byte_config(uint16_t address, uint8_t value, uint64_t now_us);
+    // A boot read failed: true once it has failed boot_read_attempts times in a row.
+    bool boot_read_exhausted();
+    // Takes the settings block of an inspect or verify read into the boot report.
+    void take_settings(uint8_t servo, const Reply& rep);
     void take_state(size_t servo, const Reply& r);
     void note_missing(size_t servo);
     void note_error(size_t servo, uint8_t error);
@@ -173,7 +203,7 @@ private:
     Phase phase_ = Phase::kOff;
     Step step_ = Step::kNone;
     uint8_t sub_ = 0;       // servo index or sub-step within a phase/step
-    uint8_t attempts_ = 0;  // boot ping attempts for the current servo
+    uint8_t attempts_ = 0;  // failed tries of the current boot read
     bool waiting_ = false;  // a master transaction is running
     uint64_t next_cycle_us_ = 0;
     uint64_t cycle_start_us_ = 0;
@@ -185,6 +215,9 @@ private:
     uint8_t misses_[kMaxServos] = {};
     bool alert_[kMaxServos] = {};
     uint8_t reboot_mask_ = 0;
+    uint8_t config_mask_ = 0;  // servos whose settings must be written at this boot
+    uint32_t boot_retries_ = 0;
+    uint32_t retry_delay_us_ = 0;
 
     uint16_t goal_tick_[kMaxServos] = {};
     bool goals_dirty_ = false;

@@ -14,7 +14,7 @@
 namespace uavarm::proto {
 
 constexpr uint8_t kProtocolVersion = 1;
-constexpr uint32_t kSchemaHash = 0xF43D1B6Cu;
+constexpr uint32_t kSchemaHash = 0x52477544u;
 constexpr size_t kHeaderBytes = 4;  // version, id, sequence
 constexpr size_t kCrcBytes = 4;     // CRC-32C
 constexpr size_t kMaxBodyBytes = 496;
@@ -268,6 +268,27 @@ constexpr const char* to_string(FaultPolicy v) {
     switch (v) {
         case FaultPolicy::kHold: return "HOLD";
         case FaultPolicy::kTorqueOff: return "TORQUE_OFF";
+    }
+    return "?";
+}
+
+// Servo torque after a firmware restart or a CLEAR_FAULTS that ends a fault which took the torque (parameter boot_torque).
+enum class BootTorque : uint8_t {
+    kHold = 0,  // torque on, holding the pose the servos report (the arm never drops its payload)
+    kOff = 1,  // torque off until a TORQUE command (the arm hangs limp)
+};
+constexpr bool is_valid(BootTorque v) {
+    switch (v) {
+        case BootTorque::kHold:
+        case BootTorque::kOff:
+            return true;
+    }
+    return false;
+}
+constexpr const char* to_string(BootTorque v) {
+    switch (v) {
+        case BootTorque::kHold: return "HOLD";
+        case BootTorque::kOff: return "OFF";
     }
     return "?";
 }
@@ -2319,6 +2340,7 @@ enum class ParamId : uint16_t {
     kLogMaxPerS = 0x36,  // LOG rate limit; excess lines are counted in LOG.suppressed and STATUS.logs_suppressed
     kHeartbeatTimeoutMs = 0x40,  // no HEARTBEAT for this long latches HEARTBEAT_TIMEOUT and applies the fault policy
     kFaultPolicy = 0x41,  // on a latched fault: 0 decelerate and hold, 1 torque off
+    kBootTorque = 0x42,  // after a restart, or a CLEAR_FAULTS that ends a fault which took the torque: 0 hold the present pose with torque on, 1 torque off
 };
 
 // Parameter table: values travel as f32; type is how the firmware stores them.
@@ -2372,8 +2394,9 @@ constexpr ParamInfo kParams[] = {
     {0x36, ParamType::kU16, 1e+01f, 0.0f, 1e+02f, "log_max_per_s", "1/s"},
     {0x40, ParamType::kU16, 2.5e+02f, 2e+01f, 1e+04f, "heartbeat_timeout_ms", "ms"},
     {0x41, ParamType::kU8, 0.0f, 0.0f, 1.0f, "fault_policy", ""},
+    {0x42, ParamType::kU8, 0.0f, 0.0f, 1.0f, "boot_torque", ""},
 };
-constexpr size_t kParamCount = 40;
+constexpr size_t kParamCount = 41;
 
 // Index of a parameter in kParams, or -1 for an unknown id.
 constexpr int find_param_index(uint16_t id) {

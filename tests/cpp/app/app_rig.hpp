@@ -120,6 +120,8 @@ struct HostView {
     int statuses = 0;
     int param_values = 0;
     int time_syncs = 0;
+    int logs = 0;
+    proto::Log last_log;
     proto::Ack last_ack;
     proto::Nack last_nack;
     proto::HelloReply last_hello;
@@ -184,6 +186,14 @@ public:
         run_for(20000);
     }
 
+    // TORQUE off (the arm holds with torque on after boot), and 20 ms for the bus.
+    void torque_off() {
+        proto::Torque t;
+        t.enable = 0;
+        send(t);
+        run_for(20000);
+    }
+
     void open_session() {
         proto::Hello h;
         h.host_schema_hash = proto::kSchemaHash;
@@ -213,6 +223,7 @@ public:
             case proto::MsgId::kStatus: view.statuses++; proto::decode_body(f.body, f.body_len, view.last_status); break;
             case proto::MsgId::kParamValue: view.param_values++; proto::decode_body(f.body, f.body_len, view.last_param); break;
             case proto::MsgId::kTimeSync: view.time_syncs++; break;
+            case proto::MsgId::kLog: view.logs++; proto::decode_body(f.body, f.body_len, view.last_log); break;
             default: break;
         }
     }

@@ -124,6 +124,8 @@ uint8_t FakeXl320::write(uint16_t addr, const uint8_t* data, size_t n) {
         if (goal < get16(6) || goal > get16(8)) return 6;  // outside the angle limits
         goal_writes++;
     }
+    if (addr <= 24 && addr + n > 24 && table_[24] == 1 && data[24 - addr] == 0)
+        torque_off_writes++;
     std::memcpy(table_ + addr, data, n);
     return 0;
 }
@@ -166,6 +168,10 @@ size_t FakeXl320::handle(const uint8_t* packet, size_t len, uint8_t* out, size_t
         }
         case 0x02: {  // read
             if (broadcast || np != 4) return 0;
+            if (drop_reads > 0) {
+                --drop_reads;
+                return 0;
+            }
             const uint16_t addr = static_cast<uint16_t>(p[0] | (p[1] << 8));
             const uint16_t n = static_cast<uint16_t>(p[2] | (p[3] << 8));
             if (addr + n > kTableSize) return status(7, nullptr, 0, out, cap);

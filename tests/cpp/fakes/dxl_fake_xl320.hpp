@@ -38,6 +38,7 @@ public:
     bool corrupt_crc = false;        // every reply has a wrong CRC
     int corrupt_next = 0;            // only the next N replies have a wrong CRC
     bool sync_read_unsupported = false;  // stays silent on Sync Read
+    int drop_reads = 0;              // stays silent on the next N Read instructions
     uint16_t model = 350;
     uint16_t load_raw = 0;           // Present Load to report
     float ticks_per_ms = 2.0f;
@@ -52,6 +53,7 @@ public:
     uint32_t goal_writes = 0;
     uint32_t sync_reads = 0;
     uint32_t reboots = 0;
+    uint32_t torque_off_writes = 0;  // writes that turned torque off while it was on
 
 private:
     size_t status(uint8_t error, const uint8_t* data, size_t n, uint8_t* out, size_t cap);
