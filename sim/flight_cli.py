@@ -108,14 +108,19 @@ def run(args: argparse.Namespace) -> int:
                 )
                 return EXIT_UNAVAILABLE
             raise
+        from uavarm.sim.wholestack.compensation import make_step_factory
         from uavarm.sim.wholestack.firmware_process import native_program
 
+        try:
+            factory = make_step_factory(args.compensation, args.model)
+        except ValueError as exc:
+            raise UsageError(str(exc)) from None
         try:
             native_program()
         except FileNotFoundError as exc:
             print(f"uavarm sim: {exc}", file=sys.stderr)
             return EXIT_UNAVAILABLE
-        result = _fly_whole_stack(module, scenario, args, verbosity(args))
+        result = _fly_whole_stack(module, factory, scenario, args, verbosity(args))
     return report(result, args.out, args.json)
 
 
@@ -131,15 +136,9 @@ def _check_paths(args: argparse.Namespace) -> None:
 
 
 def _fly_whole_stack(
-    module: Any, scenario: Scenario, args: argparse.Namespace, level: Verbosity
+    module: Any, factory: Any, scenario: Scenario, args: argparse.Namespace, level: Verbosity
 ) -> FlightResult:
     """Fly with the firmware and the daemon in lockstep, with progress in simulated seconds."""
-    from uavarm.sim.wholestack.compensation import make_step_factory
-
-    try:
-        factory = make_step_factory(args.compensation, args.model)
-    except ValueError as exc:
-        raise UsageError(str(exc)) from None
     duration_s = scenario.duration_s if args.duration is None else args.duration
     with Steps("sim", level) as steps:
         label = f"{scenario.name}: {args.compensation}, {duration_s:g} s simulated"

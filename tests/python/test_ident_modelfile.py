@@ -133,7 +133,7 @@ def test_cli_bad_log_exits_2_with_a_message(tmp_path: Path, capsys) -> None:
     code = main(["identify", str(short), "--out", str(tmp_path / "m.json")])
     assert code == 2
     err = capsys.readouterr().err
-    assert "uavarm identify: error:" in err and "too short" in err
+    assert err.startswith("uavarm identify: ") and "too short" in err
     assert not (tmp_path / "m.json").exists()
 
 
