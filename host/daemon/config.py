@@ -182,3 +182,24 @@ def with_overrides(config: DaemonConfig, **overrides: Any) -> DaemonConfig:
     if "on_stop" in given and not isinstance(given["on_stop"], StopPolicy):
         given["on_stop"] = _coerce("on_stop", given["on_stop"], "--on-stop")
     return replace(config, **given)
+
+
+def config_to_tables(config: DaemonConfig) -> dict[str, dict[str, Any]]:
+    """Return the settings as the TOML tables :func:`config_from_table` reads back.
+
+    Each key goes into its section, enums by value, paths made absolute (in a file they
+    were relative to the file's directory); the passed-on tables go whole.
+    """
+    section_of = {key: name for name, keys in _SECTIONS.items() for key in keys}
+    tables: dict[str, dict[str, Any]] = {name: {} for name in _SECTIONS}
+    for f in fields(config):
+        value = getattr(config, f.name)
+        if isinstance(value, Mapping):
+            tables[f.name] = dict(value)
+            continue
+        if isinstance(value, enum.Enum):
+            value = value.value
+        if f.name in ("model", "log_dir", "control_socket") and value is not None:
+            value = str(Path(value).absolute())
+        tables.setdefault(section_of.get(f.name, "daemon"), {})[f.name] = value
+    return tables

@@ -7,7 +7,7 @@ import io
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from uavarm.host.log.schema import STREAMS, StreamSchema
+from uavarm.host.log.schema import STREAMS, ColumnKind, StreamSchema
 
 
 @dataclass
@@ -28,6 +28,20 @@ class TailUpdate:
 
     new_rows: dict[str, int] = field(default_factory=dict)
     events: tuple[tuple[str, str, str], ...] = ()  # (t_us, kind, text) as written
+
+
+def _well_formed(schema: StreamSchema, row: list[str]) -> bool:
+    """Tell whether ``row`` has the stream's columns, numbers where numbers belong."""
+    if len(row) != len(schema.columns):
+        return False
+    for column, text in zip(schema.columns, row, strict=True):
+        if column.kind is ColumnKind.TEXT:
+            continue
+        try:
+            float(text)  # INT columns too: what float() refuses is no number
+        except ValueError:
+            return False
+    return True
 
 
 class LogTail:
@@ -72,7 +86,7 @@ class LogTail:
                 if not f.header_seen:
                     f.header_seen = True
                     continue
-                if len(row) != len(f.schema.columns):
+                if not _well_formed(f.schema, row):
                     f.bad_rows += 1
                     continue
                 f.latest = dict(zip(f.schema.column_names, row, strict=True))

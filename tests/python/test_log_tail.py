@@ -39,3 +39,16 @@ def test_tail_sees_whole_rows_as_they_are_flushed(tmp_path: Path) -> None:
     assert tail.latest("correction")["roll_rad"] == "0.2"  # type: ignore[index]
     assert tail.rows("correction") == 2
     w.close()
+
+
+def test_a_row_with_text_where_numbers_belong_is_counted_not_shown(tmp_path: Path) -> None:
+    w = FlightLogWriter(tmp_path / "f", clock=Clock())
+    tail = LogTail(tmp_path / "f")
+    w.append("correction", [10, "thesis", 0.1, 0, 0, 0, 0, 0, 2.0, "active"])
+    w.flush()
+    tail.poll()
+    with (tmp_path / "f" / "correction.csv").open("a") as fh:
+        fh.write("20,thesis,lots,0,0,0,0,0,2.0,active\n")  # right width, not a number
+    assert tail.poll().new_rows == {}
+    assert tail.latest("correction")["roll_rad"] == "0.1"  # type: ignore[index]
+    w.close()

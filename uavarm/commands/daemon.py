@@ -57,27 +57,14 @@ def run(args: argparse.Namespace) -> int:
         print(f"uavarm daemon: {exc}", file=sys.stderr)
         return 2
     if args.print_config:
-        # The settings as a config file `--config` reads back: each key in its section,
-        # enums by value, paths absolute (they were relative to the file or the directory).
-        from collections.abc import Mapping
-        from dataclasses import fields
-        from pathlib import Path
-
         from uavarm.cliutil import toml_text
-        from uavarm.host.daemon.config import _SECTIONS
+        from uavarm.host.daemon.config import config_to_tables
 
-        section_of = {key: name for name, keys in _SECTIONS.items() for key in keys}
-        tables: dict[str, dict[str, object]] = {name: {} for name in _SECTIONS}
-        for f in fields(config):
-            value = getattr(config, f.name)
-            if isinstance(value, Mapping):
-                tables[f.name] = dict(value)  # a section handed on whole ([correction]...)
-                continue
-            if hasattr(value, "value"):
-                value = value.value
-            if f.name in ("model", "log_dir") and value is not None:
-                value = str(Path(value).absolute())
-            tables.setdefault(section_of.get(f.name, "daemon"), {})[f.name] = value
-        sys.stdout.write(toml_text(tables))
+        sys.stdout.write(toml_text(config_to_tables(config)))
         return 0
+    from uavarm.cliutil import check_output_dir
+
+    # Checked before the link opens: a log that cannot be written is a usage error (2),
+    # not a failure after start-up.
+    check_output_dir(config.log_dir, "--log-dir")
     return run_daemon(config)
