@@ -39,7 +39,8 @@ SUBCOMMANDS: tuple[Subcommand, ...] = (
     Subcommand("flash", "upload a firmware image through the ROBOTIS bootloader"),
     Subcommand("monitor", "live terminal view of link health, joints, wrench, correction"),
     Subcommand("loopback", "protocol loopback test against the firmware (--sil or a port)"),
-    Subcommand("arm", "arm kinematics and wrench: fk, ik, wrench"),
+    Subcommand("arm", "arm kinematics and wrench (fk, ik, wrench); through a running daemon: "
+               "move, stop, torque, clear-faults, status"),
     Subcommand("bench", "benchmarks: simulator speed, daemon latency, firmware budget"),
     Subcommand("limits", "sweep payload, joint speed and noise to find accuracy limits"),
     Subcommand("log", "flight logs: info, plot"),

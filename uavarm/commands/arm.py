@@ -1,5 +1,8 @@
 """``uavarm arm fk|ik|wrench``: the arm's kinematics and wrench, with the firmware's numbers.
 
+``move``, ``stop``, ``torque``, ``clear-faults`` and ``status`` talk to a running daemon over
+its control socket (:mod:`uavarm.commands.arm_move`).
+
 The computations come from :mod:`uavarm.host.arm`, the Python mirror that shares its test
 vectors with the firmware. Arm parameters come from ``--config FILE.toml`` (its ``[arm]``
 table) or the defaults. ``--json`` prints one JSON object; errors go to stderr (and, with
