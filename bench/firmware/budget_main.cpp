@@ -98,6 +98,14 @@ private:
     uavarm::hal::ServoBus& inner_;
 };
 
+// The board's watchdog feed is one register write: nothing worth measuring.
+class NoWatchdog final : public uavarm::hal::Watchdog {
+public:
+    void start() override {}
+    void feed() override {}
+    uint32_t timeout_us() const override { return 0; }
+};
+
 // The fake board of the app tests, with the emulated clock and instruction counter.
 class BudgetBoard final : public uavarm::hal::Board {
 public:
@@ -106,6 +114,7 @@ public:
     uavarm::hal::HostLink& host_link() override { return fake_.link; }
     uavarm::hal::ServoBus& servo_bus() override { return bus_; }
     uavarm::hal::ParamStore& param_store() override { return fake_.store; }
+    uavarm::hal::Watchdog& watchdog() override { return dog_; }
     uavarm::hal::BootInfo boot_info() const override { return uavarm::hal::BootInfo{}; }
     void set_led_mode(uint8_t) override {}
     bool stop_button_pressed() override { return false; }
@@ -117,6 +126,7 @@ private:
     uavarm::testapp::FakeBoard& fake_;
     ExcludedBus bus_;
     BoardTimeClock clock_;
+    NoWatchdog dog_;
 };
 
 // Stack painting: everything between the lowest address we expect to reach and the current

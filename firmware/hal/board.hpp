@@ -7,6 +7,7 @@
 #include "hal/host_link.hpp"
 #include "hal/param_store.hpp"
 #include "hal/servo_bus.hpp"
+#include "hal/watchdog.hpp"
 
 namespace uavarm::hal {
 
@@ -17,8 +18,9 @@ enum LedMode : uint8_t { kLedBooting = 0, kLedIdle = 1, kLedLinked = 2, kLedFaul
 struct BootInfo {
     uint8_t reset_cause = 0;     // target-specific code (0 = power-on / unknown)
     uint8_t fault_type = 0;      // 0 = none; else the fault recorded before the reset
-    uint32_t fault_pc = 0;
+    uint32_t fault_pc = 0;       // for a watchdog reset: where the loop was when it expired
     uint32_t fault_lr = 0;
+    bool watchdog_reset = false; // the loop watchdog (hal::Watchdog) caused the reset
 };
 
 class Board {
@@ -27,6 +29,7 @@ public:
     virtual HostLink& host_link() = 0;
     virtual ServoBus& servo_bus() = 0;
     virtual ParamStore& param_store() = 0;
+    virtual Watchdog& watchdog() = 0;
     virtual BootInfo boot_info() const = 0;
     // Status LED pattern (the board chooses the blink code) and the local stop button.
     virtual void set_led_mode(uint8_t mode) = 0;

@@ -42,6 +42,7 @@ public:
     // Connects to the simulator's socket; returns false with errno set on failure.
     bool connect(const char* socket_path);
     bool connected() const { return fd_ >= 0; }
+    int fd() const { return fd_; }
 
     uint64_t now_us() const { return now_us_; }
     // Sends bus bytes stamped with the current time; the transmission ends on the wire at

@@ -3,10 +3,13 @@
 // simulator's lockstep socket (simulated time), parameters in a file.
 //
 // Usage: program [--host-pty [--host-link-symlink PATH] | --host-link DEVICE]
-//                [--servo-port DEVICE | --lockstep SOCKET] [--params FILE]
+//                [--servo-port DEVICE | --lockstep SOCKET] [--params FILE] [--watchdog-reset]
 // With --host-pty the first line on stdout is "HOST_PTY <slave path>".
-// SIGTERM/SIGINT end the process cleanly; SIGUSR1 presses the (virtual) stop button.
-// ENTER_BOOTLOADER ends the process with exit code 42 (there is no bootloader here).
+// SIGTERM/SIGINT end the process cleanly; SIGUSR1 presses the (virtual) stop button;
+// SIGUSR2 hangs the main loop in a busy loop (a test of the watchdog, which then restarts
+// the process: a new "HOST_PTY" line, and --watchdog-reset, which tells the new process why).
+// ENTER_BOOTLOADER ends the process with exit code 42 (there is no bootloader here); the
+// watchdog in a lockstep run with 43 (NativeWatchdog).
 #include <fcntl.h>
 #include <getopt.h>
 #include <poll.h>
@@ -28,9 +31,16 @@ namespace {
 
 volatile sig_atomic_t g_stop_requested = 0;
 volatile sig_atomic_t g_button_presses = 0;
+volatile sig_atomic_t g_hang_requested = 0;
 
 void on_stop_signal(int) { g_stop_requested = 1; }
 void on_button_signal(int) { g_button_presses = g_button_presses + 1; }
+void on_hang_signal(int) { g_hang_requested = 1; }
+
+void set_cloexec(int fd) {
+    const int flags = fcntl(fd, F_GETFD);
+    if (flags >= 0) fcntl(fd, F_SETFD, flags | FD_CLOEXEC);
+}
 
 [[noreturn]] void die(const char* what) {
     std::fprintf(stderr, "uavarm-native: %s: %s\n", what, std::strerror(errno));
@@ -60,7 +70,8 @@ public:
         return *fd_bus_;
     }
     hal::ParamStore& param_store() override { return params_; }
-    hal::BootInfo boot_info() const override { return hal::BootInfo{}; }
+    hal::Watchdog& watchdog() override { return dog_; }
+    hal::BootInfo boot_info() const override { return boot_; }
     void set_led_mode(uint8_t mode) override { led_mode_ = mode; }
     bool stop_button_pressed() override {
         if (g_button_presses == 0) return false;
@@ -81,6 +92,8 @@ private:
     LockstepServoBus lockstep_bus_;
     FdHostLink link_;
     FileParamStore params_;
+    NativeWatchdog dog_;
+    hal::BootInfo boot_;
     FdServoBus* fd_bus_ = nullptr;
     bool use_lockstep_ = false;
     uint8_t led_mode_ = hal::kLedBooting;
@@ -94,6 +107,7 @@ void NativeBoard::open_host_pty(const char* symlink_path) {
     if (openpty(&master, &slave, name, nullptr, nullptr) != 0) die("openpty");
     set_raw(slave);
     set_raw(master);
+    set_cloexec(master);
     // Keep no slave fd open ourselves: the master then sees HUP exactly while no host has
     // the port open, which is how connected() works (like DTR on the real USB port).
     host_slave_fd_ = -1;
@@ -122,6 +136,7 @@ void NativeBoard::init(int argc, char** argv) {
         {"servo-port", required_argument, nullptr, 'b'},
         {"lockstep", required_argument, nullptr, 'k'},
         {"params", required_argument, nullptr, 'f'},
+        {"watchdog-reset", no_argument, nullptr, 'w'},
         {nullptr, 0, nullptr, 0},
     };
     for (int c; (c = getopt_long(argc, argv, "", kOptions, nullptr)) != -1;) {
@@ -132,10 +147,14 @@ void NativeBoard::init(int argc, char** argv) {
             case 'b': servo_port = optarg; break;
             case 'k': lockstep = optarg; break;
             case 'f': params = optarg; break;
+            case 'w':  // restarted by the watchdog (NativeWatchdog): report it
+                boot_.watchdog_reset = true;
+                boot_.reset_cause = 4;  // the board's code for its loop watchdog
+                break;
             default:
                 std::fprintf(stderr, "usage: %s [--host-pty [--host-link-symlink PATH] | "
                                      "--host-link DEV] [--servo-port DEV | --lockstep SOCK] "
-                                     "[--params FILE]\n", argv[0]);
+                                     "[--params FILE] [--watchdog-reset]\n", argv[0]);
                 std::exit(2);
         }
     }
@@ -145,15 +164,18 @@ void NativeBoard::init(int argc, char** argv) {
     sigaction(SIGINT, &sa, nullptr);
     sa.sa_handler = on_button_signal;
     sigaction(SIGUSR1, &sa, nullptr);
+    sa.sa_handler = on_hang_signal;
+    sigaction(SIGUSR2, &sa, nullptr);
     signal(SIGPIPE, SIG_IGN);
 
     if (lockstep != nullptr) {
         if (!lockstep_.connect(lockstep)) die("lockstep socket");
         use_lockstep_ = true;
+        set_cloexec(lockstep_.fd());
         clock_ = NativeClock(&lockstep_);
     }
     if (host_link != nullptr) {
-        const int fd = ::open(host_link, O_RDWR | O_NOCTTY);
+        const int fd = ::open(host_link, O_RDWR | O_NOCTTY | O_CLOEXEC);
         if (fd < 0) die("host link");
         set_raw(fd);
         link_.attach(fd);
@@ -163,7 +185,7 @@ void NativeBoard::init(int argc, char** argv) {
     if (!use_lockstep_) {
         int fd = -1;
         if (servo_port != nullptr) {
-            fd = ::open(servo_port, O_RDWR | O_NOCTTY);
+            fd = ::open(servo_port, O_RDWR | O_NOCTTY | O_CLOEXEC);
             if (fd < 0) die("servo port");
             set_raw(fd);
         } else {
@@ -171,15 +193,23 @@ void NativeBoard::init(int argc, char** argv) {
             int slave = -1;
             if (openpty(&fd, &slave, nullptr, nullptr, nullptr) != 0) die("openpty (bus)");
             set_raw(fd);
+            set_cloexec(fd);
+            set_cloexec(slave);
         }
         static FdServoBus bus(fd, clock_);
         fd_bus_ = &bus;
     }
     params_.set_path(params);
+    // In lockstep the simulator owns the session: a watchdog expiry ends the run instead.
+    dog_.configure(argc, argv, !use_lockstep_);
 }
 
 void NativeBoard::wait_until_us(uint64_t t_us) {
     link_.flush();
+    // The watchdog test's hang: spin without returning to the loop (so nothing feeds the
+    // watchdog) until it restarts the process; SIGTERM still ends it.
+    while (g_hang_requested != 0 && g_stop_requested == 0) {
+    }
     if (g_stop_requested != 0) {
         std::exit(0);
     }
@@ -190,13 +220,20 @@ void NativeBoard::wait_until_us(uint64_t t_us) {
     const uint64_t now = clock_.now_us();
     if (t_us <= now) return;
     pollfd fds[2] = {{link_.fd(), POLLIN, 0}, {fd_bus_->fd(), POLLIN, 0}};
+    nfds_t n = 2;
+    // A pty master reports HUP while no host has the port open, which would end every
+    // poll at once (a busy loop): then only the bus can wake us early.
+    if (!link_.connected()) {
+        fds[0] = fds[1];
+        n = 1;
+    }
     const uint64_t wait_us = t_us - now;
     // poll() has ms resolution; sleep the sub-ms rest so the 1 kHz tick keeps its rate.
     const int wait_ms = static_cast<int>(wait_us / 1000u);
     if (wait_ms > 0) {
-        ::poll(fds, 2, wait_ms);
+        ::poll(fds, n, wait_ms);
     } else {
-        const int r = ::poll(fds, 2, 0);
+        const int r = ::poll(fds, n, 0);
         if (r == 0) ::usleep(static_cast<useconds_t>(wait_us));
     }
 }

@@ -4,7 +4,9 @@
 
 #include <fcntl.h>
 #include <poll.h>
+#include <signal.h>
 #include <termios.h>
+#include <time.h>
 #include <unistd.h>
 
 #include <cerrno>
@@ -12,10 +14,30 @@
 #include <cstring>
 #include <ctime>
 
+extern char** environ;
+
 namespace uavarm::native {
 
 namespace {
 constexpr uint64_t kUsPerByte = 10;  // 1 Mbps, 8N1: 10 bits a byte
+
+// The restart command line of the watchdog (static: the signal handler uses it).
+constexpr int kMaxArgs = 64;
+char* g_restart_argv[kMaxArgs + 2] = {};
+char g_reset_flag[] = "--watchdog-reset";
+bool g_restart = true;
+
+void on_watchdog_expired(int) {
+    // Async-signal-safe only: write, execve, _exit.
+    static const char kMsg[] = "uavarm-native: loop watchdog expired, restarting\n";
+    static const char kExit[] = "uavarm-native: loop watchdog expired\n";
+    if (g_restart && g_restart_argv[0] != nullptr) {
+        (void)!::write(2, kMsg, sizeof(kMsg) - 1);
+        ::execve("/proc/self/exe", g_restart_argv, environ);
+    }
+    (void)!::write(2, kExit, sizeof(kExit) - 1);
+    ::_exit(NativeWatchdog::kExitCode);
+}
 
 constexpr uint8_t kStoreMagic[4] = {'U', 'A', 'P', '1'};
 }  // namespace
@@ -154,6 +176,45 @@ hal::StoreStatus FileParamStore::save(const uint8_t* data, size_t len) {
     ok = (std::fclose(f) == 0) && ok;
     if (!ok || std::rename(tmp, path_) != 0) return hal::StoreStatus::kWriteFailed;
     return hal::StoreStatus::kOk;
+}
+
+void NativeWatchdog::configure(int argc, char** argv, bool restart) {
+    g_restart = restart;
+    int n = 0;
+    bool flagged = false;
+    for (int i = 0; i < argc && n < kMaxArgs; ++i) {
+        g_restart_argv[n++] = argv[i];
+        if (std::strcmp(argv[i], g_reset_flag) == 0) flagged = true;
+    }
+    if (!flagged) g_restart_argv[n++] = g_reset_flag;
+    g_restart_argv[n] = nullptr;
+}
+
+void NativeWatchdog::start() {
+    if (started_) return;
+    struct sigaction sa {};
+    sa.sa_handler = on_watchdog_expired;
+    sigaction(SIGALRM, &sa, nullptr);
+    // A process started by the handler's execve inherits its blocked SIGALRM.
+    sigset_t set;
+    sigemptyset(&set);
+    sigaddset(&set, SIGALRM);
+    sigprocmask(SIG_UNBLOCK, &set, nullptr);
+    sigevent ev{};
+    ev.sigev_notify = SIGEV_SIGNAL;
+    ev.sigev_signo = SIGALRM;
+    have_timer_ = timer_create(CLOCK_PROCESS_CPUTIME_ID, &ev, &timer_) == 0;
+    if (!have_timer_) std::fprintf(stderr, "uavarm-native: no CPU-time timer: no watchdog\n");
+    started_ = true;
+    feed();
+}
+
+void NativeWatchdog::feed() {
+    if (!have_timer_) return;
+    itimerspec spec{};
+    spec.it_value.tv_sec = kTimeoutUs / 1000000u;
+    spec.it_value.tv_nsec = static_cast<long>(kTimeoutUs % 1000000u) * 1000L;
+    timer_settime(timer_, 0, &spec, nullptr);
 }
 
 }  // namespace uavarm::native

@@ -1,6 +1,8 @@
 // Native implementations of the firmware seams, for the SIL executable.
 #pragma once
 
+#include <time.h>
+
 #include <cstddef>
 #include <cstdint>
 
@@ -8,6 +10,7 @@
 #include "hal/host_link.hpp"
 #include "hal/param_store.hpp"
 #include "hal/servo_bus.hpp"
+#include "hal/watchdog.hpp"
 #include "native/lockstep_channel.hpp"
 
 namespace uavarm::native {
@@ -85,6 +88,33 @@ public:
 
 private:
     const char* path_ = nullptr;
+};
+
+// The SIL process's loop watchdog: a timer on the process's CPU time (POSIX
+// CLOCK_PROCESS_CPUTIME_ID). A loop that spins without feeding it (a hang) uses CPU time and
+// expires it after kTimeoutUs of it; a process that is stopped (SIGSTOP) or descheduled on a
+// busy machine uses none, so those stalls are left to the application's own stall handling
+// and heartbeat failsafe, which is what they test. On expiry the process restarts itself:
+// execve of /proc/self/exe with its own arguments plus --watchdog-reset (every descriptor it
+// opened is close-on-exec: the host sees its port go away and, through --host-link-symlink,
+// come back, as a board after a reset), and the new process reports the reset (HELLO_REPLY
+// reset_cause 4, WATCHDOG_RESET). In a lockstep run, where the simulator owns the session,
+// it exits with kExitCode instead.
+class NativeWatchdog final : public hal::Watchdog {
+public:
+    static constexpr uint32_t kTimeoutUs = 500000;  // of CPU time
+    static constexpr int kExitCode = 43;
+
+    // The command line to restart with; restart false: exit with kExitCode on expiry.
+    void configure(int argc, char** argv, bool restart);
+    void start() override;
+    void feed() override;
+    uint32_t timeout_us() const override { return started_ ? kTimeoutUs : 0u; }
+
+private:
+    bool started_ = false;
+    bool have_timer_ = false;
+    timer_t timer_{};
 };
 
 }  // namespace uavarm::native

@@ -4,6 +4,7 @@
 //   host link   USB CDC-ACM, VID:PID 0xFFF1:0xFF48             (core/usb + usb_fs_dcd)
 //   servo bus   USART1 on PB6/PB7, direction PB5, 1 Mbps        (core/board + dxl_usart1)
 //   params      A/B records in the last two flash pages         (core/board + flash_pages_f1)
+//   watchdog    WWDG, 58 ms, fed by the healthy main loop          (watchdog_wwdg)
 //   LED PB9 (active low), button PC15 (high = pressed, pull-down), bootloader via IWDG.
 #include <cstdint>
 
@@ -23,6 +24,7 @@
 #include "stm32/regs.hpp"
 #include "stm32/system.hpp"
 #include "stm32/usb_fs_dcd.hpp"
+#include "stm32/watchdog_wwdg.hpp"
 
 namespace uavarm::stm32 {
 
@@ -76,6 +78,7 @@ public:
     hal::HostLink& host_link() override { return cdc_; }
     hal::ServoBus& servo_bus() override { return bus_; }
     hal::ParamStore& param_store() override { return store_; }
+    hal::Watchdog& watchdog() override { return dog_; }
     hal::BootInfo boot_info() const override { return boot_; }
     void set_led_mode(uint8_t mode) override { led_mode_ = mode; }
     // Held now, or pressed (debounced) at any time since the last call: a short press
@@ -107,6 +110,7 @@ private:
     usb::UsbDevice usb_;
     FlashPagesF1 flash_;
     board::AbParamStore store_;
+    WwdgWatchdog dog_;
     board::Debouncer button_{20};
     volatile uint8_t led_mode_ = hal::kLedBooting;
     volatile bool press_latched_ = false;
@@ -121,6 +125,10 @@ void Opencm904Board::init() {
 
     boot_.reset_cause = take_reset_cause();
     board::fault_record_take(fault_ram(), boot_);
+    // The loop watchdog: its reset (WWDGRSTF), or its early warning's record (which reset
+    // the chip by software a count before the WWDG would have).
+    if (boot_.watchdog_reset) boot_.reset_cause = kResetWindowWatchdog;
+    if (boot_.reset_cause == kResetWindowWatchdog) boot_.watchdog_reset = true;
     undo_bootloader_state();
     usb_ok_ = clock_init_72mhz();
     if (!usb_ok_ && boot_.fault_type == board::kFaultNone) boot_.fault_type = board::kFaultClock;
@@ -187,7 +195,8 @@ void Opencm904Board::wait_until_us(uint64_t t_us) {
 void Opencm904Board::enter_bootloader() {
     start_bootloader_reset();
     for (;;) {
-        // USB keeps running for the last status packets until the watchdog resets (~10 ms).
+        // USB keeps running for the last status packets until the IWDG resets (~10 ms).
+        dog_.feed();
         service_usb();
         asm volatile("cpsid i" ::: "memory");
         if (!usb_.events_pending()) asm volatile("wfi");

@@ -1,6 +1,7 @@
 #include "stm32/flash_pages_f1.hpp"
 
 #include "stm32/regs.hpp"
+#include "stm32/watchdog_wwdg.hpp"
 
 namespace uavarm::stm32 {
 
@@ -36,6 +37,7 @@ bool take_result() {
 
 bool FlashPagesF1::erase(uint8_t page) {
     if (page >= kPages) return false;
+    watchdog_feed();  // the erase stalls the CPU for up to 40 ms of the watchdog's 58
     unlock();
     bool ok = wait_idle();
     take_result();
@@ -60,6 +62,7 @@ bool FlashPagesF1::program(uint8_t page, size_t offset, const uint8_t* data, siz
     flash().CR = flash().CR | kCrPg;
     const uintptr_t base = kBase + page * kPageSize + offset;
     for (size_t i = 0; ok && i < len; i += 2) {
+        if ((i & 127u) == 0) watchdog_feed();  // 64 half-words: at most ~4.5 ms
         const uint16_t hw = static_cast<uint16_t>(data[i] | (data[i + 1] << 8));
         *reinterpret_cast<volatile uint16_t*>(base + i) = hw;  // half-word access only
         ok = wait_idle();

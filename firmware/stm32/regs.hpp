@@ -32,7 +32,8 @@ constexpr uint32_t kCfgrPllMul16 = 14u << 18;    // 0b1110 = x16 (HSI/2 fallback
 // USBPRE (bit 22) = 0: USB clock = PLL / 1.5 (72 MHz -> 48 MHz).
 constexpr uint32_t kApb2Afio = 1u << 0, kApb2GpioA = 1u << 2, kApb2GpioB = 1u << 3,
                    kApb2GpioC = 1u << 4, kApb2Usart1 = 1u << 14;
-constexpr uint32_t kApb1Tim2 = 1u << 0, kApb1Usart2 = 1u << 17, kApb1Usb = 1u << 23;
+constexpr uint32_t kApb1Tim2 = 1u << 0, kApb1Wwdg = 1u << 11, kApb1Usart2 = 1u << 17,
+                   kApb1Usb = 1u << 23;
 constexpr uint32_t kAhbDma1 = 1u << 0;
 constexpr uint32_t kCsrLsiOn = 1u << 0, kCsrRmvf = 1u << 24, kCsrPinRst = 1u << 26,
                    kCsrPorRst = 1u << 27, kCsrSftRst = 1u << 28, kCsrIwdgRst = 1u << 29,
@@ -128,6 +129,23 @@ struct IwdgRegs {
 };
 inline IwdgRegs& iwdg() { return periph<IwdgRegs>(0x40003000u); }
 
+// ---------------------------------------------------------------- WWDG (0x40002C00)
+// RM0008 19: a 7-bit down-counter clocked by PCLK1 / 4096 / 2^WDGTB; it resets the chip when
+// it passes from 0x40 to 0x3F (T6 cleared), and when it is reloaded above the window W.
+// EWI raises the WWDG interrupt (IRQ 0) at 0x40, one count before the reset.
+struct WwdgRegs {
+    reg32 CR, CFR, SR;
+};
+inline WwdgRegs& wwdg() { return periph<WwdgRegs>(0x40002C00u); }
+namespace wwdg_bits {
+constexpr uint32_t kCrWdga = 1u << 7;            // activation; cleared only by a reset
+constexpr uint32_t kCounterMask = 0x7Fu;         // T[6:0]
+constexpr uint32_t kCfrWindowMask = 0x7Fu;       // W[6:0]
+constexpr uint32_t kCfrWdgtbShift = 7;           // WDGTB[1:0]: prescaler 2^WDGTB
+constexpr uint32_t kCfrEwi = 1u << 9;            // early wakeup interrupt
+constexpr uint32_t kSrEwif = 1u << 0;
+}  // namespace wwdg_bits
+
 // ---------------------------------------------------------------- USB FS device
 struct UsbRegs {
     reg32 EPR[8];
@@ -192,6 +210,7 @@ inline NvicRegs& nvic() { return periph<NvicRegs>(0xE000E100u); }
 
 // Interrupt numbers (RM0008 vector table, medium density).
 enum Irq : unsigned {
+    kIrqWwdg = 0,
     kIrqDma1Ch4 = 14,
     kIrqUsbHp = 19,
     kIrqUsbLp = 20,
@@ -241,6 +260,7 @@ private:
 #include <cstddef>
 namespace uavarm::stm32 {
 static_assert(offsetof(RccRegs, CSR) == 0x24, "RCC_CSR");
+static_assert(offsetof(WwdgRegs, SR) == 0x08, "WWDG_SR");
 static_assert(offsetof(FlashRegs, OBR) == 0x1C, "FLASH_OBR");
 static_assert(offsetof(AfioRegs, MAPR2) == 0x1C, "AFIO_MAPR2");
 static_assert(offsetof(UsartRegs, GTPR) == 0x18, "USART_GTPR");

@@ -23,6 +23,7 @@ void MemManage_Handler();
 void BusFault_Handler();
 void UsageFault_Handler();
 void Unexpected_Handler();
+void WWDG_IRQHandler();
 // A pure virtual call means a broken object: record it like an unexpected interrupt.
 void __cxa_pure_virtual() { fault_capture(nullptr, uavarm::board::kFaultUnexpectedIrq); }
 
@@ -33,7 +34,6 @@ UAVARM_WEAK_HANDLER(SVC_Handler);
 UAVARM_WEAK_HANDLER(DebugMon_Handler);
 UAVARM_WEAK_HANDLER(PendSV_Handler);
 UAVARM_WEAK_HANDLER(SysTick_Handler);
-UAVARM_WEAK_HANDLER(WWDG_IRQHandler);
 UAVARM_WEAK_HANDLER(PVD_IRQHandler);
 UAVARM_WEAK_HANDLER(TAMPER_IRQHandler);
 UAVARM_WEAK_HANDLER(RTC_IRQHandler);
@@ -117,7 +117,8 @@ extern "C" void reset_continue() {
 
 static_assert(uavarm::board::kFaultHard == 1 && uavarm::board::kFaultMemManage == 2 &&
                   uavarm::board::kFaultBus == 3 && uavarm::board::kFaultUsage == 4 &&
-                  uavarm::board::kFaultNmi == 5 && uavarm::board::kFaultUnexpectedIrq == 6,
+                  uavarm::board::kFaultNmi == 5 && uavarm::board::kFaultUnexpectedIrq == 6 &&
+                  uavarm::board::kFaultWatchdog == 8,
               "fault entry literals");
 
 extern "C" __attribute__((naked)) void NMI_Handler() { UAVARM_FAULT_ENTRY(5); }
@@ -126,6 +127,9 @@ extern "C" __attribute__((naked)) void MemManage_Handler() { UAVARM_FAULT_ENTRY(
 extern "C" __attribute__((naked)) void BusFault_Handler() { UAVARM_FAULT_ENTRY(3); }
 extern "C" __attribute__((naked)) void UsageFault_Handler() { UAVARM_FAULT_ENTRY(4); }
 extern "C" __attribute__((naked)) void Unexpected_Handler() { UAVARM_FAULT_ENTRY(6); }
+// The loop watchdog's early warning (stm32/watchdog_wwdg.hpp): record where the loop was
+// (the stacked PC of whatever the interrupt preempted) and reset now, 0.9 ms early.
+extern "C" __attribute__((naked)) void WWDG_IRQHandler() { UAVARM_FAULT_ENTRY(8); }
 #undef UAVARM_FAULT_ENTRY
 
 // Cortex-M3 system exceptions, then the 43 STM32F103 medium-density interrupts (RM0008).

@@ -10,8 +10,10 @@ enum ResetCause : uint8_t {
     kResetPowerOn = 0,
     kResetPin = 1,
     kResetSoftware = 2,
-    kResetIndependentWatchdog = 3,  // also how we enter the bootloader
-    kResetWindowWatchdog = 4,
+    // Never seen in practice: the ROBOTIS bootloader clears the flags after an IWDG reset
+    // (the way into it) and stays resident; AT&GO then jumps to us without a reset.
+    kResetIndependentWatchdog = 3,
+    kResetWindowWatchdog = 4,  // the loop watchdog (stm32/watchdog_wwdg.hpp)
     kResetLowPower = 5,
 };
 

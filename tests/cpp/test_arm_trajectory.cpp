@@ -613,3 +613,33 @@ TEST_CASE("arm trajectory: deferred stop and replacing a pending plan") {
     CHECK(!tr.planning());
     CHECK(!tr.plan_step(tr.end_time_us() + 50000, 1));
 }
+
+TEST_CASE("trajectory: delay moves the rest of the plan, the queue and a pending plan later") {
+    Trajectory tr = make();
+    REQUIRE(tr.move_to({1.0f, kPi}, kT0).status == PlanStatus::kOk);
+    REQUIRE(tr.append({-0.5f, kPi + 0.3f}, kT0).status == PlanStatus::kOk);
+    const uint64_t mid = kT0 + 400000;
+    const JointState at_mid = tr.sample(mid);
+    const JointState later = tr.sample(mid + 250000);
+    const uint64_t end = tr.end_time_us();
+    const uint32_t rev = tr.revision();
+    tr.delay(mid, 300000);
+    CHECK(tr.revision() != rev);
+    CHECK_EQ(tr.end_time_us(), end + 300000);
+    for (int j = 0; j < 2; ++j) {
+        CHECK_NEAR(tr.sample(mid + 300000).theta_rad[j], at_mid.theta_rad[j], 1e-6);
+        CHECK_NEAR(tr.sample(mid + 300000).dtheta_rad_s[j], at_mid.dtheta_rad_s[j], 1e-5);
+        CHECK_NEAR(tr.sample(mid + 550000).theta_rad[j], later.theta_rad[j], 1e-6);
+    }
+    // A pending (deferred) plan starts its lead later too, from the same planned state.
+    const uint64_t now = mid + 300000;
+    REQUIRE(tr.stop_deferred(now, 10000).status == PlanStatus::kOk);
+    REQUIRE(tr.planning());
+    tr.delay(now + 2000, 50000);
+    for (int k = 0; k < 40 && tr.planning(); ++k) tr.plan_step(now + 52000 + 1000 * k, 4);
+    CHECK(!tr.planning());
+    const Sweep w = sweep(tr, now + 52000, tr.end_time_us() + 10000);
+    CHECK(w.max_step_pos < 0.01f);  // continuous through the delayed stop
+    CHECK(w.max_vel_ratio <= 1.02f);
+    CHECK(!tr.busy(tr.end_time_us()));
+}

@@ -69,6 +69,20 @@ TEST_CASE("fault record: stored, reported once after the reset, then gone") {
     CHECK(again.fault_type == 0);
 }
 
+TEST_CASE("fault record: the watchdog's early warning is a watchdog reset, not a crash") {
+    board::FaultRecord rec{};
+    board::fault_record_store(rec, board::kFaultWatchdog, 0x08005ABCu, 0x08004001u);
+    hal::BootInfo info;
+    CHECK(board::fault_record_take(rec, info));
+    CHECK(info.watchdog_reset);
+    CHECK(info.fault_type == board::kFaultWatchdog);
+    CHECK(info.fault_pc == 0x08005ABCu);  // where the loop hung
+    board::fault_record_store(rec, board::kFaultUsage, 1, 2);
+    hal::BootInfo crash;
+    CHECK(board::fault_record_take(rec, crash));
+    CHECK(!crash.watchdog_reset);
+}
+
 TEST_CASE("fault record: power-on RAM garbage is not a fault") {
     board::FaultRecord rec;
     std::memset(&rec, 0xA5, sizeof(rec));

@@ -30,6 +30,11 @@ constexpr uint32_t kPlanEvalUs = 600;  // one duration evaluation of a plan: ~27
 // and STATUS to 1 ms past it, so the heaviest periodic tasks never share a loop pass.
 constexpr uint32_t kWrenchPhaseUs = 5000;
 constexpr uint32_t kStatusPhaseUs = 1000;
+// A loop pass this much later than the previous one is a stall (the loop hung, the SIL
+// process was stopped): three trajectory ticks, so that an un-anchored plan never moves more
+// than v_max x 6 ms (0.012 rad at joint 1's 2 rad/s) between two setpoints.
+constexpr uint64_t kStallUs = 3 * kTrajectoryUs;
+constexpr uint64_t kStallLogUs = 50000;  // stalls this long get a LOG line
 
 dxl::ServoManagerConfig servo_config(const ParamTable& p) {
     dxl::ServoManagerConfig c = dxl::default_servo_config();
@@ -95,7 +100,12 @@ void App::begin() {
     last_step_us_ = now;
     note_params_loaded(params_.load(board_.param_store()), now);
     const hal::BootInfo info = board_.boot_info();
-    if (info.fault_type != 0) raise_fault(FaultBit::kCrashReset, now);
+    if (info.watchdog_reset) {
+        raise_fault(FaultBit::kWatchdogReset, now);
+        log(proto::LogLevel::kError, "restarted by the loop watchdog", now);
+    } else if (info.fault_type != 0) {
+        raise_fault(FaultBit::kCrashReset, now);
+    }
 
     // The servo manager takes the loaded parameters; its boot sequence starts below.
     servos_.reconfigure(servo_config(params_));
@@ -109,6 +119,8 @@ void App::begin() {
     restore_torque_ = params_.boot_torque() == proto::BootTorque::kHold;
     if (!restore_torque_) servos_.set_torque(false);
     board_.set_led_mode(hal::kLedBooting);
+    // From here on a loop that stops running resets the board (fed by task_housekeeping).
+    board_.watchdog().start();
 }
 
 uint32_t App::period_of(const Row& row) const {
@@ -166,6 +178,7 @@ void App::step() {
     const uint64_t now = clock_.now_us();
     step_start_us_ = now;
     const uint64_t period = now - last_step_us_;
+    if (loop_count_ > 0 && period > kStallUs) on_stall(now, period);
     last_step_us_ = now;
     loop_count_++;
     if (period > loop_period_max_us_) loop_period_max_us_ = static_cast<uint16_t>(period > 0xFFFF ? 0xFFFF : period);
@@ -192,6 +205,54 @@ void App::step() {
         note_task_time(kTaskTable[i].report_as, sched_.timing(i).last_us);
     const uint64_t busy = clock_.now_us() - now;
     if (busy > loop_busy_max_us_) loop_busy_max_us_ = static_cast<uint16_t>(busy > 0xFFFF ? 0xFFFF : busy);
+}
+
+void App::on_stall(uint64_t now_us, uint64_t gap_us) {
+    // Re-anchor the plan rather than decelerate from the measured state: while the loop
+    // stood still the servos held (or reached) the last goal they were sent, which is the
+    // plan's state at the stall, so the plan resumed from that state matches the arm without
+    // waiting for a fresh servo read (the bus stalled too: the latest reading is as old as
+    // the stall); the command the host gave, its trajectory_id and its preview keep their
+    // meaning, just later; and it costs one pass over the queue, not a plan search on a pass
+    // that is late already. The plan advances one tick over the stalled pass.
+    traj_.delay(last_step_us_, gap_us - kTickUs);
+    if (preview_period_us_ != 0) next_preview_us_ = now_us;  // a fresh preview at once
+    reanchor_us_ = now_us;
+    tracking_bad_since_us_ = 0;
+    stalls_++;
+    if (gap_us < kStallLogUs) return;  // short ones show in STATUS loop_period_max_us
+    LogText t;
+    t.add("loop stalled ").num(static_cast<uint32_t>(gap_us / 1000u)).add(" ms: plan delayed");
+    log(proto::LogLevel::kWarn, t.c_str(), now_us);
+}
+
+void App::feed_watchdog_if_healthy() {
+    // Healthy: the scheduler is running its table, the rows that move the arm and listen to
+    // the host (link, trajectory) included, since the previous feed. A hang anywhere (a
+    // task, the bus poll, the USB work between passes, an interrupt storm) stops the feed.
+    static_assert(kTaskTable[kLinkRow].run == &App::task_link &&
+                      kTaskTable[kTrajectoryRow].run == &App::task_trajectory,
+                  "the rows the watchdog feed checks");
+    const uint32_t link = sched_.timing(kLinkRow).runs;
+    const uint32_t traj = sched_.timing(kTrajectoryRow).runs;
+    const bool healthy = link != fed_link_runs_ && traj != fed_traj_runs_;
+    fed_link_runs_ = link;
+    fed_traj_runs_ = traj;
+    if (healthy) board_.watchdog().feed();
+}
+
+void App::check_heartbeat(uint64_t now_us) {
+    if (!session_.open() || now_us - last_heartbeat_us_ <= params_.heartbeat_timeout_us())
+        return;
+    session_.set_open(false);  // the host must HELLO again
+    log(proto::LogLevel::kWarn, "heartbeat lost: session closed", now_us);
+    raise_fault(FaultBit::kHeartbeatTimeout, now_us);
+}
+
+uint64_t App::telemetry_t_us(uint64_t now_us) const {
+    // The latest servo read's time, unless it is from before a stall (the plan was moved
+    // since, so its time no longer names the same planned state).
+    return measured_t_us_ != 0 && measured_t_us_ >= reanchor_us_ ? measured_t_us_ : now_us;
 }
 
 uint64_t App::next_wake_us() const {
@@ -287,6 +348,7 @@ void App::plan_step(uint64_t now_us, int max_evals) {
 }
 
 void App::task_housekeeping(uint64_t now_us) {
+    feed_watchdog_if_healthy();
     update_faults(now_us);
     log_boot_retry(now_us);
     uint8_t led = hal::kLedIdle;

@@ -45,6 +45,8 @@ constexpr uint32_t kReplanLeadUs = 10000;
 class App {
 public:
     static constexpr size_t kTaskRows = 8;
+    static constexpr size_t kLinkRow = 0;        // kTaskTable rows the watchdog feed checks
+    static constexpr size_t kTrajectoryRow = 1;
     using Row = TaskRow<App>;
     using Schedule = Scheduler<App, kTaskRows>;
     // The task table (app.cpp), run in this order in every loop pass.
@@ -68,6 +70,8 @@ public:
     const Session& session() const { return session_; }
     const ParamTable& params() const { return params_; }
     const Schedule& scheduler() const { return sched_; }
+    // Loop passes that came more than 6 ms after the previous one (the plan was re-anchored).
+    uint32_t stalls() const { return stalls_; }
     // Cycle profile of the servo bus work done outside the scheduler (for the budget).
     const TaskTiming& servo_io_timing() const { return servo_io_; }
 
@@ -80,6 +84,16 @@ private:
     bool room_in_step(uint32_t cost_us) const;
     void note_task_time(proto::Task task, uint32_t us);
     void update_measured(uint64_t now_us);
+    // A loop pass gap_us after the previous one (more than kStallUs): the plan's time base
+    // moves by the stall, so the setpoint goes on from where it was.
+    void on_stall(uint64_t now_us, uint64_t gap_us);
+    // Feeds the watchdog when the link and trajectory rows ran since the last feed.
+    void feed_watchdog_if_healthy();
+    // HEARTBEAT_TIMEOUT (session closed, fault policy) when the last HEARTBEAT is older than
+    // heartbeat_timeout_ms at now_us.
+    void check_heartbeat(uint64_t now_us);
+    // The time telemetry reports the state at: the latest servo read's, or now.
+    uint64_t telemetry_t_us(uint64_t now_us) const;
     arm::JointState measured_state() const;
     void log(proto::LogLevel level, const char* text, uint64_t now_us);
     // After a parameter load: PARAMS_DEFAULTED and a LOG line when the record was corrupt or
@@ -181,6 +195,10 @@ private:
     uint64_t last_heartbeat_us_ = 0;
     uint64_t tracking_bad_since_us_ = 0;
     uint64_t boot_us_ = 0;
+    uint64_t reanchor_us_ = 0;  // end of the latest stall (the plan's time base moved)
+    uint32_t stalls_ = 0;
+    uint32_t fed_link_runs_ = 0;  // the rows' run counts at the last watchdog feed
+    uint32_t fed_traj_runs_ = 0;
     uint16_t trajectory_id_ = 0;
     uint16_t preview_id_ = 0;
     bool torque_wanted_ = false;

@@ -30,6 +30,9 @@ arm::IkBranch map_branch(proto::IkBranch b) {
 }  // namespace
 
 void App::task_link(uint64_t now_us) {
+    // On the real time since the last HEARTBEAT, before anything queued is taken: after a
+    // stall longer than the timeout, a HEARTBEAT that waited in the link does not count.
+    check_heartbeat(now_us);
     session_.receive(
         kRxBytesPerTick, now_us, [this](const proto::FrameView& f, uint64_t t) { on_frame(f, t); },
         [this](const proto::RejectInfo& r) { on_reject(r); });

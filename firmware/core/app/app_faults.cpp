@@ -27,12 +27,8 @@ uint32_t map_servo_faults(uint32_t f) {
 }  // namespace
 
 void App::update_faults(uint64_t now_us) {
+    check_heartbeat(now_us);  // also before every frame is taken (task_link)
     uint32_t active = map_servo_faults(servos_.faults());
-    if (session_.open() && now_us - last_heartbeat_us_ > params_.heartbeat_timeout_us()) {
-        active |= FaultBit::kHeartbeatTimeout;
-        session_.set_open(false);  // the host must HELLO again
-        log(proto::LogLevel::kWarn, "heartbeat lost: holding, session closed", now_us);
-    }
     if (board_.servo_bus().overruns() != 0) active |= FaultBit::kServoBusOverrun;
     if (loop_overruns_ != overruns_seen_) active |= FaultBit::kLoopOverrun;  // since last pass
     overruns_seen_ = loop_overruns_;

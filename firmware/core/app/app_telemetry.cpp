@@ -35,8 +35,9 @@ void App::task_joint_state(uint64_t now_us) {
     if (hot_.joint_state_hz == 0) return;
     const dxl::Measured& m = servos_.measured();
     proto::JointState js;
-    js.t_us = static_cast<uint32_t>(measured_t_us_ != 0 ? measured_t_us_ : now_us);
-    const arm::JointState at_sample = traj_.sample(measured_t_us_ != 0 ? measured_t_us_ : now_us);
+    const uint64_t t = telemetry_t_us(now_us);
+    js.t_us = static_cast<uint32_t>(t);
+    const arm::JointState at_sample = traj_.sample(t);
     for (int j = 0; j < 2; ++j) {
         js.measured_angle_rad[j] = est_[j].valid() ? m.joint[j].angle_rad : 0.0f;
         js.measured_rate_rad_s[j] = est_[j].rate_rad_s();
@@ -73,7 +74,7 @@ void App::fill_wrench(const arm::JointState& s, float* force, float* torque, flo
 
 void App::task_wrench(uint64_t now_us) {
     if (hot_.wrench_hz == 0) return;
-    const uint64_t t = measured_t_us_ != 0 ? measured_t_us_ : now_us;
+    const uint64_t t = telemetry_t_us(now_us);
     proto::Wrench w;
     w.t_us = static_cast<uint32_t>(t);
     w.model = hot_.wrench_model;

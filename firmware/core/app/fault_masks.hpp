@@ -28,7 +28,8 @@ constexpr uint32_t kSevereFaults = proto::FaultBit::kHeartbeatTimeout | kServoFa
 // raise them again.
 constexpr uint32_t kEventFaults =
     proto::FaultBit::kStopButton | proto::FaultBit::kCrashReset |
-    proto::FaultBit::kParamsDefaulted | proto::FaultBit::kParamStoreFailed;
+    proto::FaultBit::kWatchdogReset | proto::FaultBit::kParamsDefaulted |
+    proto::FaultBit::kParamStoreFailed;
 
 // The servo manager's per-servo flags behind the two servo fault kinds.
 constexpr uint32_t kDxlNoReplyFlags = dxl::kFaultNoReply | dxl::kFaultMissing;

@@ -432,6 +432,19 @@ bool Trajectory::plan_step(uint64_t now_us, int max_evals) {
     return false;
 }
 
+void Trajectory::delay(uint64_t from_us, uint64_t delay_us) {
+    if (delay_us == 0) return;
+    for (int i = 0; i < count_; ++i) {
+        Segment& sg = segs_[(head_ + i) % kMaxSegments];
+        if (sg.t1_us <= from_us) continue;  // finished before: retired by update()
+        sg.t0_us += delay_us;
+        sg.t1_us += delay_us;
+    }
+    // A pending plan starts from the state the current plan has at its start: both move.
+    if (pending_.active) pending_.start_us += delay_us;
+    revision_++;
+}
+
 void Trajectory::update(uint64_t now_us) {
     while (count_ > 0 && now_us >= seg(0).t1_us) {
         rest_pose_ = segment_target(seg(0));

@@ -112,6 +112,13 @@ public:
     // and budgets.
     uint32_t evaluations() const { return evaluations_; }
 
+    // Moves the plan's time base: everything still to happen after from_us (the running
+    // segment, the queue, a pending plan) happens delay_us later, so that sample(from_us +
+    // delay_us + x) afterwards is sample(from_us + x) before. For a stall of the caller's
+    // loop: the plan goes on from where it was instead of jumping to where the clock says it
+    // should be. Bumps revision() (the planned future moved).
+    void delay(uint64_t from_us, uint64_t delay_us);
+
     // Retires finished segments; call every tick.
     void update(uint64_t now_us);
 

@@ -23,6 +23,8 @@ bool fault_record_take(FaultRecord& rec, hal::BootInfo& info) {
         info.fault_type = static_cast<uint8_t>(rec.type);
         info.fault_pc = rec.pc;
         info.fault_lr = rec.lr;
+        // The watchdog's early warning recorded where the loop was before it reset.
+        if (rec.type == kFaultWatchdog) info.watchdog_reset = true;
     }
     rec.magic = 0;
     rec.type = 0;

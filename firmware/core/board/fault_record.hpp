@@ -17,6 +17,7 @@ enum FaultType : uint8_t {
     kFaultNmi = 5,
     kFaultUnexpectedIrq = 6,
     kFaultClock = 7,  // HSE did not start: running on HSI, USB timing unusable
+    kFaultWatchdog = 8,  // the loop watchdog's early warning: pc/lr where the loop was
 };
 
 struct FaultRecord {
@@ -30,7 +31,8 @@ struct FaultRecord {
 constexpr uint32_t kFaultRecordMagic = 0xFA017EC0u;
 
 void fault_record_store(FaultRecord& rec, uint8_t type, uint32_t pc, uint32_t lr);
-// Copies a valid record into info (fault_type, fault_pc, fault_lr) and clears it.
+// Copies a valid record into info (fault_type, fault_pc, fault_lr; watchdog_reset for a
+// kFaultWatchdog record) and clears it.
 // Returns false (info untouched) when the RAM holds no valid record.
 bool fault_record_take(FaultRecord& rec, hal::BootInfo& info);
 

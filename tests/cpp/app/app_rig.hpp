@@ -11,6 +11,7 @@
 #include "core/protocol/frame_encoder.hpp"
 #include "fakes/dxl_fake_bus.hpp"
 #include "fakes/dxl_fake_xl320.hpp"
+#include "fakes/watchdog_fake.hpp"
 #include "hal/board.hpp"
 
 namespace uavarm::testapp {
@@ -77,7 +78,7 @@ public:
 
 class FakeBoard final : public hal::Board {
 public:
-    FakeBoard() : bus(fake_clock), servo1(1), servo2(2) {
+    FakeBoard() : bus(fake_clock), servo1(1), servo2(2), dog(fake_clock) {
         bus.attach(servo1);
         bus.attach(servo2);
     }
@@ -85,7 +86,8 @@ public:
     hal::HostLink& host_link() override { return link; }
     hal::ServoBus& servo_bus() override { return bus; }
     hal::ParamStore& param_store() override { return store; }
-    hal::BootInfo boot_info() const override { return hal::BootInfo{}; }
+    hal::Watchdog& watchdog() override { return dog; }
+    hal::BootInfo boot_info() const override { return boot; }
     void set_led_mode(uint8_t mode) override { led = mode; }
     bool stop_button_pressed() override {
         const bool p = button;
@@ -101,6 +103,8 @@ public:
     testfakes::FakeXl320 servo2;
     FakeHostLink link;
     RamParamStore store;
+    testfakes::FakeWatchdog dog;
+    hal::BootInfo boot;  // what the board reports about the last reset
     uint8_t led = 0;
     bool button = false;
     int bootloader_requests = 0;
@@ -122,6 +126,11 @@ struct HostView {
     int time_syncs = 0;
     int logs = 0;
     proto::Log last_log;
+    // The latest JOINT_STATEs, oldest overwritten (js_count counts them all).
+    static constexpr int kJsKept = 512;
+    proto::JointState js[kJsKept];
+    int js_count = 0;
+    const proto::JointState& js_back(int k) const { return js[(js_count - 1 - k) % kJsKept]; }
     proto::Ack last_ack;
     proto::Nack last_nack;
     proto::HelloReply last_hello;
@@ -186,6 +195,26 @@ public:
         run_for(20000);
     }
 
+    // The firmware frozen for dt_us (a stalled loop: no step()), while the world goes on: the
+    // servos keep moving toward their last goal and the host keeps heartbeating (its frames
+    // queue up in the link), as a board whose main loop hung or a SIGSTOPped SIL process.
+    void freeze_for(uint64_t dt_us) {
+        const uint64_t end = board.fake_clock.t_us + dt_us;
+        while (board.fake_clock.t_us < end) {
+            uint64_t next = board.fake_clock.t_us + 1000;
+            if (next > end) next = end;
+            board.fake_clock.t_us = next;
+            board.servo1.advance_to(next);
+            board.servo2.advance_to(next);
+            if (heartbeats && next >= next_heartbeat_us) {
+                proto::Heartbeat hb;
+                hb.host_time_us = static_cast<uint32_t>(next);
+                send(hb);
+                next_heartbeat_us = next + 50000;
+            }
+        }
+    }
+
     // TORQUE off (the arm holds with torque on after boot), and 20 ms for the bus.
     void torque_off() {
         proto::Torque t;
@@ -217,7 +246,12 @@ public:
             case proto::MsgId::kAck: view.acks++; proto::decode_body(f.body, f.body_len, view.last_ack); break;
             case proto::MsgId::kNack: view.nacks++; proto::decode_body(f.body, f.body_len, view.last_nack); break;
             case proto::MsgId::kHelloReply: view.hello_replies++; proto::decode_body(f.body, f.body_len, view.last_hello); break;
-            case proto::MsgId::kJointState: view.joint_states++; proto::decode_body(f.body, f.body_len, view.last_joint_state); break;
+            case proto::MsgId::kJointState:
+                view.joint_states++;
+                proto::decode_body(f.body, f.body_len, view.last_joint_state);
+                view.js[view.js_count % HostView::kJsKept] = view.last_joint_state;
+                view.js_count++;
+                break;
             case proto::MsgId::kWrench: view.wrenches++; proto::decode_body(f.body, f.body_len, view.last_wrench); break;
             case proto::MsgId::kWrenchPreview: view.previews++; proto::decode_body(f.body, f.body_len, view.last_preview); break;
             case proto::MsgId::kStatus: view.statuses++; proto::decode_body(f.body, f.body_len, view.last_status); break;
