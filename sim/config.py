@@ -6,8 +6,10 @@ name = "thesis x swing"         # optional
 m3_kg = 0.5
 [uav]                            # UavParams fields (sim/params.py)
 mass_kg = 2.6
-[controller]                     # ControllerParams fields
-kp_xy = 4.0
+[controller]                     # ControllerParams fields; profile = "px4" | "ardupilot" | "stiff"
+profile = "px4"
+[controller.px4]                 # Px4Params: PX4 parameter names, lowercase
+mc_roll_p = 6.5
 [sensors]                        # SensorParams fields
 position_noise_m = 0.003
 [sim]                            # SimParams fields, plus duration_s, theta1_deg, theta2_deg
@@ -38,7 +40,7 @@ from __future__ import annotations
 
 import difflib
 import math
-from dataclasses import dataclass, field, fields, replace
+from dataclasses import dataclass, field, fields, is_dataclass, replace
 from pathlib import Path
 from typing import Any
 
@@ -52,7 +54,14 @@ from uavarm.sim.maneuvers import (
     UavGoal,
     joint_limit_problems,
 )
-from uavarm.sim.params import G_MPS2, ControllerParams, SensorParams, SimParams, UavParams
+from uavarm.sim.params import (
+    G_MPS2,
+    PROFILES,
+    ControllerParams,
+    SensorParams,
+    SimParams,
+    UavParams,
+)
 
 _TOP_KEYS = {"name", "arm", "uav", "controller", "sensors", "sim", "maneuver"}
 # The daemon's sections (host/daemon/config.py): a file may hold a scenario and a daemon
@@ -87,6 +96,14 @@ def _dataclass_from(cls: Any, table: Any, where: str) -> Any:
     values: dict[str, Any] = {}
     for key, value in table.items():
         current = getattr(default, key)
+        if is_dataclass(current):
+            values[key] = _dataclass_from(type(current), value, f"{where}.{key}")
+            continue
+        if isinstance(current, str):
+            if not isinstance(value, str):
+                raise ConfigError(f"[{where}] {key}: expected text, got {value!r}")
+            values[key] = value
+            continue
         if isinstance(current, bool):
             if not isinstance(value, bool):
                 raise ConfigError(f"[{where}] {key}: expected true/false, got {value!r}")
@@ -321,6 +338,23 @@ def validate_scenario(s: Scenario) -> None:
                 f"{math.degrees(joint.max_rad):.6g} deg"
             )
     c = s.controller
+    if c.profile not in PROFILES:
+        raise ConfigError(
+            f"[controller] profile must be one of {', '.join(PROFILES)}, got {c.profile!r}"
+        )
+    if c.attitude_source not in ("", "estimate", "truth"):
+        raise ConfigError("[controller] attitude_source must be \"estimate\" or \"truth\"")
+    for what, sub in (
+        ("[controller.px4] rate_loop_hz", c.px4.rate_loop_hz),
+        ("[controller.px4] attitude_loop_hz", c.px4.attitude_loop_hz),
+        ("[controller.ardupilot] loop_hz", c.ardupilot.loop_hz),
+    ):
+        if sub <= 0.0 or abs(rate / sub - round(rate / sub)) > 1e-9:
+            raise ConfigError(f"{what} must divide [sim] physics_rate_hz ({rate:g})")
+    if not 0.0 < c.tilt_limit_deg < 90.0:
+        raise ConfigError("[controller] the profile's tilt limit must be in (0, 90) deg")
+    if not 0.0 < c.px4.mc_yaw_weight <= 1.0:
+        raise ConfigError("[controller.px4] mc_yaw_weight must be in (0, 1]")
     positive = (
         c.attitude_time_constant_s,
         c.yaw_time_constant_s,
@@ -389,7 +423,8 @@ def lift_reserve_problem(s: Scenario) -> str | None:
             source = _maneuver_where(i, maneuver)
     total_kg = u.mass_kg + s.arm.m1_kg + s.arm.m2_kg + heaviest_kg
     hover_n = total_kg * G_MPS2
-    tilt_rad = math.radians(s.controller.max_tilt_deg)
+    tilt_deg = s.controller.tilt_limit_deg
+    tilt_rad = math.radians(tilt_deg)
     usable_n = u.max_thrust_n * math.cos(tilt_rad)
     if hover_n <= usable_n:
         return None
@@ -398,7 +433,7 @@ def lift_reserve_problem(s: Scenario) -> str | None:
         f"{source}: {total_kg:.4g} kg (UAV {u.mass_kg:g} + arm {arm_kg:.3g} + payload "
         f"{heaviest_kg:g}) needs {hover_n:.4g} N to hover; the {u.rotor_count} x "
         f"{u.max_thrust_per_rotor_n:g} N rotors give {u.max_thrust_n:g} N, {usable_n:.4g} N "
-        f"with the reserve for {s.controller.max_tilt_deg:g} deg of tilt "
+        f"with the reserve for {tilt_deg:g} deg of tilt "
         f"(payload at most {usable_n / G_MPS2 - u.mass_kg - arm_kg:.3g} kg)"
     )
 

@@ -7,7 +7,8 @@ wrench-based Euler-angle compensation through the adder could do. Each control c
   is the acceleration to cancel; a small-angle tilt cancels it (pitch +x, roll -y; thesis
   eq. 55 with ``q = 1/g``);
 - moment: the attitude controller turns an angle offset ``d`` into a torque
-  ``J_nom * bw * d / tau`` (its proportional path); the oracle offsets the angles by the
+  (its proportional path: ``J_nom * bw * d / tau`` for the stiff profile, angle P times rate P
+  times the N m per normalized unit for PX4 and ArduPilot); the oracle offsets the angles by the
   part of the arm's moment that the rate loop's integrator does not hold yet (it reads the
   controller's state: an oracle may), so the feedforward fades as the integrator takes over
   instead of fighting it.
@@ -54,15 +55,13 @@ class OracleCompensation:
         yaw = 0.0
         if self.use_moment:
             moment = w.torque_b_nm
-            held = world.attitude_ctrl.integral_nm
-            p = world.scenario.controller
-            j = world.scenario.uav.inertia_kgm2
-            taus = (p.attitude_time_constant_s, p.attitude_time_constant_s, p.yaw_time_constant_s)
+            fc = world.flight_controller
+            held = fc.integral_nm
             offs = []
             for i in range(3):
                 # The torque still to cancel: the arm's moment minus what the integrator holds.
                 missing = -moment[i] - held[i]
-                offs.append(missing * taus[i] / (j[i] * p.rate_bandwidth_rad_s))
+                offs.append(missing / fc.torque_per_rad(i))
             roll += offs[0]
             pitch += offs[1]
             yaw += offs[2]

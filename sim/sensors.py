@@ -1,4 +1,4 @@
-"""State estimate at 100 Hz (noise, bias, random delay) and the attitude loop's gyro feed.
+"""State estimate at 100 Hz (noise, bias, random delay), the gyro feed and the estimator's IMU.
 
 All randomness comes from one ``numpy.random.Generator`` (seeded by the run's seed), so a run
 is deterministic for a seed. Each estimate sample describes the true state at ``t - d`` with
@@ -70,6 +70,13 @@ class Sensors:
         self.attitude_bias_rad = (ab * b[3], ab * b[4], ab * b[5])
         self._gyro: list[float] = []
         self._gyro_i = 0
+        # The onboard estimator's IMU (enable_imu): off for the profiles that fly on the truth.
+        self.attitude_from_estimator = False
+        self._imu_rng: np.random.Generator | None = None
+        self.gyro_bias_b_rad_s: Vec3 = (0.0, 0.0, 0.0)
+        self.heading_bias_rad = 0.0
+        self._imu: list[float] = []
+        self._imu_i = 0
         self._sample_noise: list[list[float]] = []
         self._delays: list[float] = []
         self._sample_i = 0
@@ -94,6 +101,8 @@ class Sensors:
         s = self._hist[-1 - lag]
         pb, ab = self.position_bias_w_m, self.attitude_bias_rad
         pn, vn, an = p.position_noise_m, p.velocity_noise_mps, p.attitude_noise_rad
+        if self.attitude_from_estimator:
+            ab, an = (0.0, 0.0, 0.0), 0.0
         return StateEstimate(
             t_s,
             t_s - lag * self.dt_s,
@@ -103,6 +112,31 @@ class Sensors:
             s[7] + ab[1] + an * n[7],
             s[8] + ab[2] + an * n[8],
         )
+
+    def enable_imu(self, rng: np.random.Generator) -> None:
+        """Model the estimator's IMU from now on (its own generator: gyro bias, accel, heading).
+
+        The 100 Hz estimate then takes its attitude from what :meth:`record` stored (the
+        onboard estimator's output) without adding the attitude noise and bias to it.
+        """
+        p = self.p
+        self._imu_rng = rng
+        b = rng.normal(0.0, 1.0, 4).tolist()
+        g = p.gyro_bias_rad_s
+        self.gyro_bias_b_rad_s = (g * b[0], g * b[1], g * b[2])
+        self.heading_bias_rad = p.heading_bias_rad * b[3]
+        self.attitude_from_estimator = True
+
+    def imu_noise(self) -> tuple[float, ...]:
+        """Seven unit normals for one IMU sample (gyro 3, accelerometer 3, heading 1)."""
+        if self._imu_rng is None:
+            raise RuntimeError("sensors: enable_imu first")
+        if self._imu_i + 7 > len(self._imu):
+            self._imu = self._imu_rng.normal(0.0, 1.0, _BLOCK * 7).tolist()
+            self._imu_i = 0
+        i = self._imu_i
+        self._imu_i = i + 7
+        return tuple(self._imu[i : i + 7])
 
     def gyro_noise(self) -> Vec3:
         """Three gyro-noise values (rad/s) for one attitude-loop sample."""

@@ -4,8 +4,9 @@ API (what the whole-stack runner drives)
 ----------------------------------------
 ``World(scenario, seed)``
     Builds the physics (pymunk x-z plane + numeric out-of-plane part, see ``physics.py``),
-    two virtual XL-320s on a :class:`~uavarm.sim.servos.bus.ServoBus`, the sensors and the
-    pipeline (tracker -> SE(3) position controller -> adder -> attitude controller). The
+    two virtual XL-320s on a :class:`~uavarm.sim.servos.bus.ServoBus`, the sensors, the
+    onboard attitude estimator and the pipeline (tracker -> the ``[controller] profile``'s
+    position stage -> adder -> its attitude and rate loops, ``sim/control``). The
     scenario's payload events and UAV goals are scheduled; joint moves are NOT (they are the
     firmware's job; physics-only runs add :class:`~uavarm.sim.goal_driver.GoalDriver`).
 ``advance_to(t_s)``
@@ -35,13 +36,18 @@ API (what the whole-stack runner drives)
     recorder), or every ``divider`` physics steps after the step.
 
 Control cycles (100 Hz) run at the start of the physics step due at their time: payload and
-goal events, then the estimate sample, the hooks, tracker, position controller and adder;
-the attitude controller runs at 250 Hz. A non-finite state or a tilt past 80 degrees raises
-:class:`SimulationDiverged`.
+goal events, then the estimate sample, the hooks, tracker, the profile's position stage and
+the adder. The profile's angle loop runs at its attitude rate, after the onboard estimator
+(``sim/estimator.py``) has taken the gyro samples since its last run, the accelerometer and
+the heading aid; it flies on the estimate the sensors' delay ago. The rate loop runs at its own
+rate on the bias-corrected gyro and returns what the rotors give (the profile's allocation).
+The ``stiff`` profile flies on the true attitude as it always did. A non-finite state or a tilt
+past 80 degrees raises :class:`SimulationDiverged`.
 """
 
 from __future__ import annotations
 
+import collections
 import copy
 import math
 from collections.abc import Callable
@@ -50,19 +56,28 @@ import numpy as np
 
 from uavarm.sim.config import Scenario
 from uavarm.sim.control.adder import Adder
-from uavarm.sim.control.attitude import AttitudeController
-from uavarm.sim.control.position import PositionController
+from uavarm.sim.control.base import FlightController
+from uavarm.sim.control.filters import LowPass
+from uavarm.sim.control.profiles import make_flight_controller
 from uavarm.sim.control.tracker import Tracker
 from uavarm.sim.control.types import AttitudeCommand, Reference
+from uavarm.sim.estimator import AttitudeEstimator
 from uavarm.sim.maneuvers import PayloadEvent, UavGoal
 from uavarm.sim.params import G_MPS2, rotor_torque_limits
 from uavarm.sim.physics import Physics, TrueState, TrueWrench
-from uavarm.sim.rotation import Vec3
+from uavarm.sim.rotation import Vec3, mul_mtv, rot_zyx
 from uavarm.sim.sensors import Sensors, StateEstimate
 from uavarm.sim.servos.bus import ServoBus
 from uavarm.sim.servos.servo import VirtualXL320
 
 Hook = Callable[["World"], None]
+
+# Cutoff of the velocity-derivative the estimator's accelerometer compensation uses (the same
+# 5 Hz as PX4's MPC_VELD_LP).
+ACC_COMP_CUTOFF_HZ = 5.0
+# Reference rate of SensorParams.gyro_noise_rad_s (per sample at this rate).
+GYRO_NOISE_REF_HZ = 250.0
+
 
 
 class SimulationDiverged(RuntimeError):
@@ -95,10 +110,13 @@ class World:
         )
         ph = self.physics
         ctrl = scenario.controller
+        self.profile = ctrl.profile
         self._control_div = round(sim.physics_rate_hz / ctrl.rate_hz)
-        self._att_div = round(sim.physics_rate_hz / ctrl.attitude_rate_hz)
+        self._att_div = round(sim.physics_rate_hz / ctrl.outer_attitude_rate_hz)
+        self._rate_div = round(sim.physics_rate_hz / ctrl.inner_rate_hz)
         self.control_dt_s = 1.0 / ctrl.rate_hz
-        self.attitude_dt_s = 1.0 / ctrl.attitude_rate_hz
+        self.attitude_dt_s = 1.0 / ctrl.outer_attitude_rate_hz
+        self.rate_dt_s = 1.0 / ctrl.inner_rate_hz
         start = ph.true_state().pos_w_m
         self.tracker = Tracker(
             start,
@@ -111,14 +129,38 @@ class World:
         # tracker until an offset is first set, so it is only created then (a copy).
         self.nominal: Tracker | None = None
         mass = ph.total_mass_kg if math.isnan(ctrl.mass_kg) else ctrl.mass_kg
-        self.position_ctrl = PositionController(ctrl, mass)
         self.adder = Adder()
         hover = ph.total_mass_kg * G_MPS2
         self.torque_limits_nm = rotor_torque_limits(scenario.uav, hover)
-        self.attitude_ctrl = AttitudeController(
-            ctrl, scenario.uav.inertia_kgm2, self.torque_limits_nm
+        self.flight_controller: FlightController = make_flight_controller(
+            ctrl, scenario.uav, mass, hover
         )
+        # The stiff profile's parts by their old names (tests and the physics-only oracle).
+        self.attitude_ctrl = getattr(self.flight_controller, "attitude", None)
+        self.position_ctrl = getattr(self.flight_controller, "position", None)
         self.sensors = Sensors(scenario.sensors, self.dt_s, self.rng)
+        self.uses_estimate = ctrl.uses_estimate
+        self.estimator: AttitudeEstimator | None = None
+        self.estimated_attitude_rad: Vec3 = (0.0, 0.0, 0.0)
+        if self.uses_estimate:
+            self.sensors.enable_imu(np.random.default_rng((seed, 1)))
+            b = self.sensors.gyro_bias_b_rad_s
+            self.estimator = AttitudeEstimator(
+                ctrl.att_w_acc, ctrl.att_w_mag, ctrl.att_w_gyro_bias, ctrl.att_bias_max,
+                bias_rad_s=(-b[0], -b[1], -b[2]),
+            )  # fmt: skip
+            delay = max(1, round(scenario.sensors.estimator_delay_s / self.attitude_dt_s))
+            self._att_history: collections.deque[Vec3] = collections.deque(
+                [(0.0, 0.0, 0.0)] * (delay + 1), maxlen=delay + 1
+            )
+            self._gyro_scale = math.sqrt(ctrl.inner_rate_hz / GYRO_NOISE_REF_HZ)
+            self._gyro_sum = [0.0, 0.0, 0.0]
+            self._gyro_n = 0
+            self._gyro_now: Vec3 = (0.0, 0.0, 0.0)
+            self._acc_comp = [LowPass(self.control_dt_s, ACC_COMP_CUTOFF_HZ) for _ in range(3)]
+            self._acc_comp_w: Vec3 = (0.0, 0.0, 0.0)
+            self._prev_est_vel: Vec3 | None = None
+        self._thrust_n = hover
         self.sensors.record(self.physics.snapshot)
         self.latest_estimate: StateEstimate = self.sensors.sample(0.0)
         self._estimates: list[StateEstimate] = []
@@ -160,22 +202,89 @@ class World:
         k = ph.steps
         if k % self._control_div == 0:
             self._control_cycle()
-        if k % self._att_div == 0:
-            # The board's attitude estimate is good (truth); its gyro is noisy.
-            n = self.sensors.gyro_noise()
+        fc = self.flight_controller
+        if not self.uses_estimate:
+            if k % self._att_div == 0:
+                # The inner loop flies on the true attitude and a noisy gyro.
+                n = self.sensors.gyro_noise()
+                snap = ph.snapshot
+                om = ph.omega_b
+                fc.attitude_update(
+                    self.attitude_dt_s, self.latest_corrected, (snap[6], snap[7], snap[8])
+                )
+                self._thrust_n, self.torque_cmd_b = fc.rate_update(
+                    self.attitude_dt_s, (om[0] + n[0], om[1] + n[1], om[2] + n[2])
+                )
+            thrust = self.latest_corrected.thrust_n if self.profile == "stiff" else self._thrust_n
+            ph.step(thrust, self.torque_cmd_b)
+            self.sensors.record(ph.snapshot)
+        else:
+            if k % self._rate_div == 0:
+                self._sample_gyro()
+            if k % self._att_div == 0:
+                self._estimate_attitude()
+                fc.attitude_update(self.attitude_dt_s, self.latest_corrected, self._att_history[0])
+            if k % self._rate_div == 0:
+                assert self.estimator is not None
+                rate = self.estimator.corrected_rate(self._gyro_now)
+                self._thrust_n, self.torque_cmd_b = fc.rate_update(self.rate_dt_s, rate)
+            ph.step(self._thrust_n, self.torque_cmd_b)
             snap = ph.snapshot
-            om = ph.omega_b
-            self.torque_cmd_b = self.attitude_ctrl.update(
-                self.attitude_dt_s,
-                self.latest_corrected,
-                (snap[6], snap[7], snap[8]),
-                (om[0] + n[0], om[1] + n[1], om[2] + n[2]),
-            )
-        ph.step(self.latest_corrected.thrust_n, self.torque_cmd_b)
-        self.sensors.record(ph.snapshot)
+            e = self.estimated_attitude_rad
+            self.sensors.record((snap[0], snap[1], snap[2], snap[3], snap[4], snap[5], *e))
         for div, hook in self._step_hooks:
             if ph.steps % div == 0:
                 hook(self)
+
+    # -- the onboard estimator --------------------------------------------------------------
+    def _sample_gyro(self) -> None:
+        """One gyro sample: truth + white noise (same density at any rate) + the run's bias."""
+        n = self.sensors.imu_noise()
+        s = self.scenario.sensors.gyro_noise_rad_s * self._gyro_scale
+        om = self.physics.omega_b
+        b = self.sensors.gyro_bias_b_rad_s
+        g = (om[0] + b[0] + s * n[0], om[1] + b[1] + s * n[1], om[2] + b[2] + s * n[2])
+        self._gyro_now = g
+        self._gyro_sum[0] += g[0]
+        self._gyro_sum[1] += g[1]
+        self._gyro_sum[2] += g[2]
+        self._gyro_n += 1
+
+    def _estimate_attitude(self) -> None:
+        """Run the estimator on the mean gyro, the accelerometer and the heading aid."""
+        est = self.estimator
+        assert est is not None
+        ph = self.physics
+        m = max(self._gyro_n, 1)
+        gyro = (self._gyro_sum[0] / m, self._gyro_sum[1] / m, self._gyro_sum[2] / m)
+        self._gyro_sum = [0.0, 0.0, 0.0]
+        self._gyro_n = 0
+        p = self.scenario.sensors
+        n = self.sensors.imu_noise()
+        snap = ph.snapshot
+        r = rot_zyx(snap[6], snap[7], snap[8])
+        a = ph.acc_w
+        f = mul_mtv(r, (a[0], a[1], a[2] + G_MPS2))
+        an = p.accel_noise_mps2
+        accel = (f[0] + an * n[3], f[1] + an * n[4], f[2] + an * n[5])
+        heading = snap[8] + self.sensors.heading_bias_rad + p.heading_noise_rad * n[6]
+        comp = self._acc_comp_w if self.scenario.controller.att_acc_comp else (0.0, 0.0, 0.0)
+        self.estimated_attitude_rad = est.update(self.attitude_dt_s, gyro, accel, heading, comp)
+        self._att_history.append(self.estimated_attitude_rad)
+
+    def _update_acc_comp(self, est: StateEstimate) -> None:
+        """Differentiate and low-pass the velocity estimate (the estimator's acceleration aid)."""
+        prev = self._prev_est_vel
+        self._prev_est_vel = est.vel_w_mps
+        if prev is None:
+            return
+        dt = self.control_dt_s
+        v = est.vel_w_mps
+        self._acc_comp_w = (
+            self._acc_comp[0].update((v[0] - prev[0]) / dt),
+            self._acc_comp[1].update((v[1] - prev[1]) / dt),
+            self._acc_comp[2].update((v[2] - prev[2]) / dt),
+        )
 
     def _control_cycle(self) -> None:
         t = self.t_s
@@ -194,6 +303,8 @@ class World:
         est = self.sensors.sample(t)
         self.latest_estimate = est
         self._estimates.append(est)
+        if self.uses_estimate:
+            self._update_acc_comp(est)
         for hook in self._control_hooks:
             hook(self)
         dt = self.control_dt_s
@@ -201,7 +312,9 @@ class World:
             self.nominal.update(dt)
         ref = self.tracker.update(dt)
         self.latest_reference = ref
-        cmd = self.position_ctrl.update(dt, ref, est.pos_w_m, est.vel_w_mps, est.attitude_rad)
+        cmd = self.flight_controller.position_update(
+            dt, ref, est.pos_w_m, est.vel_w_mps, est.attitude_rad
+        )
         self.latest_command = cmd
         self.latest_corrected = self.adder.apply(cmd)
         self.control_cycles += 1
@@ -212,13 +325,13 @@ class World:
         self.adder.set_correction(roll_rad, pitch_rad, yaw_rad)
 
     def set_mass_parameter(self, mass_kg: float) -> None:
-        """Mass the position controller uses (kg)."""
-        self.position_ctrl.set_mass(mass_kg)
+        """Mass the position controller uses (kg; PX4 and ArduPilot: their hover thrust)."""
+        self.flight_controller.set_mass(mass_kg)
 
     @property
     def mass_parameter_kg(self) -> float:
         """Current mass parameter."""
-        return self.position_ctrl.mass_kg
+        return self.flight_controller.mass_kg
 
     def set_position_offset(self, offset_w_m: Vec3) -> None:
         """Mirrored-trajectory offset added to the tracker's goal (world, m)."""

@@ -27,9 +27,12 @@ QUIET = SensorParams(
 )
 
 
+STIFF = ControllerParams(profile="stiff")
+
+
 def _step_response_time(arm: ArmParams, axis: int) -> float:
     """63 % rise time of the true attitude after a 2 degree step through the adder."""
-    w = World(Scenario(arm=arm, sensors=QUIET), seed=0)
+    w = World(Scenario(arm=arm, sensors=QUIET, controller=STIFF), seed=0)
     w.advance_to(1.0)
     step = math.radians(2.0)
     corr = [0.0, 0.0, 0.0]
@@ -48,7 +51,7 @@ def _step_response_time(arm: ArmParams, axis: int) -> float:
 
 @pytest.mark.parametrize("payload_kg", [0.0, 0.5])
 def test_attitude_response_time_constant_is_realistic(payload_kg: float) -> None:
-    # Stated: about 0.11 s for roll and pitch (63 % of a step, rotor lag included).
+    # Stated: about 0.11 s for roll and pitch (63 % of a step, rotor lag included; stiff).
     arm = ArmParams(m3_kg=payload_kg)
     for axis in (0, 1):
         tau = _step_response_time(arm, axis)
@@ -115,9 +118,10 @@ def test_attitude_torques_stay_within_the_rotor_limits() -> None:
 
 
 def test_wrong_mass_parameter_slows_the_altitude_settling() -> None:
-    # Thesis 8.4: the altitude error lasts much longer when the mass parameter is wrong.
+    # Thesis 8.4: the altitude error lasts much longer when the mass parameter is wrong (the
+    # stiff profile: PX4 and ArduPilot learn their hover thrust).
     def z_error_rms(mass_factor: float) -> float:
-        w = World(Scenario(sensors=QUIET), seed=0)
+        w = World(Scenario(sensors=QUIET, controller=STIFF), seed=0)
         w.set_mass_parameter(w.physics.total_mass_kg * mass_factor)
         z = []
         for k in range(600):

@@ -148,9 +148,11 @@ def test_a_pick_up_the_uav_cannot_lift_is_refused_with_the_numbers(tmp_path: Pat
         {"kind": "joint", "t": 1.0, "theta2_deg": 150.0},
         {"kind": "payload", "t": 4.0, "mass_kg": 50.0},
     ]
-    message = _refusal(_write(tmp_path / "heavy.toml", {"arm": {"m3_kg": 0.0}}, moves))
+    stiff = {"arm": {"m3_kg": 0.0}, "controller": {"profile": "stiff"}}
+    message = _refusal(_write(tmp_path / "heavy.toml", stiff, moves))
     assert "[[maneuver]] 2 (payload at t = 4 s)" in message
-    # 2.6 kg UAV + 0.185 kg arm + 50 kg; 6 x 10 N rotors, cos(30 deg) of them usable.
+    # 2.6 kg UAV + 0.185 kg arm + 50 kg; 6 x 10 N rotors, cos(30 deg) of them usable (the stiff
+    # profile's max_tilt_deg).
     assert "52.78 kg" in message and "517.8 N" in message
     assert "60 N" in message and "51.96 N" in message and "30 deg" in message
 
@@ -165,6 +167,7 @@ def test_the_lift_limit_keeps_the_tilt_reserve(payload_kg: float, flies: bool) -
     # 60 N * cos(30 deg) / g = 5.297 kg; minus UAV and arm: 2.51 kg of payload at most.
     table = {
         "arm": {"m3_kg": 0.0},
+        "controller": {"profile": "stiff"},
         "maneuver": [{"kind": "payload", "t": 1.0, "mass_kg": payload_kg}],
     }
     if flies:
@@ -176,8 +179,23 @@ def test_the_lift_limit_keeps_the_tilt_reserve(payload_kg: float, flies: bool) -
 def test_a_larger_tilt_limit_needs_more_reserve() -> None:
     table: dict[str, Any] = {"arm": {"m3_kg": 1.0}}
     scenario_from_table(table)
-    table["controller"] = {"max_tilt_deg": 60.0}  # half the thrust is reserve
+    table["controller"] = {"profile": "stiff", "max_tilt_deg": 60.0}  # half of it is reserve
     assert "60 deg of tilt" in _table_refusal(table)
+
+
+def test_the_lift_limit_uses_the_profiles_tilt_limit() -> None:
+    # PX4's MPC_TILTMAX_AIR (45 deg), ArduPilot's ANGLE_MAX (30 deg): 60 N * cos(45 deg) / g
+    # = 4.325 kg, less UAV and arm: 1.54 kg of payload at most on px4.
+    table: dict[str, Any] = {
+        "arm": {"m3_kg": 0.0},
+        "maneuver": [{"kind": "payload", "t": 1.0, "mass_kg": 3.0}],
+    }
+    message = _table_refusal(table)
+    assert "45 deg of tilt" in message and "payload at most 1.54 kg" in message
+    table["controller"] = {"profile": "ardupilot"}
+    assert "30 deg of tilt" in _table_refusal(table)
+    table["controller"] = {"profile": "px4", "px4": {"mpc_tiltmax_air": 30.0}}
+    assert "30 deg of tilt" in _table_refusal(table)
 
 
 def test_a_payload_the_servos_cannot_hold_is_not_refused() -> None:

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from uavarm.sim.config import Scenario, scenario_from_table
-from uavarm.sim.params import SensorParams
+from uavarm.sim.params import ControllerParams, SensorParams
 from uavarm.sim.physics_only import attach_goal_driver, run_physics_only
 from uavarm.sim.servos import protocol2 as p2
 from uavarm.sim.world import SimulationDiverged, World
@@ -78,6 +78,7 @@ def _pick_up_flight(update_mass: bool) -> tuple[np.ndarray, np.ndarray, np.ndarr
     sc = scenario_from_table(
         {
             "arm": {"m3_kg": 0.0},
+            "controller": {"profile": "stiff"},
             "sensors": {"position_noise_m": 0.0, "position_bias_m": 0.0},
             "maneuver": [
                 {"kind": "payload", "t": 2.0, "mass_kg": 0.4},
@@ -125,7 +126,10 @@ def test_divergence_is_reported() -> None:
 
 
 def test_sensor_noise_matches_its_settings() -> None:
-    w = World(Scenario(sensors=SensorParams(delay_min_s=0.0, delay_max_s=0.0)), seed=4)
+    # The stiff profile: its 100 Hz attitude is the truth plus the stated noise (the other
+    # profiles publish their estimator's attitude, tests/python/test_control_estimator.py).
+    sensors = SensorParams(delay_min_s=0.0, delay_max_s=0.0)
+    w = World(Scenario(sensors=sensors, controller=ControllerParams(profile="stiff")), seed=4)
     errs = []
     for k in range(300):
         w.advance_to((k + 1) * 0.01)
