@@ -193,11 +193,16 @@ test: setup
 demo: setup native
 	@bash scripts/demo.sh
 
+# The documented commands that take minutes (make test runs the fast ones).
+.PHONY: docs-commands
+docs-commands: setup native
+	@UAVARM_DOCS_SLOW=1 $(VENV)/bin/pytest tests/python/test_docs_commands.py
+
 .PHONY: help clean
 help:
 	@echo "make demo   simulated flight of the whole stack (does all set-up itself)"
 	@echo "make test   every test (does all set-up itself)"
 	@echo "make lock   refresh requirements/lock.txt (the only way the pinned versions move), then install it"
-	@echo "other steps: setup protocol firmware native test-cpp-host test-cpp-m3 lint test-python fuzz"
+	@echo "other steps: setup protocol firmware native test-cpp-host test-cpp-m3 lint test-python fuzz docs-commands"
 clean:
 	rm -rf $(BUILD) .pio
