@@ -403,10 +403,13 @@ void App::log_boot_retry(uint64_t now_us) {
     const uint32_t missing = servos_.pending_faults();
     if (missing == 0) return;
     LogText t;
-    t.add("boot: servo");
-    for (int j = 0; j < 2; ++j)
-        if (missing & dxl::servo_fault(static_cast<size_t>(j), dxl::kFaultMissing))
-            t.add(" id ").num(servos_.config().joint[j].servo_id);
+    t.add("boot: servo id");
+    const char* sep = " ";
+    for (int j = 0; j < 2; ++j) {
+        if (!(missing & dxl::servo_fault(static_cast<size_t>(j), dxl::kFaultMissing))) continue;
+        t.add(sep).num(servos_.config().joint[j].servo_id);
+        sep = ", ";
+    }
     t.add(" not answering, ping ").num(retries + 1).add(" in ")
         .num(servos_.boot_retry_delay_us() / 1000u).add(" ms");
     log(proto::LogLevel::kWarn, t.c_str(), now_us);
