@@ -10,6 +10,7 @@ from typing import Any
 from uavarm.config import ArmParams
 
 MASS_SOURCES = ("config", "estimate", "config+estimate")
+AUTOPILOTS = ("generic", "px4", "ardupilot")
 MODEL_CHOICES = ("thesis", "selected")
 YAW_METHODS = ("loop", "model")
 
@@ -41,6 +42,17 @@ class CorrectionConfig:
     uav_jxx_kgm2: float = math.nan
     uav_jyy_kgm2: float = math.nan
     uav_jzz_kgm2: float = math.nan
+    # Or the autopilot's own structure and published parameters: autopilot "px4" or
+    # "ardupilot" (the loop keys above are then not used), its parameters that differ from the
+    # published defaults as a table ([correction.autopilot_params], lowercase names such as
+    # mc_roll_p or atc_rat_yaw_p), and the airframe's N m per normalized torque unit of the
+    # autopilot's allocation (PX4: from the rotor geometry, e.g. 6.74 N m roll / pitch and
+    # 0.96 N m yaw for 6 x 10 N rotors at 0.275 m with a 0.016 m yaw drag arm).
+    autopilot: str = "generic"
+    autopilot_params: tuple[tuple[str, float], ...] = ()
+    torque_unit_roll_nm: float = math.nan
+    torque_unit_pitch_nm: float = math.nan
+    torque_unit_yaw_nm: float = math.nan
     # Torque feed-forward (feedforward, oracle): angle offsets that meet the arm's torque until
     # the loop's integrator holds it, read from the preview torque_lead_s ahead (the rotors'
     # torque lag plus the cycle latency).
@@ -156,6 +168,11 @@ class CorrectionConfig:
             raise ValueError("correction.residual_baseline_max must be >= 1")
         if not (math.isfinite(self.motor_time_constant_s) and self.motor_time_constant_s >= 0.0):
             raise ValueError("correction.motor_time_constant_s must be >= 0")
+        if self.autopilot not in AUTOPILOTS:
+            raise ValueError(f"correction.autopilot must be one of {AUTOPILOTS}")
+        for name, value in self.autopilot_params:
+            if not (isinstance(name, str) and isinstance(value, float) and math.isfinite(value)):
+                raise ValueError("correction.autopilot_params: names with finite numbers")
         if self.yaw_method not in YAW_METHODS:
             raise ValueError(f"correction.yaw_method must be one of {YAW_METHODS}")
         masses = (("uav_mass_kg", "positive"), ("arm_mass_kg", ">= 0"), ("payload_kg", ">= 0"))
@@ -208,6 +225,15 @@ def _typed(key: str, value: Any, default: Any) -> Any:
         if not isinstance(value, str):
             raise ValueError(f"correction.{key}: expected text, got {value!r}")
         return value
+    if isinstance(default, tuple):
+        if not isinstance(value, Mapping):
+            raise ValueError(f"correction.{key}: expected a table of numbers, got {value!r}")
+        pairs = []
+        for name, v in value.items():
+            if isinstance(v, bool) or not isinstance(v, int | float):
+                raise ValueError(f"correction.{key}.{name}: expected a number, got {v!r}")
+            pairs.append((str(name), float(v)))
+        return tuple(sorted(pairs))
     # float fields, and the optional ones (default None: a number when given)
     if isinstance(value, bool) or not isinstance(value, int | float):
         raise ValueError(f"correction.{key}: expected a number, got {value!r}")

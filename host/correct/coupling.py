@@ -39,13 +39,17 @@ MAX_GAP_S = 0.2
 
 @dataclass
 class _Axis:
-    """One body axis (roll or pitch): angle, rate, rate integrator and rotor torque."""
+    """One body axis (roll or pitch): the loop's states, rotor torque and the body's motion."""
 
     angle_rad: float = 0.0
     rate_rad_s: float = 0.0
     integral_nm: float = 0.0
     torque_nm: float = 0.0
     accel_rad_s2: float = 0.0
+    target_rad: float = 0.0  # the shaped attitude target (input shaping)
+    error_rad_s: float = 0.0  # the filtered rate error
+    output_nm: float = 0.0  # the low-passed controller output
+    started: bool = False
 
 
 def yaw_torque_of_base_acceleration(inertia_c_kgm2: FloatArray, alpha_xy: FloatArray) -> float:
@@ -92,13 +96,37 @@ class AttitudeResponse:
     def _step(self, axes: tuple[_Axis, _Axis], inertia_xy: tuple[float, float]) -> None:
         loop = self.loop
         tm = self.motor_time_constant_s
+        ts = loop.shaping_tau_s
         for i, a in enumerate(axes):
-            j_nom = loop.inertia_kgm2[i]
-            rate_error = (self._command[i] - a.angle_rad) / loop.tau_s[i] - a.rate_rad_s
-            commanded = j_nom * loop.bandwidth_rad_s * rate_error + a.integral_nm
-            a.integral_nm += loop.integral_gain_per_s * loop.bandwidth_rad_s * j_nom * (
-                rate_error * STEP_S
-            )
+            if ts > 0.0:
+                # Input shaping: the target follows the command, its rate is fed forward.
+                target_rate = (self._command[i] - a.target_rad) / ts
+                a.target_rad += target_rate * STEP_S
+                rate_command = (a.target_rad - a.angle_rad) / loop.tau_s[i] + target_rate
+            else:
+                rate_command = (self._command[i] - a.angle_rad) / loop.tau_s[i]
+            raw_error = rate_command - a.rate_rad_s
+            te = loop.error_tau_s[i]
+            last_error = a.error_rad_s
+            if te > 0.0 and a.started:
+                a.error_rad_s += (raw_error - a.error_rad_s) * min(STEP_S / te, 1.0)
+            else:
+                a.error_rad_s = raw_error
+            rate_error = a.error_rad_s
+            p = loop.rate_p_nm_per_rad_s[i]
+            commanded = p * rate_error + a.integral_nm
+            d = loop.rate_d_nm_per_rad_s2[i]
+            if d > 0.0 and a.started:
+                if loop.d_on_error:
+                    commanded += d * (rate_error - last_error) / STEP_S
+                else:
+                    commanded -= d * a.accel_rad_s2
+            a.started = True
+            a.integral_nm += loop.integral_gain_per_s[i] * p * (rate_error * STEP_S)
+            to = loop.output_tau_s[i]
+            if to > 0.0:
+                a.output_nm += (commanded - a.output_nm) * min(STEP_S / to, 1.0)
+                commanded = a.output_nm
             a.torque_nm = (
                 commanded
                 if tm == 0.0
@@ -123,7 +151,10 @@ class AttitudeResponse:
         gap_s = math.inf if self._t_us is None else (t_us - self._t_us) * 1e-6
         if self._axes is None or not 0.0 <= gap_s <= MAX_GAP_S:
             # At rest at the commanded attitude: the response to the command so far is done.
-            self._axes = (_Axis(command_rad[0]), _Axis(command_rad[1]))
+            self._axes = (
+                _Axis(command_rad[0], target_rad=command_rad[0]),
+                _Axis(command_rad[1], target_rad=command_rad[1]),
+            )
             self._carry_s = 0.0
         else:
             steps_f = (gap_s + self._carry_s) / STEP_S
@@ -150,3 +181,31 @@ class AttitudeResponse:
         for _ in range(max(round(lead_s / STEP_S), 0)):
             self._step(axes, inertia_xy_kgm2)
         return np.array([axes[0].accel_rad_s2, axes[1].accel_rad_s2])
+
+
+def modelled_response_time_s(
+    loop: AttitudeLoop, motor_time_constant_s: float, axis: int = 0, horizon_s: float = 2.0
+) -> float:
+    """Return when the modelled loop reaches 63 % of a small attitude step (s, bare UAV).
+
+    The configured loop (:class:`AttitudeResponse`) on the nominal inertia, the rotors' lag
+    included: how long after an attitude-setpoint change the UAV has mostly followed it, the
+    lead the tilt feed-forward needs. NaN when it does not get there within ``horizon_s``.
+    """
+    if axis not in (0, 1):
+        raise ValueError("the response model has the roll (0) and pitch (1) axes")
+    response = AttitudeResponse(loop, motor_time_constant_s)
+    j = (loop.inertia_kgm2[0], loop.inertia_kgm2[1])
+    step = 0.01
+    response.advance(0, (0.0, 0.0), j)
+    command = (step, 0.0) if axis == 0 else (0.0, step)
+    axes = response._axes
+    assert axes is not None
+    response._command = command
+    t = 0.0
+    while t < horizon_s:
+        response._step(axes, j)
+        t += STEP_S
+        if axes[axis].angle_rad >= (1.0 - math.exp(-1.0)) * step:
+            return t
+    return math.nan

@@ -226,19 +226,36 @@ class FeedforwardCorrector(Corrector):
         (:func:`yaw_torque_of_base_acceleration`, predicted from ``command_rad``, the roll and
         pitch the position controller commands).
         """
-        w, note = self._plan_at(snapshot, self.config.torque_lead_s)
+        leads = self._torque_leads_s()
+        plans = {lead: self._plan_at(snapshot, lead) for lead in dict.fromkeys(leads)}
+        w, note = plans[leads[2]]
         if w is None:
             f, t = now_wrench.force_b_n, now_wrench.torque_b_nm
             note = "no preview: measured torque, no lead"
         else:
+            # Each axis's torque from the plan its own lead ahead (the loop's lag on that axis).
+            wx, wy = plans[leads[0]][0], plans[leads[1]][0]
+            assert wx is not None and wy is not None
             f = (float(w[0]), float(w[1]), float(w[2]))
-            t = (float(w[3]), float(w[4]), float(w[5]))
+            t = (float(wx[3]), float(wy[4]), float(w[5]))
         extra = 0.0
         if self._level_model(snapshot, from_preview=w is not None):
             extra = yaw_torque_of_effective_gravity(f, t, mass_kg) + self._coupling_nm(
                 snapshot, command_rad
             )
         return (t[0], t[1], t[2] + extra), note
+
+    def _torque_leads_s(self) -> tuple[float, float, float]:
+        """How far ahead each axis reads the plan: the rotors' lead plus the loop's torque lag."""
+        base = self.config.torque_lead_s
+        loop = None if self.torque_ff is None else self.torque_ff.loop
+        if loop is None:
+            return (base, base, base)
+        return (
+            base + loop.torque_lag_s(0),
+            base + loop.torque_lag_s(1),
+            base + loop.torque_lag_s(2),
+        )
 
     def _coupling_nm(self, snapshot: Snapshot, command_rad: tuple[float, float]) -> float:
         """Return the yaw torque the roll/pitch acceleration torque_lead_s ahead asks for."""
@@ -251,7 +268,7 @@ class FeedforwardCorrector(Corrector):
         j = inertia.combined_c_kgm2
         j_xy = (float(j[0, 0]), float(j[1, 1]))
         response.advance(snapshot.now_us, command_rad, j_xy)
-        alpha = response.acceleration_ahead(self.config.torque_lead_s, j_xy)
+        alpha = response.acceleration_ahead(max(self._torque_leads_s()[2], 0.0), j_xy)
         return yaw_torque_of_base_acceleration(j, alpha)
 
     def _level_model(self, snapshot: Snapshot, from_preview: bool) -> bool:

@@ -187,8 +187,10 @@ class ArduPilotFlightController:
         self.output: Vec3 = (0.0, 0.0, 0.0)
 
     def set_mass(self, mass_kg: float) -> None:
-        """Set the hover throttle (MOT_THST_HOVER) from a mass."""
-        self.mass_kg = check_mass(mass_kg)
+        """Set the hover throttle (MOT_THST_HOVER) from a mass (only a change does anything)."""
+        if check_mass(mass_kg) == self.mass_kg:
+            return
+        self.mass_kg = mass_kg
         self.throttle_hover = min(
             max(mass_kg * G_MPS2 / self.thrust_unit_n, THST_HOVER_MIN), THST_HOVER_MAX
         )

@@ -24,8 +24,16 @@ class FlightController(Protocol):
     """A flight-controller profile (see the module docstring)."""
 
     profile: str
-    mass_kg: float
-    rate_cmd_b: Vec3
+
+    @property
+    def mass_kg(self) -> float:
+        """The mass parameter (kg)."""
+        ...
+
+    @property
+    def rate_cmd_b(self) -> Vec3:
+        """The rate loop's setpoint (rad/s, body)."""
+        ...
 
     def set_mass(self, mass_kg: float) -> None:
         """Set the mass parameter (for PX4 and ArduPilot: their hover thrust)."""

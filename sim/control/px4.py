@@ -164,8 +164,13 @@ class Px4FlightController:
 
     # -- mass / hover thrust ------------------------------------------------------------------
     def set_mass(self, mass_kg: float) -> None:
-        """Set the hover thrust from a mass (MPC_THR_HOVER) and restart the estimator there."""
-        self.mass_kg = check_mass(mass_kg)
+        """Set the hover thrust from a mass (MPC_THR_HOVER) and restart the estimator there.
+
+        Only a change does that (a parameter set): the daemon repeats its mass every cycle.
+        """
+        if check_mass(mass_kg) == self.mass_kg:
+            return
+        self.mass_kg = mass_kg
         h = mass_kg * G_MPS2 / self.thrust_unit_n
         self._update_hover_thrust(h)
         self.hte.reset(h)

@@ -16,12 +16,15 @@ from typing import Any
 
 import numpy as np
 
+from uavarm.host.correct.attitude_loop import AUTOPILOT_DEFAULTS, attitude_loop_from_config
 from uavarm.host.correct.base import Corrector
-from uavarm.host.correct.config import CorrectionConfig
+from uavarm.host.correct.config import correction_config_from_table
+from uavarm.host.correct.coupling import modelled_response_time_s
 from uavarm.host.correct.factory import METHODS, NEEDS_MODEL
 from uavarm.host.correct.step import build_corrector
 from uavarm.host.cycle import Correction, CorrectionStep, Snapshot, WrenchPreview, WrenchSample
 from uavarm.sim.config import Scenario
+from uavarm.sim.control.allocation import ardupilot_torque_units, px4_torque_units
 from uavarm.sim.world import World
 
 StepFactory = Callable[[World, Scenario], CorrectionStep]
@@ -154,24 +157,53 @@ def correction_options(scenario: Scenario) -> dict[str, Any]:
 
     Configuration, not ground truth: the UAV's mass without the arm and its nominal inertia
     (what the flight controller is tuned with), its rotors' thrust lag (a motor/ESC/propeller
-    figure), and the attitude loop's structure and gains
-    from the scenario's ``[controller]`` table (on a real UAV: its PX4/MRS parameters).
+    figure), and the attitude loop. For the ``stiff`` profile that is its structure and gains
+    (the generic keys); for ``px4`` and ``ardupilot`` the autopilot's name, its parameter
+    values as the vehicle has them (the scenario's ``[controller.px4]`` / ``[controller.
+    ardupilot]``: on a real UAV its parameter file), the airframe's N m per normalized torque
+    unit of that autopilot's allocation (from the rotor geometry the autopilot is configured
+    with) and, as the tilt feed-forward's lead, the modelled loop's 63 % response time from
+    those parameters (:func:`uavarm.host.correct.coupling.modelled_response_time_s`).
     """
     c = scenario.controller
-    j = scenario.uav.inertia_kgm2
+    u = scenario.uav
+    j = u.inertia_kgm2
     options: dict[str, Any] = {
-        "uav_mass_kg": scenario.uav.mass_kg,
+        "uav_mass_kg": u.mass_kg,
         "uav_jxx_kgm2": j[0],
         "uav_jyy_kgm2": j[1],
         "uav_jzz_kgm2": j[2],
-        "attitude_tau_s": c.attitude_time_constant_s,
-        "yaw_tau_s": c.yaw_time_constant_s,
-        "rate_bandwidth_rad_s": c.rate_bandwidth_rad_s,
-        "rate_integral_gain": c.rate_integral_gain,
-        "rate_integral_limit_nm": c.rate_integral_limit_nm,
-        "motor_time_constant_s": scenario.uav.motor_time_constant_s,
     }
-    CorrectionConfig(**options)  # fail here, with the key named, on a bad value
+    if c.profile == "stiff":
+        options.update({
+            "attitude_tau_s": c.attitude_time_constant_s,
+            "yaw_tau_s": c.yaw_time_constant_s,
+            "rate_bandwidth_rad_s": c.rate_bandwidth_rad_s,
+            "rate_integral_gain": c.rate_integral_gain,
+            "rate_integral_limit_nm": c.rate_integral_limit_nm,
+        })  # fmt: skip
+    else:
+        if c.profile == "px4":
+            params: Any = c.px4
+            units = px4_torque_units(u)
+        else:
+            params = c.ardupilot
+            units = ardupilot_torque_units(u)
+        names = AUTOPILOT_DEFAULTS[c.profile]
+        options.update({
+            "autopilot": c.profile,
+            "autopilot_params": {n: float(getattr(params, n)) for n in names},
+            "torque_unit_roll_nm": units[0],
+            "torque_unit_pitch_nm": units[1],
+            "torque_unit_yaw_nm": units[2],
+        })  # fmt: skip
+    options["motor_time_constant_s"] = u.motor_time_constant_s
+    config = correction_config_from_table(options)  # fail here, with the key named
+    if c.profile != "stiff":
+        loop = attitude_loop_from_config(config)
+        assert loop is not None
+        options["attitude_tau_s"] = modelled_response_time_s(loop, u.motor_time_constant_s)
+        correction_config_from_table(options)
     return options
 
 

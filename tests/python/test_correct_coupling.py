@@ -44,7 +44,8 @@ def stepped(corr: Corrector, snap: Snapshot, state: UavStateEstimate) -> Correct
 
 def loop_of(inertia: tuple[float, float, float]) -> AttitudeLoop:
     """The attitude loop as the whole-stack simulation configures the daemon with it."""
-    scenario = load_scenario(REPO / "configs" / "thesis_x_swing.toml")
+    px4 = load_scenario(REPO / "configs" / "thesis_x_swing.toml")
+    scenario = replace(px4, controller=replace(px4.controller, profile="stiff"))
     options = {**correction_options(scenario), "uav_jxx_kgm2": inertia[0],
                "uav_jyy_kgm2": inertia[1], "uav_jzz_kgm2": inertia[2]}  # fmt: skip
     loop = attitude_loop_from_config(CorrectionConfig(**options))

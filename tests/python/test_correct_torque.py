@@ -158,7 +158,7 @@ def test_the_modelled_integrator_is_the_loops_own() -> None:
     # The simulator's attitude controller on a rigid pitch axis with the arm's torque: the
     # feed-forward's offsets keep the attitude still where the plain loop tilts.
     p = ControllerParams()
-    loop = AttitudeLoop(
+    loop = AttitudeLoop.generic(
         (p.attitude_time_constant_s, p.attitude_time_constant_s, p.yaw_time_constant_s),
         p.rate_bandwidth_rad_s,
         p.rate_integral_gain,
@@ -252,7 +252,7 @@ def test_the_residual_check_counts_torque_offsets_as_torque() -> None:
 
 
 def test_offset_torque_is_the_loops_pi_response() -> None:
-    loop = AttitudeLoop((0.1, 0.1, 0.2), 20.0, 2.0, 10.0, (0.02, 0.02, 0.04))
+    loop = AttitudeLoop.generic((0.1, 0.1, 0.2), 20.0, 2.0, 10.0, (0.02, 0.02, 0.04))
     ot = OffsetTorque(loop)
     g = loop.torque_per_rad(1)
     assert ot.step((0.0, 0.01, 0.0), 0.01) == pytest.approx((0.0, g * 0.01, 0.0))

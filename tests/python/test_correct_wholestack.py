@@ -5,9 +5,11 @@ Needs the native firmware (`make test` builds it with pio run -e native).
 
 from __future__ import annotations
 
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
+import pytest
 
 from uavarm.sim.config import load_scenario
 from uavarm.sim.wholestack.compensation import correction_options, make_step_factory
@@ -18,7 +20,8 @@ SWING = ROOT / "configs" / "thesis_x_swing.toml"
 
 
 def test_the_scenario_passes_the_flight_controllers_configuration() -> None:
-    scenario = load_scenario(SWING)
+    stiff = load_scenario(SWING)
+    scenario = replace(stiff, controller=replace(stiff.controller, profile="stiff"))
     options = correction_options(scenario)
     c = scenario.controller
     assert options["uav_jyy_kgm2"] == scenario.uav.inertia_kgm2[1]
@@ -26,6 +29,19 @@ def test_the_scenario_passes_the_flight_controllers_configuration() -> None:
     assert options["rate_bandwidth_rad_s"] == c.rate_bandwidth_rad_s
     assert options["rate_integral_gain"] == c.rate_integral_gain
     assert options["uav_mass_kg"] == scenario.uav.mass_kg
+
+
+def test_an_autopilot_profile_passes_its_published_parameters() -> None:
+    # What a PX4 user would write: the autopilot, its parameter values, the airframe's N m per
+    # normalized torque unit; the tilt lead is the modelled loop's response time.
+    scenario = load_scenario(SWING)
+    assert scenario.controller.profile == "px4"
+    options = correction_options(scenario)
+    assert options["autopilot"] == "px4"
+    assert options["autopilot_params"]["mc_yawrate_p"] == scenario.controller.px4.mc_yawrate_p
+    assert options["torque_unit_yaw_nm"] == pytest.approx(0.96)
+    assert 0.12 < options["attitude_tau_s"] < 0.2
+    assert "rate_bandwidth_rad_s" not in options
 
 
 def test_feedforward_holds_the_uav_through_a_swing() -> None:
