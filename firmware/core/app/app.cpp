@@ -139,6 +139,7 @@ void App::set_rates() {
     hot_.wrench_model = params_.wrench_model();
     hot_.uav_mass_kg = params_.uav_mass_kg();
     hot_.uav_inertia_b = params_.uav_inertia_b();
+    hot_.heartbeat_timeout_us = params_.heartbeat_timeout_us();
     for (size_t i = 0; i < kTaskRows; ++i) sched_.set_period(i, period_of(kTaskTable[i]));
     // The preview task runs at the trajectory rate (its row); whole previews go out at theirs.
     const uint32_t preview_hz = params_.preview_hz();
@@ -242,8 +243,7 @@ void App::feed_watchdog_if_healthy() {
 }
 
 void App::check_heartbeat(uint64_t now_us) {
-    if (!session_.open() || now_us - last_heartbeat_us_ <= params_.heartbeat_timeout_us())
-        return;
+    if (!session_.open() || now_us - last_heartbeat_us_ <= hot_.heartbeat_timeout_us) return;
     session_.set_open(false);  // the host must HELLO again
     log(proto::LogLevel::kWarn, "heartbeat lost: session closed", now_us);
     raise_fault(FaultBit::kHeartbeatTimeout, now_us);

@@ -173,6 +173,7 @@ private:
         proto::WrenchModel wrench_model = proto::WrenchModel::kExact;
         float uav_mass_kg = 0.0f;
         arm::Sym3 uav_inertia_b{};
+        uint32_t heartbeat_timeout_us = 0;  // checked before every link pass (1 kHz)
     };
     HotParams hot_;
     int preview_samples_ = 0;
