@@ -14,6 +14,7 @@ import importlib
 import json
 import math
 import sys
+from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
@@ -28,7 +29,8 @@ from uavarm.cliutil import (
     verbosity,
 )
 from uavarm.config import ConfigError
-from uavarm.sim.config import Scenario, load_scenario
+from uavarm.sim.config import Scenario, load_scenario, validate_scenario
+from uavarm.sim.params import PROFILES
 from uavarm.sim.physics_only import PHYSICS_ONLY_COMPENSATIONS, FlightResult, run_physics_only
 from uavarm.sim.recorder import write_csv
 
@@ -64,6 +66,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--log-dir", type=Path, default=None,
         help="whole stack: keep the daemon's flight log here (input for uavarm identify)",
     )
+    parser.add_argument(
+        "--profile", choices=PROFILES, default=None,
+        help="flight-controller profile (default: the scenario's own, px4 unless it says)",
+    )  # fmt: skip
     parser.add_argument("--json", action="store_true", help="print the summary as JSON")
 
 
@@ -72,6 +78,10 @@ def run(args: argparse.Namespace) -> int:
     _check_paths(args)
     try:
         scenario = load_scenario(args.config)
+        if args.profile is not None and args.profile != scenario.controller.profile:
+            controller = replace(scenario.controller, profile=args.profile)
+            scenario = replace(scenario, controller=controller)
+            validate_scenario(scenario)
     except ConfigError as exc:
         print(f"uavarm sim: {exc}", file=sys.stderr)
         return 2

@@ -87,6 +87,7 @@ class CompareResult:
     model: ModelInfo | None = None
     unavailable: dict[str, str] = field(default_factory=dict)
     mode: str = "whole-stack"
+    profile: str = ""  # the flight-controller profile the scenarios flew
 
     @property
     def failed(self) -> tuple[RunOutcome, ...]:
@@ -103,6 +104,7 @@ class CompareResult:
             },
             "seeds": list(self.seeds),
             "mode": self.mode,
+            "profile": self.profile,
             "model": None if self.model is None else self.model.to_dict(),
             "unavailable": self.unavailable,
             "failed": [
@@ -137,6 +139,11 @@ def definitions() -> dict[str, str]:
     }
 
 
+def profile_of(scenarios: Sequence[Scenario]) -> str:
+    """Return the flight-controller profile the scenarios fly (profiles joined by '+' if mixed)."""
+    return "+".join(dict.fromkeys(s.controller.profile for s in scenarios))
+
+
 def collect(
     outcomes: Sequence[RunOutcome],
     methods: Sequence[MethodSpec],
@@ -145,7 +152,7 @@ def collect(
     unavailable: dict[str, str] | None = None,
     mode: str = "whole-stack",
 ) -> CompareResult:
-    """Summaries per method (all scenarios pooled) and per scenario."""
+    """Summaries per method (all scenarios pooled) and per scenario (and their profile)."""
     names = [m.name for m in methods]
     ok = [o for o in outcomes if o.metrics is not None]
     overall = summarize(
@@ -168,6 +175,7 @@ def collect(
                 for n in names
             }
         )
+    profile = profile_of(list({o.spec.scenario.name: o.spec.scenario for o in outcomes}.values()))
     return CompareResult(
-        overall, per, tuple(outcomes), tuple(seeds), model, dict(unavailable or {}), mode
+        overall, per, tuple(outcomes), tuple(seeds), model, dict(unavailable or {}), mode, profile
     )

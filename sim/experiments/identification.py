@@ -146,8 +146,12 @@ def identify_model(
     console: Console,
     flights: int = DEFAULT_IDENT_FLIGHTS,
     scenario_path: Path = IDENT_SCENARIO,
+    profile: str | None = None,
 ) -> ModelInfo:
     """Fly (or find) the identification flights and identify (or find) the model.
+
+    ``profile`` flies them with that flight-controller profile (None: the scenario file's):
+    every profile's methods use a model identified from its own flights.
 
     Raises
     ------
@@ -155,6 +159,10 @@ def identify_model(
         When a flight failed or identification rejected the logs.
     """
     scenario = load_scenario(scenario_path)
+    if profile is not None:
+        from uavarm.sim.experiments.variants import with_profile
+
+        scenario = with_profile(scenario, profile)
     specs = ident_run_specs(scenario, ident_seeds(flights), cache, code_version)
     for s in specs:
         key = s.key(code_version)

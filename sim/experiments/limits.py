@@ -32,11 +32,14 @@ from uavarm.sim.experiments.methods import METHODS, MethodSpec
 from uavarm.sim.experiments.metrics import RunMetrics
 from uavarm.sim.experiments.runs import RunOutcome, RunSpec
 from uavarm.sim.experiments.variants import (
+    attitude_time_constant_s,
     with_attitude_time_constant,
     with_move_time_scale,
     with_noise_factor,
     with_payload,
+    with_profile,
 )
+from uavarm.sim.params import DEFAULT_PROFILE, PROFILES
 
 SWEEP_BASE = REPO_ROOT / "configs" / "exp_combined.toml"
 PICKUP_SCENARIO = REPO_ROOT / "configs" / "exp_pickup.toml"
@@ -66,8 +69,21 @@ class Sweep:
 
 
 @dataclass(frozen=True)
+class ProfileBlock:
+    """The comparison on the default and the variant scenarios, flown on one more profile."""
+
+    profile: str
+    defaults: tuple[Scenario, ...]
+    variants: tuple[Scenario, ...]
+
+    def group(self, what: str) -> str:
+        """Return the run group of ``what`` ("compare" or "variants") on this profile."""
+        return f"{what}@{self.profile}"
+
+
+@dataclass(frozen=True)
 class LimitsPlan:
-    """Everything ``uavarm limits`` flies."""
+    """Everything ``uavarm limits`` flies (on ``profile``; ``others``: comparison blocks)."""
 
     sweeps: tuple[Sweep, ...]
     methods: tuple[MethodSpec, ...]
@@ -77,19 +93,21 @@ class LimitsPlan:
     variants: tuple[Scenario, ...] = ()
     gyro: tuple[GyroSet, ...] = ()
     defaults: tuple[Scenario, ...] = ()  # the comparison's scenarios (group "compare")
+    profile: str = DEFAULT_PROFILE
+    others: tuple[ProfileBlock, ...] = ()
 
 
 FULL_VALUES: Mapping[str, tuple[float, ...]] = {
     "payload": (0.0, 0.1, 0.2, 0.3, 0.4, 0.5),
     "speed": (2.0, 1.0, 0.6, 0.4),
     "noise": (0.0, 1.0, 3.0, 10.0),
-    "attitude": (0.05, 0.09, 0.15),
+    "attitude": (0.5, 1.0, 1.5),  # times the profile's own angle-loop time constant
 }
 QUICK_VALUES: Mapping[str, tuple[float, ...]] = {
     "payload": (0.0, 0.25, 0.5),
     "speed": (2.0, 1.0, 0.5),
     "noise": (0.0, 1.0, 10.0),
-    "attitude": (0.05, 0.15),
+    "attitude": (0.5, 1.5),
 }
 _SWEEPS: Mapping[str, tuple[str, str, Callable[[Scenario, float], Scenario]]] = {
     "payload": ("payload", "kg", with_payload),
@@ -100,10 +118,17 @@ _SWEEPS: Mapping[str, tuple[str, str, Callable[[Scenario, float], Scenario]]] = 
 
 
 def make_sweep(name: str, base: Scenario, values: Sequence[float]) -> Sweep:
-    """Make the sweep ``name`` (payload, speed, noise, attitude) over ``values`` from ``base``."""
+    """Make the sweep ``name`` (payload, speed, noise, attitude) over ``values`` from ``base``.
+
+    The attitude sweep's values are factors of the base profile's own angle-loop time
+    constant; the sweep holds the time constants themselves (the factor 1 exactly the base's).
+    """
     if name not in _SWEEPS:
         raise ValueError(f"unknown sweep {name!r}; sweeps: {', '.join(_SWEEPS)}")
     title, unit, vary = _SWEEPS[name]
+    if name == "attitude":
+        tau = attitude_time_constant_s(base)
+        values = tuple(tau if f == 1.0 else round(tau * f, 4) for f in values)
     return Sweep(name, title, unit, tuple(values), tuple(vary(base, v) for v in values))
 
 
@@ -112,13 +137,30 @@ def limits_plan(
     seeds: Sequence[int],
     methods: Sequence[MethodSpec] | None = None,
     base: Scenario | None = None,
+    profile: str = DEFAULT_PROFILE,
+    other_profiles: Sequence[str] = PROFILES,
 ) -> LimitsPlan:
-    """Lay out the full or ``quick`` plan (quick: fewer points; the caller picks fewer seeds)."""
-    b = base or load_scenario(SWEEP_BASE)
+    """Lay out the full or ``quick`` plan (quick: fewer points; the caller picks fewer seeds).
+
+    Everything flies on ``profile``; the default and variant comparisons fly again on each of
+    ``other_profiles`` (but ``profile``) as comparison blocks.
+    """
+    b = with_profile(base or load_scenario(SWEEP_BASE), profile)
     values = QUICK_VALUES if quick else FULL_VALUES
     sweeps = tuple(make_sweep(n, b, values[n]) for n in _SWEEPS)
-    variants = tuple(load_scenario(p) for p in VARIANT_SCENARIOS)
-    defaults = load_scenarios(list(DEFAULT_SCENARIOS))
+    raw_variants = tuple(load_scenario(p) for p in VARIANT_SCENARIOS)
+    raw_defaults = load_scenarios(list(DEFAULT_SCENARIOS))
+    variants = tuple(with_profile(s, profile) for s in raw_variants)
+    defaults = tuple(with_profile(s, profile) for s in raw_defaults)
+    others = tuple(
+        ProfileBlock(
+            p,
+            tuple(with_profile(s, p) for s in raw_defaults),
+            tuple(with_profile(s, p) for s in raw_variants),
+        )
+        for p in other_profiles
+        if p != profile
+    )
     gyro = (
         make_gyro_set("defaults", "compare", defaults, quick),
         make_gyro_set("variants", "variants", variants, quick),
@@ -127,10 +169,12 @@ def limits_plan(
         sweeps,
         tuple(methods or (MethodSpec(m) for m in METHODS)),
         tuple(seeds),
-        load_scenario(PICKUP_SCENARIO),
+        with_profile(load_scenario(PICKUP_SCENARIO), profile),
         variants=variants,
         gyro=gyro,
         defaults=defaults,
+        profile=profile,
+        others=others,
     )
 
 

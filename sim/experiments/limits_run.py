@@ -12,7 +12,7 @@ import math
 import os
 import shutil
 import subprocess
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -37,13 +37,23 @@ from uavarm.sim.experiments.limits import (
     pickup_specs,
     sweep_specs,
 )
-from uavarm.sim.experiments.methods import availability
+from uavarm.sim.experiments.methods import MethodSpec, availability
 from uavarm.sim.experiments.outputs import write_compare_figures
 from uavarm.sim.experiments.pool import PoolOptions, run_all
 from uavarm.sim.experiments.report import ReportInputs, render
 from uavarm.sim.experiments.runs import RunOutcome, group_failures
 
 FIGURE_PREFIXES = ("compare_", "pickup_", "limits_", "ident_")
+
+
+@dataclass(frozen=True)
+class ProfileResult:
+    """The comparison blocks of one more profile (default and variant scenarios)."""
+
+    profile: str
+    compare: CompareResult
+    variants: CompareResult
+    model: ModelInfo | None = None
 
 
 @dataclass(frozen=True)
@@ -60,14 +70,21 @@ class LimitsOutput:
     unavailable: dict[str, str]
     written: bool = True  # False: runs failed and the document was left as it was
     gyro: tuple[GyroPoint, ...] = ()
+    profile: str = ""
+    others: tuple[ProfileResult, ...] = ()
 
     def to_json(self) -> dict[str, Any]:
         """JSON summary (``--json``)."""
         return {
             "document": str(self.document),
             "figures": [str(f) for f in self.figures],
+            "profile": self.profile,
             "compare": self.compare.to_json(),
             "variants": self.variants.to_json(),
+            "profiles": {
+                o.profile: {"compare": o.compare.to_json(), "variants": o.variants.to_json()}
+                for o in self.others
+            },
             "sweeps": {
                 s.sweep.name: {
                     "values": list(s.sweep.values),
@@ -207,11 +224,14 @@ def run_limits(
     command: str,
     console: Console,
     write_on_failure: bool = False,
+    other_models: Mapping[str, ModelInfo | None] | None = None,
 ) -> LimitsOutput:
     """Fly the plan, write the figures and the document, return what was made.
 
-    When a run failed the document and figures are left as they were (a half-empty document
-    never replaces a complete one) unless ``write_on_failure``.
+    ``other_models``: the model identified on each of the plan's other profiles (its own
+    flights); a profile without one flies ``none`` only. When a run failed the document and
+    figures are left as they were (a half-empty document never replaces a complete one)
+    unless ``write_on_failure``.
     """
     commit = git_commit()  # at the start: the code the flights ran, not what is there later
     methods = plan.methods
@@ -228,6 +248,24 @@ def run_limits(
     specs += sweep_specs(plan, model, set(unavailable))
     specs += pickup_specs(plan, set(unavailable))
     specs += gyro_specs(plan.gyro, runnable, plan.seeds, model)
+    other_runnable: dict[str, tuple[MethodSpec, ...]] = {}
+    other_unavailable: dict[str, dict[str, str]] = {}
+    for block in plan.others:
+        m_other = (other_models or {}).get(block.profile)
+        un = availability(methods, None if m_other is None else m_other.path)
+        if m_other is None:
+            for m in methods:
+                if m.method != "none":
+                    un.setdefault(m.name, f"no model identified on {block.profile}")
+        run_here = tuple(m for m in methods if m.name not in un)
+        other_runnable[block.profile] = run_here
+        other_unavailable[block.profile] = un
+        specs += compare_specs(
+            block.defaults, run_here, plan.seeds, m_other, group=block.group("compare")
+        )
+        specs += compare_specs(
+            block.variants, run_here, plan.seeds, m_other, group=block.group("variants")
+        )
     outcomes = tuple(run_all(specs, cache, code_version, pool, console))
 
     def group(g: str) -> list[RunOutcome]:
@@ -239,10 +277,24 @@ def run_limits(
     sweeps = tuple(collect_sweep(s, outcomes, names) for s in plan.sweeps)
     pickup = collect_pickup(outcomes)
     gyro = collect_gyro(plan.gyro, outcomes, runnable, plan.seeds, model, unavailable)
+    others = tuple(
+        ProfileResult(
+            b.profile,
+            collect(group(b.group("compare")), other_runnable[b.profile], plan.seeds,
+                    (other_models or {}).get(b.profile), other_unavailable[b.profile]),
+            collect(group(b.group("variants")), other_runnable[b.profile], plan.seeds,
+                    (other_models or {}).get(b.profile), other_unavailable[b.profile]),
+            (other_models or {}).get(b.profile),
+        )
+        for b in plan.others
+    )  # fmt: skip
 
     doc, fig_dir = doc_paths(out)
     if any(not o.ok for o in outcomes) and not write_on_failure:
-        return LimitsOutput(doc, (), comp, var, sweeps, pickup, outcomes, unavailable, False, gyro)
+        return LimitsOutput(
+            doc, (), comp, var, sweeps, pickup, outcomes, unavailable, False, gyro,
+            plan.profile, others,
+        )  # fmt: skip
     fig_dir.mkdir(parents=True, exist_ok=True)
     _clear_figures(fig_dir)
     figures = write_compare_figures(comp, cache, fig_dir)
@@ -268,9 +320,12 @@ def run_limits(
         cached=sum(o.cached for o in outcomes),
         unavailable=unavailable,
         failed=[g.describe() for g in group_failures(outcomes)],
+        profile=plan.profile,
+        others=others,
     )  # fmt: skip
     doc.parent.mkdir(parents=True, exist_ok=True)
     doc.write_text(render(inputs))
     return LimitsOutput(
-        doc, tuple(figures), comp, var, sweeps, pickup, outcomes, unavailable, gyro=gyro
-    )
+        doc, tuple(figures), comp, var, sweeps, pickup, outcomes, unavailable, gyro=gyro,
+        profile=plan.profile, others=others,
+    )  # fmt: skip

@@ -29,7 +29,14 @@ THESIS_CLAIMS = (
     ("y error, Euler-angle adjustment", "no improvement", "thesis", "rms_y_m"),
     ("x error, mirrored trajectory", "unchanged", "mirrored", "rms_x_m"),
 )
-TARGET_REDUCTION = 0.75  # issue 8: feedforward cuts x, y and yaw RMS by at least 75 %
+# Issue 17: feedforward cuts the RMS error against none by at least 90 % in x and y and 75 %
+# in yaw, settling no longer, judged on a realistic flight controller (the px4 profile).
+TARGET_REDUCTION = {"rms_x_m": 0.90, "rms_y_m": 0.90, "rms_yaw_rad": 0.75}
+PROFILE_TEXT = {
+    "px4": "PX4 v1.15 defaults and structure",
+    "ardupilot": "ArduCopter 4.5 defaults and structure",
+    "stiff": "the simulator's first, stiff controller, kept for comparison",
+}
 
 
 @dataclass(frozen=True)
@@ -52,6 +59,9 @@ class ReportInputs:
     unavailable: Mapping[str, str] = field(default_factory=dict)
     failed: Sequence[str] = ()
     gyro: Sequence[GyroPoint] = ()
+    profile: str = ""
+    # Comparison blocks on other profiles: objects with profile, compare, variants, model.
+    others: Sequence[Any] = ()
 
 
 def _cm(v: float | None) -> str:
@@ -77,6 +87,20 @@ def header(inputs: ReportInputs) -> str:
         f"simulated flights ({inputs.cached} reused from the run cache), whole stack (world "
         "+ native firmware + host daemon in lockstep); seeds "
         f"{', '.join(str(s) for s in inputs.compare.seeds)}.\n"
+        + _profile_line(inputs)
+    )
+
+
+def _profile_line(inputs: ReportInputs) -> str:
+    """Say which flight-controller profile the document's sections flew."""
+    p = inputs.profile or inputs.compare.profile
+    if not p:
+        return ""
+    others = ", ".join(f"`{o.profile}`" for o in inputs.others)
+    more = f" Sections 1 and 2 end with the same comparison on {others}." if others else ""
+    return (
+        f"\n> Flight controller: profile **`{p}`** ({PROFILE_TEXT.get(p, p)}; "
+        "docs/autopilots.md) in every table unless a table says otherwise." + more + "\n"
     )
 
 
@@ -89,7 +113,7 @@ def definitions_section() -> str:
 
 
 def target_check(summaries: Mapping[str, MethodSummary]) -> tuple[bool, list[str]] | None:
-    """Check issue 8's target (feedforward vs none): (met, one part per quantity), or None."""
+    """Check issue 17's target (feedforward vs none): (met, one part per quantity), or None."""
     ff = summaries.get("feedforward")
     none = summaries.get("none")
     if ff is None or none is None:
@@ -98,7 +122,7 @@ def target_check(summaries: Mapping[str, MethodSummary]) -> tuple[bool, list[str
     met = True
     for field_name, label in (("rms_x_m", "x"), ("rms_y_m", "y"), ("rms_yaw_rad", "yaw")):
         r = ff.ratio_to_none.get(field_name)
-        ok = r is not None and r <= 1.0 - TARGET_REDUCTION
+        ok = r is not None and r <= 1.0 - TARGET_REDUCTION[field_name]
         met = met and ok
         parts.append(f"{label} {_pct_change(r)} ({'met' if ok else 'NOT met'})")
     settle_ok = math.isfinite(ff.settle_s) and ff.settle_s <= none.settle_s + 1e-9
@@ -116,9 +140,11 @@ def _target_text(summaries: Mapping[str, MethodSummary]) -> str:
         return "The target (feedforward vs none) cannot be checked: a method did not run.\n"
     met, parts = check
     verdict = "**met**" if met else "**not met**"
+    t = TARGET_REDUCTION
     return (
-        f"Target of issue 8 (feedforward at least {TARGET_REDUCTION * 100:.0f} % less RMS error in "
-        f"x, y and yaw than none, settling no longer): {verdict}: " + "; ".join(parts) + ".\n"
+        f"Target of issue 17 (feedforward at least {t['rms_x_m'] * 100:.0f} % less RMS error "
+        f"than none in x and y, {t['rms_yaw_rad'] * 100:.0f} % in yaw, settling no longer): "
+        f"{verdict}: " + "; ".join(parts) + ".\n"
     )
 
 
@@ -151,7 +177,7 @@ def compare_section(inputs: ReportInputs) -> str:
     """Section 1: the methods on the default maneuvers."""
     c = inputs.compare
     out = [
-        "## 1. Compensation methods on the default maneuvers\n",
+        f"## 1. Compensation methods on the default maneuvers{_on(c.profile)}\n",
         "Scenarios: " + ", ".join(f"`{n}`" for n in c.scenarios) + "; every method flies the "
         "same maneuvers on the same seeds. The model-based methods use the model identified "
         "in section 5 (flights on other seeds).\n",
@@ -188,7 +214,7 @@ def variants_section(inputs: ReportInputs) -> str:
         return ""
     v = inputs.variants
     out = [
-        "## 2. Other payloads, arm lengths and timings\n",
+        f"## 2. Other payloads, arm lengths and timings{_on(v.profile)}\n",
         "The defaults were the scenarios the methods were developed on; these were not:\n",
         *(f"- {_describe(s)}" for s in inputs.variant_scenarios),
         "",
@@ -198,6 +224,37 @@ def variants_section(inputs: ReportInputs) -> str:
     ]
     for name, per in v.scenarios.items():
         out += [f"Scenario `{name}`:\n", markdown_summary(per), ""]
+    out.append(others_section(inputs))
+    return "\n".join(out) + "\n"
+
+
+def _on(profile: str) -> str:
+    return f" (profile `{profile}`)" if profile else ""
+
+
+def others_section(inputs: ReportInputs) -> str:
+    """Render the default and variant comparisons again on each other profile."""
+    if not inputs.others:
+        return ""
+    out = [
+        "### The same comparison on the other flight-controller profiles\n",
+        "Each profile flies the same scenarios and seeds; its model-based methods use a model "
+        "identified from that profile's own flights, and the feed-forward's loop model comes "
+        "from that profile's published parameters (docs/autopilots.md).\n",
+    ]
+    for o in inputs.others:
+        out += [f"#### Profile `{o.profile}` ({PROFILE_TEXT.get(o.profile, o.profile)})\n"]
+        for what, res in (("default scenarios", o.compare), ("variant scenarios", o.variants)):
+            out += [
+                f"{what.capitalize()}, all pooled:\n",
+                markdown_summary(res.methods),
+                "",
+                _target_text(res.methods),
+            ]
+        sweep = next((n for n in o.compare.scenarios if n.startswith("thesis_yaw_sweep")), None)
+        if sweep is not None:
+            out += [f"Scenario `{sweep}` on `{o.profile}`:\n",
+                    markdown_summary(o.compare.scenarios[sweep]), ""]  # fmt: skip
     return "\n".join(out) + "\n"
 
 
@@ -632,10 +689,11 @@ def limits_summary(inputs: ReportInputs) -> str:
         items: list[tuple[str, float]] = []
         if att is not None:
             fast = min(att.sweep.values)
+            base = _default_value(att, math.nan)
             items.append(
                 (
-                    f"attitude bandwidth (tau 0.09 s vs {fast:g} s)",
-                    _value_at(att, m, 0.09, "ee_rms_m") - _value_at(att, m, fast, "ee_rms_m"),
+                    f"attitude bandwidth (tau {base:.3g} s vs {fast:.3g} s)",
+                    _value_at(att, m, base, "ee_rms_m") - _value_at(att, m, fast, "ee_rms_m"),
                 )
             )
         items.append(

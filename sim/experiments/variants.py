@@ -53,10 +53,21 @@ def with_move_time_scale(base: Scenario, scale: float) -> Scenario:
     )
 
 
-def with_noise_factor(base: Scenario, factor: float) -> Scenario:
-    """Return the base with every sensor noise (position, velocity, attitude, gyro) scaled.
+def with_profile(base: Scenario, profile: str) -> Scenario:
+    """Return the base flown with another ``[controller] profile`` (same name: blocks per profile).
 
-    ``factor`` multiplies each noise; biases and delays stay as they are.
+    The profile's own parameters stay as the base has them (defaults unless it sets them).
+    """
+    if profile == base.controller.profile:
+        return base
+    return _checked(replace(base, controller=replace(base.controller, profile=profile)))
+
+
+def with_noise_factor(base: Scenario, factor: float) -> Scenario:
+    """Return the base with every sensor noise scaled.
+
+    ``factor`` multiplies each noise: position, velocity, attitude, gyro, and the onboard
+    estimator's accelerometer and heading aid; biases and delays stay as they are.
     """
     if factor == 1.0:
         return base
@@ -67,6 +78,8 @@ def with_noise_factor(base: Scenario, factor: float) -> Scenario:
         velocity_noise_mps=s.velocity_noise_mps * factor,
         attitude_noise_rad=s.attitude_noise_rad * factor,
         gyro_noise_rad_s=s.gyro_noise_rad_s * factor,
+        accel_noise_mps2=s.accel_noise_mps2 * factor,
+        heading_noise_rad=s.heading_noise_rad * factor,
     )
     return _checked(replace(base, sensors=sensors, name=f"{base.name}@noise={factor:g}x"))
 
@@ -79,9 +92,30 @@ def with_gyro_noise_factor(base: Scenario, factor: float) -> Scenario:
     return _checked(replace(base, sensors=sensors, name=f"{base.name}@gyro={factor:g}x"))
 
 
+def attitude_time_constant_s(base: Scenario) -> float:
+    """Return the profile's roll/pitch angle-loop time constant (1 / angle P; s)."""
+    c = base.controller
+    if c.profile == "px4":
+        return 1.0 / c.px4.mc_roll_p
+    if c.profile == "ardupilot":
+        return 1.0 / c.ardupilot.atc_ang_rll_p
+    return c.attitude_time_constant_s
+
+
 def with_attitude_time_constant(base: Scenario, tau_s: float) -> Scenario:
-    """Return the base with another attitude response time constant (loop bandwidth)."""
-    if tau_s == base.controller.attitude_time_constant_s:
+    """Return the base with another roll/pitch angle-loop time constant (loop bandwidth).
+
+    Stiff: ``attitude_time_constant_s``; PX4: MC_ROLL_P = MC_PITCH_P = 1 / tau; ArduPilot:
+    ATC_ANG_RLL_P = ATC_ANG_PIT_P = 1 / tau.
+    """
+    if tau_s == attitude_time_constant_s(base):
         return base
-    ctrl = replace(base.controller, attitude_time_constant_s=tau_s)
+    c = base.controller
+    if c.profile == "px4":
+        ctrl = replace(c, px4=replace(c.px4, mc_roll_p=1.0 / tau_s, mc_pitch_p=1.0 / tau_s))
+    elif c.profile == "ardupilot":
+        ap = replace(c.ardupilot, atc_ang_rll_p=1.0 / tau_s, atc_ang_pit_p=1.0 / tau_s)
+        ctrl = replace(c, ardupilot=ap)
+    else:
+        ctrl = replace(c, attitude_time_constant_s=tau_s)
     return _checked(replace(base, controller=ctrl, name=f"{base.name}@attitude_tau={tau_s:g}s"))

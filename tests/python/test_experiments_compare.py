@@ -200,7 +200,9 @@ def test_tables_json_and_document_shape() -> None:
     assert doc.startswith("# Results")
     assert "**Generated** by `uavarm limits --out docs/results.md`" in doc
     assert "commit `abc1234`" in doc and "Do not edit by hand" in doc
-    assert "**met**" in doc  # feedforward -80 % in x, y and yaw, settling shorter
+    # Issue 17's target: 90 % in x and y, 75 % in yaw; -80 % meets yaw only.
+    assert "Target of issue 17" in doc and "**not met**" in doc
+    assert "x -80 % (NOT met)" in doc and "yaw -80 % (met)" in doc
     assert "![s: error over time" in doc and "figures/compare_s.png" in doc
     assert "| 0.5 kg |" in doc
     worse = collect(synthetic({**scales, "feedforward": 0.3}), methods, (1, 2))

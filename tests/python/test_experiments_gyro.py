@@ -60,7 +60,7 @@ def test_report_says_up_to_which_gyro_noise_the_target_holds() -> None:
 
     base = scenario_from_table({"name": "s"})
     gs = make_gyro_set("variants", "variants", (base,), quick=True)
-    good = {"none": 1.0, "feedforward": 0.2, "thesis": 0.5}
+    good = {"none": 1.0, "feedforward": 0.08, "thesis": 0.5}  # issue 17: 90 % x, y; 75 % yaw
     bad = {"none": 1.0, "feedforward": 0.3}
     outcomes = synthetic(good, "gyro:variants:0", scenario_name="s@gyro=0x") + synthetic(
         bad, "variants"
@@ -81,13 +81,13 @@ def test_report_says_up_to_which_gyro_noise_the_target_holds() -> None:
     )  # fmt: skip
     text = gyro_section(inputs)
     assert "the target holds up to 0x the default gyro noise and not from 1x on." in text
-    assert "| variants | 0x | 0.00e+00 | 0.0573 | 0.0115 | -80 % | -80 % | -80 % | met |" in text
+    assert "| variants | 0x | 0.00e+00 | 0.0573 | 0.0046 | -92 % | -92 % | -92 % | met |" in text
     assert "| variants | 1x |" in text and "| -70 % | -70 % | -70 % | not met |" in text
     assert f"{PX4_GAZEBO_GYRO_DENSITY:.2e}" in text
     assert 'Section 4 ("Yaw and the gyro noise")' in render(inputs)
     assert "Yaw and the gyro noise" not in render(dataclasses.replace(inputs, gyro=()))
     # Per scenario: the 0x runs (named s@gyro=0x) line up with the 1x runs of scenario s.
-    assert "| variants | s | 0.0573 | 0.0115 | -80 % | 0.0573 | 0.0172 | -70 % | - |" in text
+    assert "| variants | s | 0.0573 | 0.0046 | -92 % | 0.0573 | 0.0172 | -70 % | - |" in text
     assert "feedforward yaw deg, 0x" in text
     alone = gyro_section(dataclasses.replace(inputs, gyro=points[1:]))
     assert "Per scenario" not in alone  # one level only: nothing to set side by side

@@ -7,6 +7,10 @@ frame and the change against ``none`` (rich tables, or one JSON object with ``--
 Unless ``--model`` is given, the model comes from random-excitation identification flights on
 seeds disjoint from the evaluation seeds. Finished runs are cached (``--cache``) and reused.
 ``--out DIR`` writes ``compare.json`` and one error-over-time figure per scenario.
+``--profile`` flies every scenario with that flight-controller profile (px4, ardupilot, stiff;
+default: each scenario's own, px4 unless the file says otherwise); ``--profile all`` flies
+each profile with a model identified from its own flights and prints one block per profile
+(``--json``: ``{"profiles": {name: the comparison}}``). Every table says its profile.
 
 Exit status: 0 all ran; 1 some run failed; 2 bad input; 3 a requested method is not
 available here (the rest ran and are reported).
@@ -22,8 +26,15 @@ from pathlib import Path
 from rich.console import Console
 from rich.markup import escape
 
-from uavarm.cliutil import check_input_file, check_model_file, check_output_dir, verbosity
+from uavarm.cliutil import (
+    Verbosity,
+    check_input_file,
+    check_model_file,
+    check_output_dir,
+    verbosity,
+)
 from uavarm.config import ConfigError
+from uavarm.sim.config import Scenario
 from uavarm.sim.experiments.cache import DEFAULT_CACHE_DIR, RunCache, code_version
 from uavarm.sim.experiments.compare import (
     DEFAULT_SCENARIOS,
@@ -47,6 +58,8 @@ from uavarm.sim.experiments.outputs import write_compare_figures, write_json
 from uavarm.sim.experiments.pool import PoolOptions, run_all
 from uavarm.sim.experiments.runs import RunOutcome, group_failures
 from uavarm.sim.experiments.tables import rich_tables
+from uavarm.sim.experiments.variants import with_profile
+from uavarm.sim.params import PROFILES
 from uavarm.sim.physics_only import PHYSICS_ONLY_COMPENSATIONS
 
 EXIT_FAILED = 1
@@ -94,6 +107,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         action="store_true",
         help="no firmware or daemon (methods none and oracle only; fast)",
     )
+    parser.add_argument(
+        "--profile", choices=(*PROFILES, "all"), default=None,
+        help="flight-controller profile to fly (default: each scenario's own, px4 unless it "
+        "says otherwise); all: one block per profile, each with its own identified model",
+    )  # fmt: skip
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
 
 
@@ -104,6 +122,7 @@ def _model(
     cv: str,
     pool: PoolOptions,
     err: Console,
+    profile: str | None = None,
 ) -> tuple[ModelInfo | None, str]:
     """Return the model and, when there is none, why."""
     if args.model is not None:
@@ -111,7 +130,10 @@ def _model(
     if args.physics_only or all(m.method == "none" for m in methods):
         return None, "no model needed"
     try:
-        return identify_model(cache, cv, pool, err, flights=args.ident_flights), ""
+        model = identify_model(
+            cache, cv, pool, err, flights=args.ident_flights, profile=profile
+        )
+        return model, ""
     except ModelUnavailable as exc:
         return None, str(exc)
 
@@ -125,11 +147,12 @@ def describe_run(out: RunOutcome) -> str:
 
 
 def _print(result: CompareResult, console: Console) -> None:
-    for t in rich_tables(f"all scenarios ({len(result.seeds)} seeds)", result.methods):
+    title = f"profile {result.profile}: all scenarios ({len(result.seeds)} seeds)"
+    for t in rich_tables(title, result.methods):
         console.print(t)
     if len(result.scenarios) > 1:
         for name, per in result.scenarios.items():
-            for t in rich_tables(name, per):
+            for t in rich_tables(f"profile {result.profile}: {name}", per):
                 console.print(t)
     if result.model is not None:
         fits = ", ".join(
@@ -171,11 +194,64 @@ def run(args: argparse.Namespace) -> int:
     cv = code_version()
     live = not (args.no_progress or level.quiet) and err.is_terminal
     pool = PoolOptions(jobs=args.jobs, resume=args.resume, progress=live, title="compare")
-    try:
-        model, why_no_model = _model(args, methods, cache, cv, pool, err)
-    except ModelUnavailable as exc:
-        print(f"uavarm compare: {exc}", file=sys.stderr)
-        return EXIT_BAD_INPUT
+    profiles: tuple[str | None, ...] = (
+        PROFILES if args.profile == "all" else (args.profile,)
+    )
+    results: list[CompareResult] = []
+    for profile in profiles:
+        flown = (
+            scenarios
+            if profile is None
+            else tuple(with_profile(s, profile) for s in scenarios)
+        )
+        try:
+            results.append(
+                _compare(args, methods, seeds, flown, profile, cache, cv, pool, err, level)
+            )
+        except ModelUnavailable as exc:
+            print(f"uavarm compare: {exc}", file=sys.stderr)
+            return EXIT_BAD_INPUT
+    if args.out is not None:
+        if len(results) == 1:
+            write_json(args.out / "compare.json", results[0].to_json())
+        else:
+            write_json(args.out / "compare.json", _all_json(results))
+        for result in results:
+            sub = args.out if len(results) == 1 else args.out / result.profile
+            sub.mkdir(parents=True, exist_ok=True)
+            for f in write_compare_figures(result, cache, sub):
+                if not level.quiet:
+                    err.print(f"figure: {f}")
+    if args.json:
+        content = results[0].to_json() if len(results) == 1 else _all_json(results)
+        print(json.dumps(content, allow_nan=False))
+    else:
+        for result in results:
+            _print(result, Console())
+    if any(r.failed for r in results):
+        return EXIT_FAILED
+    return EXIT_UNAVAILABLE if any(r.unavailable for r in results) else 0
+
+
+def _all_json(results: list[CompareResult]) -> dict[str, object]:
+    """Return ``--profile all``'s JSON: one comparison object per profile."""
+    return {"profiles": {r.profile: r.to_json() for r in results}}
+
+
+def _compare(
+    args: argparse.Namespace,
+    methods: tuple[MethodSpec, ...],
+    seeds: tuple[int, ...],
+    scenarios: tuple[Scenario, ...],
+    profile: str | None,
+    cache: RunCache,
+    cv: str,
+    pool: PoolOptions,
+    err: Console,
+    level: Verbosity,
+) -> CompareResult:
+    """Fly one comparison (one profile) and collect it."""
+    model, why_no_model = _model(args, methods, cache, cv, pool, err, profile)
     mode = "physics-only" if args.physics_only else "whole-stack"
     if args.physics_only:
         unavailable = {
@@ -193,16 +269,7 @@ def run(args: argparse.Namespace) -> int:
     specs = compare_specs(scenarios, runnable, seeds, model, mode)
     on_done = (lambda out: err.print(escape(describe_run(out)))) if level.verbose else None
     outcomes = run_all(specs, cache, cv, pool, err, on_done=on_done)
-    result = collect(outcomes, runnable, seeds, model, unavailable, mode)
-    if args.out is not None:
-        write_json(args.out / "compare.json", result.to_json())
-        for f in write_compare_figures(result, cache, args.out):
-            if not level.quiet:
-                err.print(f"figure: {f}")
-    if args.json:
-        print(json.dumps(result.to_json(), allow_nan=False))
-    else:
-        _print(result, Console())
-    if result.failed:
-        return EXIT_FAILED
-    return EXIT_UNAVAILABLE if unavailable else 0
+    return collect(outcomes, runnable, seeds, model, unavailable, mode)
+
+
+

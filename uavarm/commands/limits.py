@@ -7,7 +7,9 @@ payload pick-up with and without the mass update; then writes the figures to
 default out/results.md in the repository; the tracked docs/results.md is regenerated only on
 request, ``--out docs/results.md``). The output paths are checked before any flight. Finished
 runs are cached and reused (``--resume``, the default; ``--no-resume`` redoes them).
-``--quick`` flies fewer sweep points and one seed.
+``--quick`` flies fewer sweep points and one seed. ``--profile`` (default px4) is the
+flight-controller profile of every section; the default and variant comparisons fly again on
+each other profile, with models identified from that profile's own flights.
 
 Exit status: 0 all ran; 1 some run failed (the document is then left as it was, unless
 ``--allow-failures``); 2 bad input; 3 a method was not available (the document says which).
@@ -39,6 +41,7 @@ from uavarm.sim.experiments.limits_run import doc_paths, run_limits
 from uavarm.sim.experiments.methods import METHODS, parse_methods
 from uavarm.sim.experiments.pool import PoolOptions
 from uavarm.sim.experiments.runs import group_failures
+from uavarm.sim.params import DEFAULT_PROFILE, PROFILES
 
 # Not docs/results.md: a plain run must never overwrite the tracked document.
 DEFAULT_OUT = REPO_ROOT / "out" / "results.md"
@@ -76,6 +79,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--allow-failures", action="store_true",
         help="write the document even when runs failed (they are listed in it)",
     )  # fmt: skip
+    parser.add_argument(
+        "--profile", choices=PROFILES, default=DEFAULT_PROFILE,
+        help=f"flight-controller profile of every section ({DEFAULT_PROFILE}); the comparison "
+        "is flown again on the other profiles as comparison blocks",
+    )  # fmt: skip
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
 
 
@@ -101,6 +109,8 @@ def _command(args: argparse.Namespace, seeds: int) -> str:
         parts += ["--model", str(args.model)]
     if args.ident_flights != DEFAULT_IDENT_FLIGHTS:
         parts += ["--ident-flights", str(args.ident_flights)]
+    if args.profile != DEFAULT_PROFILE:
+        parts += ["--profile", args.profile]
     return " ".join(parts)
 
 
@@ -113,7 +123,7 @@ def run(args: argparse.Namespace) -> int:
         seeds = eval_seeds(n_seeds)
         if args.jobs < 0 or args.ident_flights < 1:
             raise ValueError("--jobs must be >= 0 and --ident-flights >= 1")
-        plan = limits_plan(args.quick, seeds, methods)
+        plan = limits_plan(args.quick, seeds, methods, profile=args.profile)
     except (ConfigError, ValueError) as exc:
         print(f"uavarm limits: {exc}", file=sys.stderr)
         return 2
@@ -132,18 +142,26 @@ def run(args: argparse.Namespace) -> int:
     live = not (args.no_progress or level.quiet) and err.is_terminal
     pool = PoolOptions(jobs=args.jobs, resume=args.resume, progress=live, title="limits")
     model: ModelInfo | None = None
+    other_models: dict[str, ModelInfo | None] = {}
     try:
         if args.model is not None:
             model = given_model(args.model)
         elif any(m.method != "none" for m in methods):
-            model = identify_model(cache, cv, pool, err, flights=args.ident_flights)
+            model = identify_model(
+                cache, cv, pool, err, flights=args.ident_flights, profile=plan.profile
+            )
+        if any(m.method != "none" for m in methods):
+            for block in plan.others:  # each profile's methods use its own flights' model
+                other_models[block.profile] = identify_model(
+                    cache, cv, pool, err, flights=args.ident_flights, profile=block.profile
+                )
     except ModelUnavailable as exc:
         # Without the model most of the document would be empty: leave it as it was.
         print(f"uavarm limits: {exc}; {args.out} not written", file=sys.stderr)
         return 2 if args.model is not None else 1
     result = run_limits(
         plan, model, cache, cv, pool, args.out, _command(args, n_seeds), err,
-        write_on_failure=args.allow_failures,
+        write_on_failure=args.allow_failures, other_models=other_models,
     )  # fmt: skip
     if result.written and not level.quiet:
         err.print(f"wrote {result.document} and {len(result.figures)} figures")
