@@ -25,12 +25,27 @@ from uavarm.host.correct.mass import MassState
 from uavarm.host.correct.sawtooth import Sawtooth
 from uavarm.host.cycle import Snapshot, UavStateEstimate
 from uavarm.host.ident.model import DisturbanceModel
+from uavarm.host.ident.modelfile import Q_RANGE_RAD_PER_MPS2
 
 
 def choose_q(config: CorrectionConfig, model: DisturbanceModel) -> tuple[float, str]:
-    """Return the q of eq. 55 and where it came from."""
+    """Return the q of eq. 55 and where it came from.
+
+    Raises
+    ------
+    ValueError
+        For a configured q outside the physical band the model file's q must be in too
+        (:data:`uavarm.host.ident.modelfile.Q_RANGE_RAD_PER_MPS2`).
+    """
     if config.q_rad_per_mps2 is not None:
-        return config.q_rad_per_mps2, "configured"
+        lo, hi = Q_RANGE_RAD_PER_MPS2
+        q = config.q_rad_per_mps2
+        if not lo <= q <= hi:
+            raise ValueError(
+                f"correction q_rad_per_mps2 = {q:g} is outside {lo:.4f} .. {hi:.4f} rad per "
+                "m/s^2 (q = 1/(T/m), about 1/g = 0.102 hovering)"
+            )
+        return q, "configured"
     if model.q is not None and model.q.q_rad_per_mps2 > 0.0:
         return model.q.q_rad_per_mps2, "identified"
     return 1.0 / G_MPS2, "1/g (no identified q)"

@@ -3,6 +3,23 @@
 :func:`model_to_dict` / :func:`save_model` write it; :func:`model_from_dict` /
 :func:`load_model` read it back and validate every field, raising :class:`ModelFileError` with
 the offending key. A fit that diverged (``-inf``) is stored as ``null``.
+
+Beyond the format, :func:`check_model` refuses a model no correction may run on (each limit
+below says why it is where it is):
+
+- ``ts_s`` within :data:`TS_RANGE_S` (1 ms .. 1 s): the telemetry comes at 100 Hz; a sample
+  time far below it makes the prediction horizons millions of steps long (``ts_s = 1e-9`` ran
+  out of memory), far above it cannot describe a disturbance that lasts a second or two;
+- lags and delays within :data:`MAX_LAGS` and :data:`MAX_DELAY_S` (the structure search tries
+  up to 3 lags and 10 samples of delay; the state grows with each);
+- every identified system stable: the poles of the output recursion (the roots of
+  ``z^na - a1 z^(na-1) - ... - a_na``, :func:`numpy.roots`) strictly inside the unit circle,
+  and the closed-loop state-space form the predictions run (:mod:`uavarm.host.predict`) with
+  no eigenvalue outside it (an integrator at exactly 1 is the position a model without a
+  position term leaves open);
+- every coefficient finite and within :data:`MAX_COEFFICIENT` (a physical one is far smaller:
+  see its comment);
+- the identified q within :data:`Q_RANGE_RAD_PER_MPS2` (q is 1 / (T/m); see its comment).
 """
 
 from __future__ import annotations
@@ -13,6 +30,8 @@ import os
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
+
+import numpy as np
 
 from uavarm.host.ident.errors import ModelFileError
 from uavarm.host.ident.model import (
@@ -27,6 +46,7 @@ from uavarm.host.ident.model import (
 )
 from uavarm.host.ident.savgol import DERIVATIVE_SOURCES, SgSettings
 from uavarm.host.ident.structure import AXES, OUTPUT_NAMES, OUTPUT_UNITS, AxisStructure
+from uavarm.host.predict.statespace import realize
 
 FORMAT = "uavarm-disturbance-model"
 FORMAT_VERSION = 1
@@ -50,6 +70,28 @@ FRAMES = {
     "H": "heading: W turned by yaw about z; outputs and errors of x, y, z are in H",
     "attitude": "Z-Y-X Euler angles (yaw, pitch, roll), R_WB = Rz(yaw) Ry(pitch) Rx(roll)",
 }
+
+
+# Sample time of a usable model (s). The firmware sends telemetry at 100 Hz; see the docstring.
+TS_RANGE_S = (1e-3, 1.0)
+# Output and input lags of a usable structure, and its longest input delay (s).
+MAX_LAGS = 16
+MAX_DELAY_S = 1.0
+# Largest |coefficient| accepted. A physical one is far smaller at any ts in TS_RANGE_S: the
+# output recursion's a_i are bounded by stability (|a_i| <= C(na, i) <= 2^16); a force gain
+# b is the next sample's acceleration per N, 1/m for a vehicle of m kg (5 for 0.2 kg); a
+# torque gain, the next yaw rate per N m, is ts / J_zz (1 for ts = 1 ms, J_zz = 1e-3 kg m^2);
+# a feedback gain c, the next acceleration per m/s or m of error, is a control gain times
+# ts (below 100 for any loop a multicopter flies). 1e4 is 100 times the largest of these.
+MAX_COEFFICIENT = 1e4
+# q = 1 / (T/m): hovering, the thrust acceleration T/m is g, so q = 1/g (0.102 rad per m/s^2);
+# the thesis's closed-loop tuning found 1/6.35 (1.5/g). A factor 4 either way spans any
+# multicopter's thrust-to-weight ratio (none flies on less than g/4 of thrust acceleration or
+# turns more than 4 g into tilt); outside it, q is a fit that went wrong.
+Q_RANGE_RAD_PER_MPS2 = (0.25 / 9.80665, 4.0 / 9.80665)
+# Eigenvalues of the closed-loop form may reach the unit circle by this much (rounding of the
+# integrator at exactly 1).
+_UNIT_CIRCLE_TOL = 1e-9
 
 
 def _num(x: float) -> float | None:
@@ -399,7 +441,7 @@ def model_from_dict(d: Any, where: str = "model") -> DisturbanceModel:
         for i, ld in enumerate(logs_d)
     )
     skipped = _get(d, "skipped", where)
-    return DisturbanceModel(
+    model = DisturbanceModel(
         ts_s=ts_s,
         sg=sg,
         axes=axes,
@@ -412,6 +454,90 @@ def model_from_dict(d: Any, where: str = "model") -> DisturbanceModel:
         skipped={str(k): str(v) for k, v in skipped.items()},
         created_utc=_str(_get(d, "created_utc", where), f"{where}.created_utc"),
     )
+    check_model(model)
+    return model
+
+
+# ---------------------------------------------------------------------------------- plausibility
+
+
+def _check_axis(
+    m: AxisModel, ts_s: float, where: str, names: tuple[str, ...] | None = None
+) -> None:
+    """Refuse an axis model whose structure, coefficients or dynamics no correction may use.
+
+    ``names`` are the coefficients' names in the file when they differ from the structure's
+    (the thesis's shared p1 .. p4).
+    """
+    s = m.structure
+    if s.output_lags > MAX_LAGS or s.input_lags > MAX_LAGS:
+        raise ModelFileError(
+            f"{where}.structure: {s.output_lags} output and {s.input_lags} input lags; "
+            f"at most {MAX_LAGS} each"
+        )
+    if s.delay * ts_s > MAX_DELAY_S:
+        raise ModelFileError(
+            f"{where}.structure.delay: {s.delay} samples ({s.delay * ts_s:g} s); "
+            f"at most {MAX_DELAY_S:g} s"
+        )
+    for name, value in zip(names or m.structure.parameter_names(), m.parameters, strict=True):
+        if not math.isfinite(value) or abs(value) > MAX_COEFFICIENT:
+            raise ModelFileError(
+                f"{where}.parameters: {name} = {value:g} is not a plausible coefficient "
+                f"(|value| <= {MAX_COEFFICIENT:g})"
+            )
+    a = m.parameters[: s.output_lags]
+    poles = np.roots(np.concatenate(([1.0], -np.asarray(a, dtype=np.float64))))
+    worst = float(np.max(np.abs(poles))) if poles.size else 0.0
+    if worst >= 1.0:
+        pole = complex(poles[int(np.argmax(np.abs(poles)))])
+        shown = f"{pole.real:g}" if abs(pole.imag) < 1e-12 else f"{pole:g}"
+        shown_names = names or m.structure.parameter_names()
+        coefficients = ", ".join(f"{shown_names[i]} = {v:g}" for i, v in enumerate(a))
+        raise ModelFileError(
+            f"{where}: unstable ({coefficients}: pole {shown}, |pole| {worst:g} >= 1)"
+        )
+    radius = float(np.max(np.abs(np.linalg.eigvals(realize(m, ts_s).a))))
+    if radius > 1.0 + _UNIT_CIRCLE_TOL:
+        raise ModelFileError(
+            f"{where}: unstable in closed loop (its feedback terms give an eigenvalue of "
+            f"magnitude {radius:g} > 1: the predicted deviation grows without bound)"
+        )
+
+
+def check_model(m: DisturbanceModel) -> None:
+    """Refuse a model no correction may run on (see the module docstring for each limit).
+
+    Raises
+    ------
+    ModelFileError
+        Naming the field: a sample time out of range, an unstable system, an implausible
+        coefficient or q.
+    """
+    lo, hi = TS_RANGE_S
+    if not lo <= m.ts_s <= hi:
+        raise ModelFileError(
+            f"ts_s = {m.ts_s:g} s is outside {lo:g} .. {hi:g} s "
+            "(the telemetry comes at 100 Hz)"
+        )
+    for name, axis in m.axes.items():
+        _check_axis(axis, m.ts_s, f"axes.{name}")
+    if m.thesis.shared_xy is not None:
+        shared = m.thesis_axis("x")
+        assert shared is not None
+        _check_axis(shared, m.ts_s, "thesis.shared_xy", ("p1", "p2", "p3", "p4"))
+    for name in ("x", "y", "yaw"):
+        own = getattr(m.thesis, name)
+        if own is not None:
+            _check_axis(own, m.ts_s, f"thesis.{name}")
+    if m.q is not None:
+        qlo, qhi = Q_RANGE_RAD_PER_MPS2
+        q = m.q.q_rad_per_mps2
+        if not qlo <= q <= qhi:
+            raise ModelFileError(
+                f"q.q_rad_per_mps2 = {q:g} is outside {qlo:.4f} .. {qhi:.4f} rad per m/s^2 "
+                "(q = 1/(T/m), about 1/g = 0.102 hovering)"
+            )
 
 
 def load_model(path: str | Path) -> DisturbanceModel:
