@@ -396,8 +396,9 @@ def lift_reserve_problem(s: Scenario) -> str | None:
 
     The heaviest state is the UAV, the arm and the heaviest payload it holds at any time
     (``[arm] m3_kg`` at the start, then each pick-up). Hovering must need at most
-    ``max_thrust * cos(max_tilt_deg)``: the position controller tilts up to
-    ``[controller] max_tilt_deg`` (30 deg by default) to hold its position, and at that tilt
+    ``max_thrust * cos(tilt limit)``: the position controller tilts up to the profile's tilt
+    limit (``ControllerParams.tilt_limit_deg``: PX4's MPC_TILTMAX_AIR 45 deg, ArduPilot's
+    ANGLE_MAX 30 deg, stiff's ``max_tilt_deg`` 30 deg) to hold its position, and at that tilt
     the thrust must still carry the weight, ``m g / cos(tilt)``. A vehicle with less reserve
     cannot correct the drift this project is about without sinking (at 30 deg the
     margin is 13 % of the full thrust, which is also the headroom the attitude loop's torques
