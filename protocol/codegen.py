@@ -1,5 +1,8 @@
 """Generate every protocol artefact from ``protocol/schema.toml``, or check they are current.
 
+The outputs also depend on the runtime sources in ``protocol/runtime/`` (copied or named by
+digest), so an edit there is regenerated and checked like a schema edit.
+
 Usage: ``python -m uavarm.protocol.codegen [--check] [--root DIR] [--schema FILE]``.
 ``--check`` writes nothing and exits 1 listing each stale, missing or extra file.
 """
@@ -7,11 +10,12 @@ Usage: ``python -m uavarm.protocol.codegen [--check] [--root DIR] [--schema FILE
 from __future__ import annotations
 
 import argparse
+import hashlib
 import sys
 from dataclasses import dataclass
 from pathlib import Path
 
-from .gen_cpp import generate_cpp
+from .gen_cpp import generate_cpp, generate_wire
 from .gen_docs import generate_tables, splice
 from .gen_python import generate_python
 from .gen_vectors import build_vectors, cpp_include, hex_file
@@ -20,6 +24,10 @@ from .schema import SchemaError, load_schema
 REPO_ROOT = Path(__file__).resolve().parent.parent
 PY_OUT = "protocol/messages.py"
 CPP_OUT = "protocol/generated/cpp/uavarm_protocol.hpp"
+WIRE_OUT = "protocol/generated/cpp/uavarm_wire.hpp"
+# The generators' runtime code: real sources the outputs import (Python) or copy (C++).
+RUNTIME_PY = "protocol/runtime/prelude.py"
+RUNTIME_CPP = "protocol/runtime/wire.hpp"
 INC_OUT = "protocol/generated/cpp/uavarm_protocol_vectors.inc"
 VECTOR_DIR = "protocol/vectors"
 DOC_OUT = "docs/protocol.md"
@@ -33,13 +41,34 @@ class Outputs:
     extra: tuple[str, ...]  # files in the vector folder that no message produces
 
 
+def _runtime_source(root: Path, rel: str) -> str:
+    path = root / rel
+    try:
+        return path.read_text(encoding="utf-8")
+    except FileNotFoundError as exc:
+        raise SchemaError(f"runtime source missing: {path}") from exc
+
+
+def digest(text: str) -> str:
+    """First 12 hex digits of the SHA-256 of ``text`` (names a runtime source's version)."""
+    return hashlib.sha256(text.encode("utf-8")).hexdigest()[:12]
+
+
 def render(root: Path, schema_path: Path) -> Outputs:
-    """Return what the generator would write under ``root``."""
+    """Return what the generator would write under ``root``.
+
+    The outputs depend on the schema and on the runtime sources under ``root``: the C++
+    runtime is copied, the Python one is named by its digest, so a runtime edit without
+    regenerating leaves the outputs stale.
+    """
     schema = load_schema(schema_path)
     vectors = build_vectors(schema)
+    prelude = _runtime_source(root, RUNTIME_PY)
+    wire = _runtime_source(root, RUNTIME_CPP)
     files = {
-        PY_OUT: generate_python(schema),
+        PY_OUT: generate_python(schema, digest(prelude)),
         CPP_OUT: generate_cpp(schema),
+        WIRE_OUT: generate_wire(wire),
         INC_OUT: cpp_include(schema, vectors),
     }
     for v in vectors:

@@ -47,12 +47,12 @@ def _flat_and_unflat(m: Message) -> tuple[list[str], list[str]]:
     i = 0
     for f in m.fields:
         if f.text:
-            checks.append(f"        _check_text(self.NAME, {f.name!r}, self.{f.name}, {f.count})")
+            checks.append(f"        check_text(self.NAME, {f.name!r}, self.{f.name}, {f.count})")
             flat.append(f"self.{f.name}")
             unflat.append(f"{f.name}=bytes(v[{i}]).rstrip(b\"\\x00\")")
             i += 1
         elif f.count:
-            checks.append(f"        _check_array(self.NAME, {f.name!r}, self.{f.name}, {f.count})")
+            checks.append(f"        check_array(self.NAME, {f.name!r}, self.{f.name}, {f.count})")
             flat.append(f"*self.{f.name}")
             unflat.append(f"{f.name}=tuple(v[{i}:{i + f.count}])")
             i += f.count
@@ -133,134 +133,27 @@ def _param_block(schema: Schema) -> list[str]:
     return out
 
 
-_PRELUDE = '''
-from __future__ import annotations
-
-import enum
-import struct
-from dataclasses import dataclass
-from typing import Any, ClassVar, Final, Self
+# The runtime names messages.py re-exports (users import them from messages).
+_RUNTIME_EXPORTS = ("DecodeError", "Direction", "EncodeError", "FieldSpec", "Message", "ParamSpec")
 
 
-class EncodeError(ValueError):
-    """A message cannot be encoded: a value does not fit its field."""
+def _imports(runtime_digest: str) -> list[str]:
+    return [
+        "",
+        "from __future__ import annotations",
+        "",
+        "import enum",
+        "import struct",
+        "from dataclasses import dataclass",
+        "from typing import Any, ClassVar, Final, Self",
+        "",
+        f"# The runtime this file was generated against: prelude.py sha256 {runtime_digest}.",
+        *[f"from .runtime.prelude import {name} as {name}" for name in _RUNTIME_EXPORTS],
+        "from .runtime.prelude import check_array, check_text",
+    ]
 
 
-class DecodeError(ValueError):
-    """A body cannot be decoded: its length is wrong for the message."""
-
-
-class Direction(enum.IntEnum):
-    """Who sends a message."""
-
-    HOST_TO_FW = 0
-    FW_TO_HOST = 1
-
-
-@dataclass(frozen=True)
-class FieldSpec:
-    """Description of one message field, from the schema."""
-
-    name: str
-    scalar: str  # u8 u16 u32 i8 i16 i32 f32
-    count: int  # 0: scalar; N: fixed array of N
-    unit: str
-    doc: str
-    enum: str | None
-    flags: str | None
-    text: bool
-
-
-def _check_array(msg: str, name: str, value: tuple[Any, ...], count: int) -> None:
-    if not isinstance(value, tuple | list) or len(value) != count:
-        raise EncodeError(f"{msg}.{name}: needs exactly {count} values, got {value!r}")
-
-
-def _check_text(msg: str, name: str, value: bytes, count: int) -> None:
-    if not isinstance(value, bytes | bytearray) or len(value) > count:
-        raise EncodeError(f"{msg}.{name}: needs at most {count} bytes, got {value!r}")
-
-
-class Message:
-    """Base of every message: the body codec, driven by each class's ``_STRUCT``."""
-
-    MSG_ID: ClassVar[int]
-    NAME: ClassVar[str]
-    DIRECTION: ClassVar[Direction]
-    REPLY: ClassVar[str | None]
-    BODY_BYTES: ClassVar[int]
-    FIELDS: ClassVar[tuple[FieldSpec, ...]]
-    _STRUCT: ClassVar[struct.Struct]
-
-    def _flat(self) -> tuple[Any, ...]:
-        raise NotImplementedError
-
-    @classmethod
-    def _from_values(cls, v: tuple[Any, ...]) -> Self:
-        raise NotImplementedError
-
-    def encode_body(self) -> bytes:
-        """Encode the body (little-endian, packed).
-
-        Returns
-        -------
-        bytes
-            Exactly ``BODY_BYTES`` bytes.
-
-        Raises
-        ------
-        EncodeError
-            A value does not fit its field (wrong array length, integer out of range, a float
-            too large for float32, a wrong type).
-        """
-        try:
-            return self._STRUCT.pack(*self._flat())
-        except (struct.error, OverflowError, TypeError) as exc:
-            raise EncodeError(f"{self.NAME}: {exc}") from exc
-
-    @classmethod
-    def decode_body(cls, body: bytes | bytearray | memoryview) -> Self:
-        """Decode a body.
-
-        Parameters
-        ----------
-        body
-            Exactly ``BODY_BYTES`` bytes.
-
-        Returns
-        -------
-        Self
-            The message; floats are the float32 values widened to Python floats.
-
-        Raises
-        ------
-        DecodeError
-            The body has the wrong length.
-        """
-        if len(body) != cls.BODY_BYTES:
-            raise DecodeError(f"{cls.NAME}: body is {len(body)} bytes, expected {cls.BODY_BYTES}")
-        return cls._from_values(cls._STRUCT.unpack(bytes(body)))
-'''
-
-_PARAM_SPEC = '''
-
-@dataclass(frozen=True)
-class ParamSpec:
-    """One firmware parameter, from the schema (values travel as float32)."""
-
-    id: int
-    name: str
-    type: ParamType
-    unit: str
-    default: float
-    min: float
-    max: float
-    doc: str
-    enum: str | None
-'''
-
-
-def generate_python(schema: Schema) -> str:
+def generate_python(schema: Schema, runtime_digest: str) -> str:
     """Return the full text of ``protocol/messages.py``."""
     out = [
         BANNER.rstrip("\n"),
@@ -269,8 +162,7 @@ def generate_python(schema: Schema) -> str:
         "Frame: [version u8][message id u8][sequence u16][body][CRC-32C u32], little-endian,",
         "COBS-encoded and terminated by 0x00; see docs/protocol.md and uavarm.protocol.framing.",
         '"""',
-        _PRELUDE.rstrip("\n"),
-        "",
+        *_imports(runtime_digest),
         "",
         f"PROTOCOL_VERSION: Final = {schema.version}",
         f"SCHEMA_HASH: Final = 0x{schema.schema_hash:08X}",
@@ -292,6 +184,5 @@ def generate_python(schema: Schema) -> str:
     out += [f"    0x{m.id:02X}: {m.class_name}," for m in schema.messages]
     out += ["}", "MESSAGES_BY_NAME: Final[dict[str, type[Message]]] = {"]
     out += ["    cls.NAME: cls for cls in MESSAGES.values()", "}"]
-    out.append(_PARAM_SPEC.rstrip("\n"))
     out += _param_block(schema)
     return "\n".join(out) + "\n"

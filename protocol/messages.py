@@ -13,106 +13,14 @@ import struct
 from dataclasses import dataclass
 from typing import Any, ClassVar, Final, Self
 
-
-class EncodeError(ValueError):
-    """A message cannot be encoded: a value does not fit its field."""
-
-
-class DecodeError(ValueError):
-    """A body cannot be decoded: its length is wrong for the message."""
-
-
-class Direction(enum.IntEnum):
-    """Who sends a message."""
-
-    HOST_TO_FW = 0
-    FW_TO_HOST = 1
-
-
-@dataclass(frozen=True)
-class FieldSpec:
-    """Description of one message field, from the schema."""
-
-    name: str
-    scalar: str  # u8 u16 u32 i8 i16 i32 f32
-    count: int  # 0: scalar; N: fixed array of N
-    unit: str
-    doc: str
-    enum: str | None
-    flags: str | None
-    text: bool
-
-
-def _check_array(msg: str, name: str, value: tuple[Any, ...], count: int) -> None:
-    if not isinstance(value, tuple | list) or len(value) != count:
-        raise EncodeError(f"{msg}.{name}: needs exactly {count} values, got {value!r}")
-
-
-def _check_text(msg: str, name: str, value: bytes, count: int) -> None:
-    if not isinstance(value, bytes | bytearray) or len(value) > count:
-        raise EncodeError(f"{msg}.{name}: needs at most {count} bytes, got {value!r}")
-
-
-class Message:
-    """Base of every message: the body codec, driven by each class's ``_STRUCT``."""
-
-    MSG_ID: ClassVar[int]
-    NAME: ClassVar[str]
-    DIRECTION: ClassVar[Direction]
-    REPLY: ClassVar[str | None]
-    BODY_BYTES: ClassVar[int]
-    FIELDS: ClassVar[tuple[FieldSpec, ...]]
-    _STRUCT: ClassVar[struct.Struct]
-
-    def _flat(self) -> tuple[Any, ...]:
-        raise NotImplementedError
-
-    @classmethod
-    def _from_values(cls, v: tuple[Any, ...]) -> Self:
-        raise NotImplementedError
-
-    def encode_body(self) -> bytes:
-        """Encode the body (little-endian, packed).
-
-        Returns
-        -------
-        bytes
-            Exactly ``BODY_BYTES`` bytes.
-
-        Raises
-        ------
-        EncodeError
-            A value does not fit its field (wrong array length, integer out of range, a float
-            too large for float32, a wrong type).
-        """
-        try:
-            return self._STRUCT.pack(*self._flat())
-        except (struct.error, OverflowError, TypeError) as exc:
-            raise EncodeError(f"{self.NAME}: {exc}") from exc
-
-    @classmethod
-    def decode_body(cls, body: bytes | bytearray | memoryview) -> Self:
-        """Decode a body.
-
-        Parameters
-        ----------
-        body
-            Exactly ``BODY_BYTES`` bytes.
-
-        Returns
-        -------
-        Self
-            The message; floats are the float32 values widened to Python floats.
-
-        Raises
-        ------
-        DecodeError
-            The body has the wrong length.
-        """
-        if len(body) != cls.BODY_BYTES:
-            raise DecodeError(f"{cls.NAME}: body is {len(body)} bytes, expected {cls.BODY_BYTES}")
-        return cls._from_values(cls._STRUCT.unpack(bytes(body)))
-
+# The runtime this file was generated against: prelude.py sha256 ce94aa1924a4.
+from .runtime.prelude import DecodeError as DecodeError
+from .runtime.prelude import Direction as Direction
+from .runtime.prelude import EncodeError as EncodeError
+from .runtime.prelude import FieldSpec as FieldSpec
+from .runtime.prelude import Message as Message
+from .runtime.prelude import ParamSpec as ParamSpec
+from .runtime.prelude import check_array, check_text
 
 PROTOCOL_VERSION: Final = 1
 SCHEMA_HASH: Final = 0x52477544
@@ -366,7 +274,7 @@ class SetJointTarget(Message):
     max_speed_rad_s: float = 0.0  # speed limit (<= joint max); 0: the joint limits [rad/s]
 
     def _flat(self) -> tuple[Any, ...]:
-        _check_array(self.NAME, 'joint_angle_rad', self.joint_angle_rad, 2)
+        check_array(self.NAME, 'joint_angle_rad', self.joint_angle_rad, 2)
         return (*self.joint_angle_rad, self.duration_s, self.max_speed_rad_s)
 
     @classmethod
@@ -397,7 +305,7 @@ class SetCartesianTarget(Message):
     max_speed_rad_s: float = 0.0  # joint speed limit (<= joint max); 0: the joint limits [rad/s]
 
     def _flat(self) -> tuple[Any, ...]:
-        _check_array(self.NAME, 'point_m_m', self.point_m_m, 3)
+        check_array(self.NAME, 'point_m_m', self.point_m_m, 3)
         return (*self.point_m_m, self.ik_branch, self.duration_s, self.max_speed_rad_s)
 
     @classmethod
@@ -614,7 +522,7 @@ class HelloReply(Message):
     fw_time_us: int = 0  # firmware clock when sent, modulo 2^32 [us]
 
     def _flat(self) -> tuple[Any, ...]:
-        _check_array(self.NAME, 'fw_version', self.fw_version, 3)
+        check_array(self.NAME, 'fw_version', self.fw_version, 3)
         return (self.hello_seq, self.result, self.schema_hash, self.protocol_version, *self.fw_version, self.build_id, self.target, self.max_frame_bytes, self.reset_cause, self.crash_pc, self.crash_lr, self.fw_time_us)
 
     @classmethod
@@ -705,12 +613,12 @@ class Status(Message):
     heartbeat_age_ms: int = 0  # time since the last HEARTBEAT (saturates) [ms]
 
     def _flat(self) -> tuple[Any, ...]:
-        _check_array(self.NAME, 'task_worst_us', self.task_worst_us, 8)
-        _check_array(self.NAME, 'servo_timeouts', self.servo_timeouts, 2)
-        _check_array(self.NAME, 'servo_crc_errors', self.servo_crc_errors, 2)
-        _check_array(self.NAME, 'servo_hw_error', self.servo_hw_error, 2)
-        _check_array(self.NAME, 'servo_voltage_v', self.servo_voltage_v, 2)
-        _check_array(self.NAME, 'servo_temperature_c', self.servo_temperature_c, 2)
+        check_array(self.NAME, 'task_worst_us', self.task_worst_us, 8)
+        check_array(self.NAME, 'servo_timeouts', self.servo_timeouts, 2)
+        check_array(self.NAME, 'servo_crc_errors', self.servo_crc_errors, 2)
+        check_array(self.NAME, 'servo_hw_error', self.servo_hw_error, 2)
+        check_array(self.NAME, 'servo_voltage_v', self.servo_voltage_v, 2)
+        check_array(self.NAME, 'servo_temperature_c', self.servo_temperature_c, 2)
         return (self.t_us, self.uptime_s, self.mode, self.torque_on, self.session_open, self.fault_bits, self.fault_latched, self.rx_frames_ok, self.rx_oversize, self.rx_too_short, self.rx_bad_crc, self.rx_wrong_version, self.rx_unknown_id, self.rx_bad_length, self.rx_cobs_error, self.rx_resyncs, self.rx_duplicates, self.tx_frames, self.tx_dropped, self.nacks_sent, self.logs_suppressed, self.loop_count, self.loop_period_us, self.loop_period_max_us, self.loop_busy_max_us, self.loop_overruns, *self.task_worst_us, self.stack_free_bytes, *self.servo_timeouts, *self.servo_crc_errors, *self.servo_hw_error, *self.servo_voltage_v, *self.servo_temperature_c, self.heartbeat_age_ms)
 
     @classmethod
@@ -753,13 +661,13 @@ class JointState(Message):
     mode: int = 0  # current mode (Mode)
 
     def _flat(self) -> tuple[Any, ...]:
-        _check_array(self.NAME, 'measured_angle_rad', self.measured_angle_rad, 2)
-        _check_array(self.NAME, 'measured_rate_rad_s', self.measured_rate_rad_s, 2)
-        _check_array(self.NAME, 'measured_accel_rad_s2', self.measured_accel_rad_s2, 2)
-        _check_array(self.NAME, 'planned_angle_rad', self.planned_angle_rad, 2)
-        _check_array(self.NAME, 'planned_rate_rad_s', self.planned_rate_rad_s, 2)
-        _check_array(self.NAME, 'planned_accel_rad_s2', self.planned_accel_rad_s2, 2)
-        _check_array(self.NAME, 'servo_load', self.servo_load, 2)
+        check_array(self.NAME, 'measured_angle_rad', self.measured_angle_rad, 2)
+        check_array(self.NAME, 'measured_rate_rad_s', self.measured_rate_rad_s, 2)
+        check_array(self.NAME, 'measured_accel_rad_s2', self.measured_accel_rad_s2, 2)
+        check_array(self.NAME, 'planned_angle_rad', self.planned_angle_rad, 2)
+        check_array(self.NAME, 'planned_rate_rad_s', self.planned_rate_rad_s, 2)
+        check_array(self.NAME, 'planned_accel_rad_s2', self.planned_accel_rad_s2, 2)
+        check_array(self.NAME, 'servo_load', self.servo_load, 2)
         return (self.t_us, *self.measured_angle_rad, *self.measured_rate_rad_s, *self.measured_accel_rad_s2, *self.planned_angle_rad, *self.planned_rate_rad_s, *self.planned_accel_rad_s2, *self.servo_load, self.trajectory_id, self.mode)
 
     @classmethod
@@ -810,18 +718,18 @@ class Wrench(Message):
     model: int = 0  # wrench model used (WrenchModel)
 
     def _flat(self) -> tuple[Any, ...]:
-        _check_array(self.NAME, 'planned_force_b_n', self.planned_force_b_n, 3)
-        _check_array(self.NAME, 'planned_torque_b_nm', self.planned_torque_b_nm, 3)
-        _check_array(self.NAME, 'planned_arm_com_b_m', self.planned_arm_com_b_m, 3)
-        _check_array(self.NAME, 'planned_combined_com_b_m', self.planned_combined_com_b_m, 3)
-        _check_array(self.NAME, 'planned_arm_inertia_kgm2', self.planned_arm_inertia_kgm2, 6)
-        _check_array(self.NAME, 'planned_combined_inertia_kgm2', self.planned_combined_inertia_kgm2, 6)
-        _check_array(self.NAME, 'measured_force_b_n', self.measured_force_b_n, 3)
-        _check_array(self.NAME, 'measured_torque_b_nm', self.measured_torque_b_nm, 3)
-        _check_array(self.NAME, 'measured_arm_com_b_m', self.measured_arm_com_b_m, 3)
-        _check_array(self.NAME, 'measured_combined_com_b_m', self.measured_combined_com_b_m, 3)
-        _check_array(self.NAME, 'measured_arm_inertia_kgm2', self.measured_arm_inertia_kgm2, 6)
-        _check_array(self.NAME, 'measured_combined_inertia_kgm2', self.measured_combined_inertia_kgm2, 6)
+        check_array(self.NAME, 'planned_force_b_n', self.planned_force_b_n, 3)
+        check_array(self.NAME, 'planned_torque_b_nm', self.planned_torque_b_nm, 3)
+        check_array(self.NAME, 'planned_arm_com_b_m', self.planned_arm_com_b_m, 3)
+        check_array(self.NAME, 'planned_combined_com_b_m', self.planned_combined_com_b_m, 3)
+        check_array(self.NAME, 'planned_arm_inertia_kgm2', self.planned_arm_inertia_kgm2, 6)
+        check_array(self.NAME, 'planned_combined_inertia_kgm2', self.planned_combined_inertia_kgm2, 6)
+        check_array(self.NAME, 'measured_force_b_n', self.measured_force_b_n, 3)
+        check_array(self.NAME, 'measured_torque_b_nm', self.measured_torque_b_nm, 3)
+        check_array(self.NAME, 'measured_arm_com_b_m', self.measured_arm_com_b_m, 3)
+        check_array(self.NAME, 'measured_combined_com_b_m', self.measured_combined_com_b_m, 3)
+        check_array(self.NAME, 'measured_arm_inertia_kgm2', self.measured_arm_inertia_kgm2, 6)
+        check_array(self.NAME, 'measured_combined_inertia_kgm2', self.measured_combined_inertia_kgm2, 6)
         return (self.t_us, *self.planned_force_b_n, *self.planned_torque_b_nm, *self.planned_arm_com_b_m, *self.planned_combined_com_b_m, *self.planned_arm_inertia_kgm2, *self.planned_combined_inertia_kgm2, *self.measured_force_b_n, *self.measured_torque_b_nm, *self.measured_arm_com_b_m, *self.measured_combined_com_b_m, *self.measured_arm_inertia_kgm2, *self.measured_combined_inertia_kgm2, self.model)
 
     @classmethod
@@ -862,8 +770,8 @@ class WrenchPreview(Message):
     torque_b_nm: tuple[float, ...] = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)  # torque on the UAV in B per sample, x y z sample after sample [N m]
 
     def _flat(self) -> tuple[Any, ...]:
-        _check_array(self.NAME, 'force_b_n', self.force_b_n, 48)
-        _check_array(self.NAME, 'torque_b_nm', self.torque_b_nm, 48)
+        check_array(self.NAME, 'force_b_n', self.force_b_n, 48)
+        check_array(self.NAME, 'torque_b_nm', self.torque_b_nm, 48)
         return (self.preview_id, self.trajectory_id, self.t0_us, self.dt_us, self.total_samples, self.start_index, self.count, *self.force_b_n, *self.torque_b_nm)
 
     @classmethod
@@ -984,7 +892,7 @@ class Log(Message):
     text: bytes = b""  # ASCII text, padded with 0x00
 
     def _flat(self) -> tuple[Any, ...]:
-        _check_text(self.NAME, 'text', self.text, 64)
+        check_text(self.NAME, 'text', self.text, 64)
         return (self.t_us, self.level, self.suppressed, self.text_len, self.text)
 
     @classmethod
@@ -1048,21 +956,6 @@ MESSAGES: Final[dict[int, type[Message]]] = {
 MESSAGES_BY_NAME: Final[dict[str, type[Message]]] = {
     cls.NAME: cls for cls in MESSAGES.values()
 }
-
-
-@dataclass(frozen=True)
-class ParamSpec:
-    """One firmware parameter, from the schema (values travel as float32)."""
-
-    id: int
-    name: str
-    type: ParamType
-    unit: str
-    default: float
-    min: float
-    max: float
-    doc: str
-    enum: str | None
 
 
 class ParamId(enum.IntEnum):

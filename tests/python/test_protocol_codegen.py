@@ -38,7 +38,7 @@ def test_checked_in_outputs_are_current():
 def repo_copy(tmp_path):
     """The generator's inputs and outputs copied to a scratch root."""
     for rel in ("protocol/schema.toml", "docs/protocol.md", codegen.PY_OUT, codegen.CPP_OUT,
-                codegen.INC_OUT):
+                codegen.INC_OUT, codegen.WIRE_OUT, codegen.RUNTIME_PY, codegen.RUNTIME_CPP):
         (tmp_path / rel).parent.mkdir(parents=True, exist_ok=True)
         shutil.copy(ROOT / rel, tmp_path / rel)
     shutil.copytree(ROOT / codegen.VECTOR_DIR, tmp_path / codegen.VECTOR_DIR)
@@ -71,6 +71,39 @@ def test_hand_edit_of_a_generated_file_is_detected(repo_copy, capsys):
     header.write_text(header.read_text().replace("kSchemaHash = 0x", "kSchemaHash = 0x1"))
     assert codegen.main(["--check", "--root", str(repo_copy)]) == 1
     assert codegen.CPP_OUT in capsys.readouterr().err
+
+
+def test_runtime_edit_without_regenerating_is_detected(repo_copy, capsys):
+    # The C++ runtime is copied next to the generated header; the Python one is imported,
+    # and messages.py names the version it was generated against.
+    wire = repo_copy / codegen.RUNTIME_CPP
+    wire.write_text(wire.read_text().replace("namespace uavarm::proto::wire {",
+                                             "namespace uavarm::proto::wire {\n// edited"))
+    prelude = repo_copy / codegen.RUNTIME_PY
+    prelude.write_text(prelude.read_text() + "\n# edited\n")
+    assert codegen.main(["--check", "--root", str(repo_copy)]) == 1
+    err = capsys.readouterr().err
+    assert codegen.WIRE_OUT in err and codegen.PY_OUT in err
+    assert codegen.CPP_OUT not in err  # the header only includes the copy
+    assert codegen.main(["--root", str(repo_copy)]) == 0
+    assert "// edited" in (repo_copy / codegen.WIRE_OUT).read_text()
+    assert codegen.main(["--check", "--root", str(repo_copy)]) == 0
+    (repo_copy / codegen.RUNTIME_CPP).unlink()
+    assert codegen.main(["--check", "--root", str(repo_copy)]) == 2
+    assert "runtime source missing" in capsys.readouterr().err
+
+
+def test_runtime_sources_are_what_the_outputs_use():
+    wire = (ROOT / codegen.RUNTIME_CPP).read_text()
+    copy = (ROOT / codegen.WIRE_OUT).read_text()
+    assert copy.endswith(wire) and "COPIED" in copy.splitlines()[0]
+    assert '#include "uavarm_wire.hpp"' in (ROOT / codegen.CPP_OUT).read_text()
+    assert "namespace wire" not in (ROOT / codegen.CPP_OUT).read_text()  # not pasted in
+    prelude = (ROOT / codegen.RUNTIME_PY).read_text()
+    messages = (ROOT / codegen.PY_OUT).read_text()
+    assert f"prelude.py sha256 {codegen.digest(prelude)}" in messages
+    assert "class Message" not in messages  # imported, not pasted in
+    assert M.Message.__module__ == "uavarm.protocol.runtime.prelude"
 
 
 def test_broken_schema_is_reported_not_raised(repo_copy, capsys):

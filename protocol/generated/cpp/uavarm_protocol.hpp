@@ -9,7 +9,8 @@
 #include <cmath>
 #include <cstddef>
 #include <cstdint>
-#include <cstring>
+
+#include "uavarm_wire.hpp"
 
 namespace uavarm::proto {
 
@@ -428,62 +429,6 @@ enum class MsgId : uint8_t {
     kLog = 0x89,
     kTimeSync = 0x8A,
 };
-
-// Little-endian field access, independent of the host's byte order and alignment.
-namespace wire {
-inline void put_u8(uint8_t* p, uint8_t v) { p[0] = v; }
-inline void put_u16(uint8_t* p, uint16_t v) {
-    p[0] = static_cast<uint8_t>(v);
-    p[1] = static_cast<uint8_t>(v >> 8);
-}
-inline void put_u32(uint8_t* p, uint32_t v) {
-    p[0] = static_cast<uint8_t>(v);
-    p[1] = static_cast<uint8_t>(v >> 8);
-    p[2] = static_cast<uint8_t>(v >> 16);
-    p[3] = static_cast<uint8_t>(v >> 24);
-}
-inline void put_i8(uint8_t* p, int8_t v) { put_u8(p, static_cast<uint8_t>(v)); }
-inline void put_i16(uint8_t* p, int16_t v) { put_u16(p, static_cast<uint16_t>(v)); }
-inline void put_i32(uint8_t* p, int32_t v) { put_u32(p, static_cast<uint32_t>(v)); }
-inline void put_f32(uint8_t* p, float v) {
-    uint32_t u = 0;
-    std::memcpy(&u, &v, sizeof u);
-    put_u32(p, u);
-}
-inline uint8_t get_u8(const uint8_t* p) { return p[0]; }
-inline uint16_t get_u16(const uint8_t* p) {
-    return static_cast<uint16_t>(p[0] | (static_cast<uint16_t>(p[1]) << 8));
-}
-inline uint32_t get_u32(const uint8_t* p) {
-    return static_cast<uint32_t>(p[0]) | (static_cast<uint32_t>(p[1]) << 8) |
-           (static_cast<uint32_t>(p[2]) << 16) | (static_cast<uint32_t>(p[3]) << 24);
-}
-// Two's complement reinterpretation (well defined through memcpy).
-inline int8_t get_i8(const uint8_t* p) {
-    const uint8_t u = get_u8(p);
-    int8_t v = 0;
-    std::memcpy(&v, &u, sizeof v);
-    return v;
-}
-inline int16_t get_i16(const uint8_t* p) {
-    const uint16_t u = get_u16(p);
-    int16_t v = 0;
-    std::memcpy(&v, &u, sizeof v);
-    return v;
-}
-inline int32_t get_i32(const uint8_t* p) {
-    const uint32_t u = get_u32(p);
-    int32_t v = 0;
-    std::memcpy(&v, &u, sizeof v);
-    return v;
-}
-inline float get_f32(const uint8_t* p) {
-    const uint32_t u = get_u32(p);
-    float v = 0.0f;
-    std::memcpy(&v, &u, sizeof v);
-    return v;
-}
-}  // namespace wire
 
 // Opens a session; the firmware compares the schema hashes (layout frozen forever).
 struct Hello {

@@ -1,0 +1,130 @@
+"""What every generated message class shares: errors, field and parameter specs, the codec.
+
+The generated ``protocol/messages.py`` imports this module; a generated class only states its
+layout (``_STRUCT``, ``FIELDS``) and how its fields flatten to the ``struct`` values and back
+(``_flat``, ``_from_values``).
+"""
+
+from __future__ import annotations
+
+import enum
+import struct
+from dataclasses import dataclass
+from typing import Any, ClassVar, Self
+
+
+class EncodeError(ValueError):
+    """A message cannot be encoded: a value does not fit its field."""
+
+
+class DecodeError(ValueError):
+    """A body cannot be decoded: its length is wrong for the message."""
+
+
+class Direction(enum.IntEnum):
+    """Who sends a message."""
+
+    HOST_TO_FW = 0
+    FW_TO_HOST = 1
+
+
+@dataclass(frozen=True)
+class FieldSpec:
+    """Description of one message field, from the schema."""
+
+    name: str
+    scalar: str  # u8 u16 u32 i8 i16 i32 f32
+    count: int  # 0: scalar; N: fixed array of N
+    unit: str
+    doc: str
+    enum: str | None
+    flags: str | None
+    text: bool
+
+
+@dataclass(frozen=True)
+class ParamSpec:
+    """One firmware parameter, from the schema (values travel as float32)."""
+
+    id: int
+    name: str
+    type: enum.IntEnum  # a ParamType member
+    unit: str
+    default: float
+    min: float
+    max: float
+    doc: str
+    enum: str | None
+
+
+def check_array(msg: str, name: str, value: tuple[Any, ...], count: int) -> None:
+    """Raise :class:`EncodeError` unless ``value`` is a tuple or list of ``count`` items."""
+    if not isinstance(value, tuple | list) or len(value) != count:
+        raise EncodeError(f"{msg}.{name}: needs exactly {count} values, got {value!r}")
+
+
+def check_text(msg: str, name: str, value: bytes, count: int) -> None:
+    """Raise :class:`EncodeError` unless ``value`` is at most ``count`` bytes."""
+    if not isinstance(value, bytes | bytearray) or len(value) > count:
+        raise EncodeError(f"{msg}.{name}: needs at most {count} bytes, got {value!r}")
+
+
+class Message:
+    """Base of every message: the body codec, driven by each class's ``_STRUCT``."""
+
+    MSG_ID: ClassVar[int]
+    NAME: ClassVar[str]
+    DIRECTION: ClassVar[Direction]
+    REPLY: ClassVar[str | None]
+    BODY_BYTES: ClassVar[int]
+    FIELDS: ClassVar[tuple[FieldSpec, ...]]
+    _STRUCT: ClassVar[struct.Struct]
+
+    def _flat(self) -> tuple[Any, ...]:
+        raise NotImplementedError
+
+    @classmethod
+    def _from_values(cls, v: tuple[Any, ...]) -> Self:
+        raise NotImplementedError
+
+    def encode_body(self) -> bytes:
+        """Encode the body (little-endian, packed).
+
+        Returns
+        -------
+        bytes
+            Exactly ``BODY_BYTES`` bytes.
+
+        Raises
+        ------
+        EncodeError
+            A value does not fit its field (wrong array length, integer out of range, a float
+            too large for float32, a wrong type).
+        """
+        try:
+            return self._STRUCT.pack(*self._flat())
+        except (struct.error, OverflowError, TypeError) as exc:
+            raise EncodeError(f"{self.NAME}: {exc}") from exc
+
+    @classmethod
+    def decode_body(cls, body: bytes | bytearray | memoryview) -> Self:
+        """Decode a body.
+
+        Parameters
+        ----------
+        body
+            Exactly ``BODY_BYTES`` bytes.
+
+        Returns
+        -------
+        Self
+            The message; floats are the float32 values widened to Python floats.
+
+        Raises
+        ------
+        DecodeError
+            The body has the wrong length.
+        """
+        if len(body) != cls.BODY_BYTES:
+            raise DecodeError(f"{cls.NAME}: body is {len(body)} bytes, expected {cls.BODY_BYTES}")
+        return cls._from_values(cls._STRUCT.unpack(bytes(body)))
