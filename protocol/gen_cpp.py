@@ -33,15 +33,47 @@ def _cpp_type(f: Field) -> str:
     return SCALARS[f.scalar][2]
 
 
-def _put(f: Field, expr: str) -> str:
+def _put(f: Field, at: str, expr: str) -> str:
     if f.enum:
         expr = f"static_cast<{SCALARS[f.scalar][2]}>({expr})"
-    return f"wire::put_{f.scalar}(p, {expr});"
+    return f"wire::put_{f.scalar}({at}, {expr});"
 
 
-def _get(f: Field) -> str:
-    get = f"wire::get_{f.scalar}(p)"
+def _get(f: Field, at: str) -> str:
+    get = f"wire::get_{f.scalar}({at})"
     return f"static_cast<{f.enum}>({get})" if f.enum else get
+
+
+def offset_name(f: Field) -> str:
+    """Name the C++ constant of a field's byte offset (``t_us`` -> ``kTUsOffset``)."""
+    return f"k{camel(f.name)}Offset"
+
+
+def _codec(n: str, fields: tuple[Field, ...]) -> list[str]:
+    """put_fields/get_fields of one struct: each field at its offset constant."""
+    out = ["// Writes the fields at their offsets from out (kBodyBytes bytes).",
+           f"inline void put_fields(const {n}& m, uint8_t* out) {{"]
+    for f in fields:
+        at = f"out + {n}::{offset_name(f)}"
+        if f.count:
+            out.append(f"    wire::put_{f.scalar}s({at}, m.{f.name}, {f.count});")
+        else:
+            out.append(f"    {_put(f, at, f'm.{f.name}')}")
+    if not fields:
+        out += ["    (void)m;", "    (void)out;"]
+    out += ["}", "",
+            "// Reads the fields from their offsets in in (kBodyBytes bytes).",
+            f"inline void get_fields(const uint8_t* in, {n}& m) {{"]
+    for f in fields:
+        at = f"in + {n}::{offset_name(f)}"
+        if f.count:
+            out.append(f"    wire::get_{f.scalar}s({at}, m.{f.name}, {f.count});")
+        else:
+            out.append(f"    m.{f.name} = {_get(f, at)};")
+    if not fields:
+        out += ["    (void)m;", "    (void)in;"]
+    out += ["}", ""]
+    return out
 
 
 def _struct(m: Message) -> list[str]:
@@ -54,51 +86,30 @@ def _struct(m: Message) -> list[str]:
         f"    static constexpr size_t kBodyBytes = {m.body_bytes};",
         f'    static constexpr const char* kName = "{m.name}";',
     ]
+    for f, at in zip(m.fields, m.offsets, strict=True):
+        out.append(f"    static constexpr size_t {offset_name(f)} = {at};")
     for f in m.fields:
         unit = f" [{f.unit}]" if f.unit else ""
         dims = f"[{f.count}]" if f.count else ""
-        init = "{}"
-        out.append(f"    {_cpp_type(f)} {f.name}{dims}{init};  // {f.doc}{unit}")
+        out.append(f"    {_cpp_type(f)} {f.name}{dims}{{}};  // {f.doc}{unit}")
     out.append("};")
+    if m.fields:
+        last = m.fields[-1]
+        out.append(f"static_assert({n}::{offset_name(last)} + {last.size} == {n}::kBodyBytes,")
+        out.append('              "fields packed up to the body length");')
     out.append("")
-    # Body codec.
+    out += _codec(n, m.fields)
     out.append("// Writes the body; returns kBodyBytes, or 0 when cap is too small.")
     out.append(f"inline size_t encode_body(const {n}& m, uint8_t* out, size_t cap) {{")
     out.append(f"    if (out == nullptr || cap < {n}::kBodyBytes) return 0;")
-    out.append("    uint8_t* p = out;")
-    for f in m.fields:
-        size = SCALARS[f.scalar][0]
-        if f.count:
-            out.append(f"    for (size_t i = 0; i < {f.count}; ++i) {{")
-            out.append(f"        {_put(f, f'm.{f.name}[i]')}")
-            out.append(f"        p += {size};")
-            out.append("    }")
-        else:
-            out.append(f"    {_put(f, f'm.{f.name}')}")
-            out.append(f"    p += {size};")
-    if not m.fields:
-        out.append("    (void)m;")
-    out.append("    (void)p;")
+    out.append("    put_fields(m, out);")
     out.append(f"    return {n}::kBodyBytes;")
     out.append("}")
     out.append("")
     out.append("// Reads a body; false (m untouched) when len is not kBodyBytes.")
     out.append(f"inline bool decode_body(const uint8_t* in, size_t len, {n}& m) {{")
     out.append(f"    if (in == nullptr || len != {n}::kBodyBytes) return false;")
-    out.append("    const uint8_t* p = in;")
-    for f in m.fields:
-        size = SCALARS[f.scalar][0]
-        if f.count:
-            out.append(f"    for (size_t i = 0; i < {f.count}; ++i) {{")
-            out.append(f"        m.{f.name}[i] = {_get(f)};")
-            out.append(f"        p += {size};")
-            out.append("    }")
-        else:
-            out.append(f"    m.{f.name} = {_get(f)};")
-            out.append(f"    p += {size};")
-    if not m.fields:
-        out.append("    (void)m;")
-    out.append("    (void)p;")
+    out.append("    get_fields(in, m);")
     out.append("    return true;")
     out.append("}")
     out.append("")

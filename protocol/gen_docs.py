@@ -48,13 +48,11 @@ def generate_tables(schema: Schema) -> str:
                 f"id 0x{m.id:02X}, {m.direction}, {m.body_bytes}-byte body"
                 + (f", answered by {m.reply}" if m.reply else "") + f". {_esc(m.doc)}.", ""]
         out += ["| offset | field | type | unit | meaning |", "|---|---|---|---|---|"]
-        offset = 0
-        for f in m.fields:
+        for f, offset in zip(m.fields, m.offsets, strict=True):
             ref = f" (`{f.enum}`)" if f.enum else (f" (flags of `{f.flags}`)" if f.flags else "")
             text = " (ASCII text)" if f.text else ""
             out.append(f"| {offset} | `{f.name}` | {f.type_text} | {f.unit or '-'} | "
                        f"{_esc(f.doc)}{ref}{text} |")
-            offset += f.size
         out.append("")
     out += ["### Parameters", "", "| id | name | type | unit | default | min | max | meaning |",
             "|---|---|---|---|---|---|---|---|"]

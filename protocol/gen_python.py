@@ -80,10 +80,10 @@ def _message_class(m: Message) -> list[str]:
         f"    _STRUCT: ClassVar[struct.Struct] = struct.Struct({struct_format(m)!r})",
         "    FIELDS: ClassVar[tuple[FieldSpec, ...]] = (",
     ]
-    for f in m.fields:
+    for f, at in zip(m.fields, m.offsets, strict=True):
         out.append(
             f"        FieldSpec({f.name!r}, {f.scalar!r}, {f.count}, {f.unit!r}, {f.doc!r}, "
-            f"{f.enum!r}, {f.flags!r}, {f.text!r}),"
+            f"{f.enum!r}, {f.flags!r}, {f.text!r}, {at}),"
         )
     out.append("    )")
     out.append("")

@@ -13,7 +13,7 @@ import struct
 from dataclasses import dataclass
 from typing import Any, ClassVar, Final, Self
 
-# The runtime this file was generated against: prelude.py sha256 ce94aa1924a4.
+# The runtime this file was generated against: prelude.py sha256 7f51706c2623.
 from .runtime.prelude import DecodeError as DecodeError
 from .runtime.prelude import Direction as Direction
 from .runtime.prelude import EncodeError as EncodeError
@@ -214,8 +214,8 @@ class Hello(Message):
     BODY_BYTES: ClassVar[int] = 8
     _STRUCT: ClassVar[struct.Struct] = struct.Struct('<II')
     FIELDS: ClassVar[tuple[FieldSpec, ...]] = (
-        FieldSpec('host_schema_hash', 'u32', 0, '', 'SCHEMA_HASH the host was built from', None, None, False),
-        FieldSpec('host_time_us', 'u32', 0, 'us', 'host monotonic clock, modulo 2^32', None, None, False),
+        FieldSpec('host_schema_hash', 'u32', 0, '', 'SCHEMA_HASH the host was built from', None, None, False, 0),
+        FieldSpec('host_time_us', 'u32', 0, 'us', 'host monotonic clock, modulo 2^32', None, None, False, 4),
     )
 
     host_schema_hash: int = 0  # SCHEMA_HASH the host was built from
@@ -240,7 +240,7 @@ class Heartbeat(Message):
     BODY_BYTES: ClassVar[int] = 4
     _STRUCT: ClassVar[struct.Struct] = struct.Struct('<I')
     FIELDS: ClassVar[tuple[FieldSpec, ...]] = (
-        FieldSpec('host_time_us', 'u32', 0, 'us', 'host monotonic clock when sent, modulo 2^32', None, None, False),
+        FieldSpec('host_time_us', 'u32', 0, 'us', 'host monotonic clock when sent, modulo 2^32', None, None, False, 0),
     )
 
     host_time_us: int = 0  # host monotonic clock when sent, modulo 2^32 [us]
@@ -264,9 +264,9 @@ class SetJointTarget(Message):
     BODY_BYTES: ClassVar[int] = 16
     _STRUCT: ClassVar[struct.Struct] = struct.Struct('<2fff')
     FIELDS: ClassVar[tuple[FieldSpec, ...]] = (
-        FieldSpec('joint_angle_rad', 'f32', 2, 'rad', 'target joint angles theta1, theta2', None, None, False),
-        FieldSpec('duration_s', 'f32', 0, 's', 'time to reach the target; 0: as fast as max_speed allows', None, None, False),
-        FieldSpec('max_speed_rad_s', 'f32', 0, 'rad/s', 'speed limit (<= joint max); 0: the joint limits', None, None, False),
+        FieldSpec('joint_angle_rad', 'f32', 2, 'rad', 'target joint angles theta1, theta2', None, None, False, 0),
+        FieldSpec('duration_s', 'f32', 0, 's', 'time to reach the target; 0: as fast as max_speed allows', None, None, False, 8),
+        FieldSpec('max_speed_rad_s', 'f32', 0, 'rad/s', 'speed limit (<= joint max); 0: the joint limits', None, None, False, 12),
     )
 
     joint_angle_rad: tuple[float, ...] = (0.0, 0.0)  # target joint angles theta1, theta2 [rad]
@@ -293,10 +293,10 @@ class SetCartesianTarget(Message):
     BODY_BYTES: ClassVar[int] = 21
     _STRUCT: ClassVar[struct.Struct] = struct.Struct('<3fBff')
     FIELDS: ClassVar[tuple[FieldSpec, ...]] = (
-        FieldSpec('point_m_m', 'f32', 3, 'm', 'end-effector point in frame M', None, None, False),
-        FieldSpec('ik_branch', 'u8', 0, '', 'which IK solution', 'IkBranch', None, False),
-        FieldSpec('duration_s', 'f32', 0, 's', 'time to reach the target; 0: as fast as max_speed allows', None, None, False),
-        FieldSpec('max_speed_rad_s', 'f32', 0, 'rad/s', 'joint speed limit (<= joint max); 0: the joint limits', None, None, False),
+        FieldSpec('point_m_m', 'f32', 3, 'm', 'end-effector point in frame M', None, None, False, 0),
+        FieldSpec('ik_branch', 'u8', 0, '', 'which IK solution', 'IkBranch', None, False, 12),
+        FieldSpec('duration_s', 'f32', 0, 's', 'time to reach the target; 0: as fast as max_speed allows', None, None, False, 13),
+        FieldSpec('max_speed_rad_s', 'f32', 0, 'rad/s', 'joint speed limit (<= joint max); 0: the joint limits', None, None, False, 17),
     )
 
     point_m_m: tuple[float, ...] = (0.0, 0.0, 0.0)  # end-effector point in frame M [m]
@@ -324,7 +324,7 @@ class Stop(Message):
     BODY_BYTES: ClassVar[int] = 1
     _STRUCT: ClassVar[struct.Struct] = struct.Struct('<B')
     FIELDS: ClassVar[tuple[FieldSpec, ...]] = (
-        FieldSpec('kind', 'u8', 0, '', 'decelerate or freeze', 'StopKind', None, False),
+        FieldSpec('kind', 'u8', 0, '', 'decelerate or freeze', 'StopKind', None, False, 0),
     )
 
     kind: int = 0  # decelerate or freeze (StopKind)
@@ -348,7 +348,7 @@ class Torque(Message):
     BODY_BYTES: ClassVar[int] = 1
     _STRUCT: ClassVar[struct.Struct] = struct.Struct('<B')
     FIELDS: ClassVar[tuple[FieldSpec, ...]] = (
-        FieldSpec('enable', 'u8', 0, '', '1: torque on, 0: torque off', None, None, False),
+        FieldSpec('enable', 'u8', 0, '', '1: torque on, 0: torque off', None, None, False, 0),
     )
 
     enable: int = 0  # 1: torque on, 0: torque off
@@ -372,8 +372,8 @@ class SetParam(Message):
     BODY_BYTES: ClassVar[int] = 6
     _STRUCT: ClassVar[struct.Struct] = struct.Struct('<Hf')
     FIELDS: ClassVar[tuple[FieldSpec, ...]] = (
-        FieldSpec('param_id', 'u16', 0, '', 'parameter id (see the parameter table)', None, None, False),
-        FieldSpec('value', 'f32', 0, '', "new value in the parameter's unit", None, None, False),
+        FieldSpec('param_id', 'u16', 0, '', 'parameter id (see the parameter table)', None, None, False, 0),
+        FieldSpec('value', 'f32', 0, '', "new value in the parameter's unit", None, None, False, 2),
     )
 
     param_id: int = 0  # parameter id (see the parameter table)
@@ -398,7 +398,7 @@ class GetParam(Message):
     BODY_BYTES: ClassVar[int] = 2
     _STRUCT: ClassVar[struct.Struct] = struct.Struct('<H')
     FIELDS: ClassVar[tuple[FieldSpec, ...]] = (
-        FieldSpec('param_id', 'u16', 0, '', 'parameter id, or PARAM_ID_ALL', None, None, False),
+        FieldSpec('param_id', 'u16', 0, '', 'parameter id, or PARAM_ID_ALL', None, None, False, 0),
     )
 
     param_id: int = 0  # parameter id, or PARAM_ID_ALL
@@ -422,7 +422,7 @@ class ParamsStore(Message):
     BODY_BYTES: ClassVar[int] = 1
     _STRUCT: ClassVar[struct.Struct] = struct.Struct('<B')
     FIELDS: ClassVar[tuple[FieldSpec, ...]] = (
-        FieldSpec('action', 'u8', 0, '', 'save, load or defaults', 'ParamStoreAction', None, False),
+        FieldSpec('action', 'u8', 0, '', 'save, load or defaults', 'ParamStoreAction', None, False, 0),
     )
 
     action: int = 0  # save, load or defaults (ParamStoreAction)
@@ -446,7 +446,7 @@ class ClearFaults(Message):
     BODY_BYTES: ClassVar[int] = 4
     _STRUCT: ClassVar[struct.Struct] = struct.Struct('<I')
     FIELDS: ClassVar[tuple[FieldSpec, ...]] = (
-        FieldSpec('mask', 'u32', 0, '', 'fault bits to clear', None, 'FaultBit', False),
+        FieldSpec('mask', 'u32', 0, '', 'fault bits to clear', None, 'FaultBit', False, 0),
     )
 
     mask: int = 0  # fault bits to clear (flags of FaultBit)
@@ -470,7 +470,7 @@ class EnterBootloader(Message):
     BODY_BYTES: ClassVar[int] = 4
     _STRUCT: ClassVar[struct.Struct] = struct.Struct('<I')
     FIELDS: ClassVar[tuple[FieldSpec, ...]] = (
-        FieldSpec('magic', 'u32', 0, '', 'must be BOOTLOADER_MAGIC', None, None, False),
+        FieldSpec('magic', 'u32', 0, '', 'must be BOOTLOADER_MAGIC', None, None, False, 0),
     )
 
     magic: int = 0  # must be BOOTLOADER_MAGIC
@@ -494,18 +494,18 @@ class HelloReply(Message):
     BODY_BYTES: ClassVar[int] = 31
     _STRUCT: ClassVar[struct.Struct] = struct.Struct('<HBIB3BIBHBIII')
     FIELDS: ClassVar[tuple[FieldSpec, ...]] = (
-        FieldSpec('hello_seq', 'u16', 0, '', 'sequence of the HELLO answered', None, None, False),
-        FieldSpec('result', 'u8', 0, '', 'OK or SCHEMA_MISMATCH', 'HelloResult', None, False),
-        FieldSpec('schema_hash', 'u32', 0, '', 'SCHEMA_HASH the firmware was built from', None, None, False),
-        FieldSpec('protocol_version', 'u8', 0, '', 'protocol version the firmware speaks', None, None, False),
-        FieldSpec('fw_version', 'u8', 3, '', 'firmware version major, minor, patch', None, None, False),
-        FieldSpec('build_id', 'u32', 0, '', 'build identifier (first 8 hex digits of the git commit)', None, None, False),
-        FieldSpec('target', 'u8', 0, '', 'board or native', 'Target', None, False),
-        FieldSpec('max_frame_bytes', 'u16', 0, 'B', 'largest frame the firmware accepts, before COBS', None, None, False),
-        FieldSpec('reset_cause', 'u8', 0, '', 'target-specific reset cause code (0: power-on / unknown)', None, None, False),
-        FieldSpec('crash_pc', 'u32', 0, '', 'program counter of a hard fault before the reset, else 0', None, None, False),
-        FieldSpec('crash_lr', 'u32', 0, '', 'link register of that hard fault, else 0', None, None, False),
-        FieldSpec('fw_time_us', 'u32', 0, 'us', 'firmware clock when sent, modulo 2^32', None, None, False),
+        FieldSpec('hello_seq', 'u16', 0, '', 'sequence of the HELLO answered', None, None, False, 0),
+        FieldSpec('result', 'u8', 0, '', 'OK or SCHEMA_MISMATCH', 'HelloResult', None, False, 2),
+        FieldSpec('schema_hash', 'u32', 0, '', 'SCHEMA_HASH the firmware was built from', None, None, False, 3),
+        FieldSpec('protocol_version', 'u8', 0, '', 'protocol version the firmware speaks', None, None, False, 7),
+        FieldSpec('fw_version', 'u8', 3, '', 'firmware version major, minor, patch', None, None, False, 8),
+        FieldSpec('build_id', 'u32', 0, '', 'build identifier (first 8 hex digits of the git commit)', None, None, False, 11),
+        FieldSpec('target', 'u8', 0, '', 'board or native', 'Target', None, False, 15),
+        FieldSpec('max_frame_bytes', 'u16', 0, 'B', 'largest frame the firmware accepts, before COBS', None, None, False, 16),
+        FieldSpec('reset_cause', 'u8', 0, '', 'target-specific reset cause code (0: power-on / unknown)', None, None, False, 18),
+        FieldSpec('crash_pc', 'u32', 0, '', 'program counter of a hard fault before the reset, else 0', None, None, False, 19),
+        FieldSpec('crash_lr', 'u32', 0, '', 'link register of that hard fault, else 0', None, None, False, 23),
+        FieldSpec('fw_time_us', 'u32', 0, 'us', 'firmware clock when sent, modulo 2^32', None, None, False, 27),
     )
 
     hello_seq: int = 0  # sequence of the HELLO answered
@@ -541,40 +541,40 @@ class Status(Message):
     BODY_BYTES: ClassVar[int] = 137
     _STRUCT: ClassVar[struct.Struct] = struct.Struct('<IIBBBIIIIIIIIIIIIIIIIIHHHI8HH2I2I2B2f2BH')
     FIELDS: ClassVar[tuple[FieldSpec, ...]] = (
-        FieldSpec('t_us', 'u32', 0, 'us', 'firmware clock, modulo 2^32', None, None, False),
-        FieldSpec('uptime_s', 'u32', 0, 's', 'seconds since boot', None, None, False),
-        FieldSpec('mode', 'u8', 0, '', 'current mode', 'Mode', None, False),
-        FieldSpec('torque_on', 'u8', 0, '', '1 while servo torque is enabled', None, None, False),
-        FieldSpec('session_open', 'u8', 0, '', '1 after a successful HELLO until the heartbeat times out', None, None, False),
-        FieldSpec('fault_bits', 'u32', 0, '', 'faults active now', None, 'FaultBit', False),
-        FieldSpec('fault_latched', 'u32', 0, '', 'faults latched until CLEAR_FAULTS', None, 'FaultBit', False),
-        FieldSpec('rx_frames_ok', 'u32', 0, '', 'frames received intact', None, None, False),
-        FieldSpec('rx_oversize', 'u32', 0, '', 'frames rejected: longer than the maximum', None, None, False),
-        FieldSpec('rx_too_short', 'u32', 0, '', 'frames rejected: shorter than header and CRC', None, None, False),
-        FieldSpec('rx_bad_crc', 'u32', 0, '', 'frames rejected: CRC mismatch', None, None, False),
-        FieldSpec('rx_wrong_version', 'u32', 0, '', 'frames rejected: other protocol version', None, None, False),
-        FieldSpec('rx_unknown_id', 'u32', 0, '', 'frames rejected: unknown message id', None, None, False),
-        FieldSpec('rx_bad_length', 'u32', 0, '', 'frames rejected: body length wrong for its id', None, None, False),
-        FieldSpec('rx_cobs_error', 'u32', 0, '', 'frames rejected: invalid COBS encoding', None, None, False),
-        FieldSpec('rx_resyncs', 'u32', 0, '', 'times the decoder regained sync after rejected bytes', None, None, False),
-        FieldSpec('rx_duplicates', 'u32', 0, '', 'duplicate commands acknowledged again, not executed', None, None, False),
-        FieldSpec('tx_frames', 'u32', 0, '', 'frames sent', None, None, False),
-        FieldSpec('tx_dropped', 'u32', 0, '', 'telemetry frames dropped for lack of transmit space', None, None, False),
-        FieldSpec('nacks_sent', 'u32', 0, '', 'NACKs sent', None, None, False),
-        FieldSpec('logs_suppressed', 'u32', 0, '', 'LOG lines dropped by the rate limit', None, None, False),
-        FieldSpec('loop_count', 'u32', 0, '', 'control loop iterations since boot', None, None, False),
-        FieldSpec('loop_period_us', 'u16', 0, 'us', 'nominal control loop period', None, None, False),
-        FieldSpec('loop_period_max_us', 'u16', 0, 'us', 'longest loop period since the last STATUS', None, None, False),
-        FieldSpec('loop_busy_max_us', 'u16', 0, 'us', 'longest busy time in one iteration since the last STATUS', None, None, False),
-        FieldSpec('loop_overruns', 'u32', 0, '', 'iterations that missed their deadline, since boot', None, None, False),
-        FieldSpec('task_worst_us', 'u16', 8, 'us', 'worst run time per Task since the last STATUS', None, None, False),
-        FieldSpec('stack_free_bytes', 'u16', 0, 'B', 'never-touched stack bytes (high-water mark)', None, None, False),
-        FieldSpec('servo_timeouts', 'u32', 2, '', 'servo replies missing, per joint', None, None, False),
-        FieldSpec('servo_crc_errors', 'u32', 2, '', 'servo replies with a bad CRC, per joint', None, None, False),
-        FieldSpec('servo_hw_error', 'u8', 2, '', 'servo Hardware Error Status register, per joint', None, None, False),
-        FieldSpec('servo_voltage_v', 'f32', 2, 'V', 'servo supply voltage, per joint', None, None, False),
-        FieldSpec('servo_temperature_c', 'u8', 2, 'degC', 'servo temperature, per joint', None, None, False),
-        FieldSpec('heartbeat_age_ms', 'u16', 0, 'ms', 'time since the last HEARTBEAT (saturates)', None, None, False),
+        FieldSpec('t_us', 'u32', 0, 'us', 'firmware clock, modulo 2^32', None, None, False, 0),
+        FieldSpec('uptime_s', 'u32', 0, 's', 'seconds since boot', None, None, False, 4),
+        FieldSpec('mode', 'u8', 0, '', 'current mode', 'Mode', None, False, 8),
+        FieldSpec('torque_on', 'u8', 0, '', '1 while servo torque is enabled', None, None, False, 9),
+        FieldSpec('session_open', 'u8', 0, '', '1 after a successful HELLO until the heartbeat times out', None, None, False, 10),
+        FieldSpec('fault_bits', 'u32', 0, '', 'faults active now', None, 'FaultBit', False, 11),
+        FieldSpec('fault_latched', 'u32', 0, '', 'faults latched until CLEAR_FAULTS', None, 'FaultBit', False, 15),
+        FieldSpec('rx_frames_ok', 'u32', 0, '', 'frames received intact', None, None, False, 19),
+        FieldSpec('rx_oversize', 'u32', 0, '', 'frames rejected: longer than the maximum', None, None, False, 23),
+        FieldSpec('rx_too_short', 'u32', 0, '', 'frames rejected: shorter than header and CRC', None, None, False, 27),
+        FieldSpec('rx_bad_crc', 'u32', 0, '', 'frames rejected: CRC mismatch', None, None, False, 31),
+        FieldSpec('rx_wrong_version', 'u32', 0, '', 'frames rejected: other protocol version', None, None, False, 35),
+        FieldSpec('rx_unknown_id', 'u32', 0, '', 'frames rejected: unknown message id', None, None, False, 39),
+        FieldSpec('rx_bad_length', 'u32', 0, '', 'frames rejected: body length wrong for its id', None, None, False, 43),
+        FieldSpec('rx_cobs_error', 'u32', 0, '', 'frames rejected: invalid COBS encoding', None, None, False, 47),
+        FieldSpec('rx_resyncs', 'u32', 0, '', 'times the decoder regained sync after rejected bytes', None, None, False, 51),
+        FieldSpec('rx_duplicates', 'u32', 0, '', 'duplicate commands acknowledged again, not executed', None, None, False, 55),
+        FieldSpec('tx_frames', 'u32', 0, '', 'frames sent', None, None, False, 59),
+        FieldSpec('tx_dropped', 'u32', 0, '', 'telemetry frames dropped for lack of transmit space', None, None, False, 63),
+        FieldSpec('nacks_sent', 'u32', 0, '', 'NACKs sent', None, None, False, 67),
+        FieldSpec('logs_suppressed', 'u32', 0, '', 'LOG lines dropped by the rate limit', None, None, False, 71),
+        FieldSpec('loop_count', 'u32', 0, '', 'control loop iterations since boot', None, None, False, 75),
+        FieldSpec('loop_period_us', 'u16', 0, 'us', 'nominal control loop period', None, None, False, 79),
+        FieldSpec('loop_period_max_us', 'u16', 0, 'us', 'longest loop period since the last STATUS', None, None, False, 81),
+        FieldSpec('loop_busy_max_us', 'u16', 0, 'us', 'longest busy time in one iteration since the last STATUS', None, None, False, 83),
+        FieldSpec('loop_overruns', 'u32', 0, '', 'iterations that missed their deadline, since boot', None, None, False, 85),
+        FieldSpec('task_worst_us', 'u16', 8, 'us', 'worst run time per Task since the last STATUS', None, None, False, 89),
+        FieldSpec('stack_free_bytes', 'u16', 0, 'B', 'never-touched stack bytes (high-water mark)', None, None, False, 105),
+        FieldSpec('servo_timeouts', 'u32', 2, '', 'servo replies missing, per joint', None, None, False, 107),
+        FieldSpec('servo_crc_errors', 'u32', 2, '', 'servo replies with a bad CRC, per joint', None, None, False, 115),
+        FieldSpec('servo_hw_error', 'u8', 2, '', 'servo Hardware Error Status register, per joint', None, None, False, 123),
+        FieldSpec('servo_voltage_v', 'f32', 2, 'V', 'servo supply voltage, per joint', None, None, False, 125),
+        FieldSpec('servo_temperature_c', 'u8', 2, 'degC', 'servo temperature, per joint', None, None, False, 133),
+        FieldSpec('heartbeat_age_ms', 'u16', 0, 'ms', 'time since the last HEARTBEAT (saturates)', None, None, False, 135),
     )
 
     t_us: int = 0  # firmware clock, modulo 2^32 [us]
@@ -637,16 +637,16 @@ class JointState(Message):
     BODY_BYTES: ClassVar[int] = 63
     _STRUCT: ClassVar[struct.Struct] = struct.Struct('<I2f2f2f2f2f2f2fHB')
     FIELDS: ClassVar[tuple[FieldSpec, ...]] = (
-        FieldSpec('t_us', 'u32', 0, 'us', 'firmware time the servo positions were sampled, modulo 2^32', None, None, False),
-        FieldSpec('measured_angle_rad', 'f32', 2, 'rad', 'measured joint angles', None, None, False),
-        FieldSpec('measured_rate_rad_s', 'f32', 2, 'rad/s', 'measured joint rates (filtered)', None, None, False),
-        FieldSpec('measured_accel_rad_s2', 'f32', 2, 'rad/s^2', 'measured joint accelerations (filtered)', None, None, False),
-        FieldSpec('planned_angle_rad', 'f32', 2, 'rad', 'planned joint angles at t_us', None, None, False),
-        FieldSpec('planned_rate_rad_s', 'f32', 2, 'rad/s', 'planned joint rates at t_us', None, None, False),
-        FieldSpec('planned_accel_rad_s2', 'f32', 2, 'rad/s^2', 'planned joint accelerations at t_us', None, None, False),
-        FieldSpec('servo_load', 'f32', 2, '1', 'servo load estimate, signed fraction of maximum torque', None, None, False),
-        FieldSpec('trajectory_id', 'u16', 0, '', 'increments with every new trajectory', None, None, False),
-        FieldSpec('mode', 'u8', 0, '', 'current mode', 'Mode', None, False),
+        FieldSpec('t_us', 'u32', 0, 'us', 'firmware time the servo positions were sampled, modulo 2^32', None, None, False, 0),
+        FieldSpec('measured_angle_rad', 'f32', 2, 'rad', 'measured joint angles', None, None, False, 4),
+        FieldSpec('measured_rate_rad_s', 'f32', 2, 'rad/s', 'measured joint rates (filtered)', None, None, False, 12),
+        FieldSpec('measured_accel_rad_s2', 'f32', 2, 'rad/s^2', 'measured joint accelerations (filtered)', None, None, False, 20),
+        FieldSpec('planned_angle_rad', 'f32', 2, 'rad', 'planned joint angles at t_us', None, None, False, 28),
+        FieldSpec('planned_rate_rad_s', 'f32', 2, 'rad/s', 'planned joint rates at t_us', None, None, False, 36),
+        FieldSpec('planned_accel_rad_s2', 'f32', 2, 'rad/s^2', 'planned joint accelerations at t_us', None, None, False, 44),
+        FieldSpec('servo_load', 'f32', 2, '1', 'servo load estimate, signed fraction of maximum torque', None, None, False, 52),
+        FieldSpec('trajectory_id', 'u16', 0, '', 'increments with every new trajectory', None, None, False, 60),
+        FieldSpec('mode', 'u8', 0, '', 'current mode', 'Mode', None, False, 62),
     )
 
     t_us: int = 0  # firmware time the servo positions were sampled, modulo 2^32 [us]
@@ -686,20 +686,20 @@ class Wrench(Message):
     BODY_BYTES: ClassVar[int] = 197
     _STRUCT: ClassVar[struct.Struct] = struct.Struct('<I3f3f3f3f6f6f3f3f3f3f6f6fB')
     FIELDS: ClassVar[tuple[FieldSpec, ...]] = (
-        FieldSpec('t_us', 'u32', 0, 'us', 'firmware time of the joint state used, modulo 2^32', None, None, False),
-        FieldSpec('planned_force_b_n', 'f32', 3, 'N', 'force on the UAV, frame B, from the planned state', None, None, False),
-        FieldSpec('planned_torque_b_nm', 'f32', 3, 'N m', "torque on the UAV about B's origin, frame B, planned", None, None, False),
-        FieldSpec('planned_arm_com_b_m', 'f32', 3, 'm', 'arm centre of mass in B, planned', None, None, False),
-        FieldSpec('planned_combined_com_b_m', 'f32', 3, 'm', 'UAV + arm centre of mass r_c in B, planned', None, None, False),
-        FieldSpec('planned_arm_inertia_kgm2', 'f32', 6, 'kg m^2', 'arm inertia about r_c, B axes (xx yy zz xy xz yz), planned', None, None, False),
-        FieldSpec('planned_combined_inertia_kgm2', 'f32', 6, 'kg m^2', 'UAV + arm inertia about r_c, B axes, planned', None, None, False),
-        FieldSpec('measured_force_b_n', 'f32', 3, 'N', 'force on the UAV, frame B, from the measured state', None, None, False),
-        FieldSpec('measured_torque_b_nm', 'f32', 3, 'N m', "torque on the UAV about B's origin, frame B, measured", None, None, False),
-        FieldSpec('measured_arm_com_b_m', 'f32', 3, 'm', 'arm centre of mass in B, measured', None, None, False),
-        FieldSpec('measured_combined_com_b_m', 'f32', 3, 'm', 'UAV + arm centre of mass r_c in B, measured', None, None, False),
-        FieldSpec('measured_arm_inertia_kgm2', 'f32', 6, 'kg m^2', 'arm inertia about r_c, B axes (xx yy zz xy xz yz), measured', None, None, False),
-        FieldSpec('measured_combined_inertia_kgm2', 'f32', 6, 'kg m^2', 'UAV + arm inertia about r_c, B axes, measured', None, None, False),
-        FieldSpec('model', 'u8', 0, '', 'wrench model used', 'WrenchModel', None, False),
+        FieldSpec('t_us', 'u32', 0, 'us', 'firmware time of the joint state used, modulo 2^32', None, None, False, 0),
+        FieldSpec('planned_force_b_n', 'f32', 3, 'N', 'force on the UAV, frame B, from the planned state', None, None, False, 4),
+        FieldSpec('planned_torque_b_nm', 'f32', 3, 'N m', "torque on the UAV about B's origin, frame B, planned", None, None, False, 16),
+        FieldSpec('planned_arm_com_b_m', 'f32', 3, 'm', 'arm centre of mass in B, planned', None, None, False, 28),
+        FieldSpec('planned_combined_com_b_m', 'f32', 3, 'm', 'UAV + arm centre of mass r_c in B, planned', None, None, False, 40),
+        FieldSpec('planned_arm_inertia_kgm2', 'f32', 6, 'kg m^2', 'arm inertia about r_c, B axes (xx yy zz xy xz yz), planned', None, None, False, 52),
+        FieldSpec('planned_combined_inertia_kgm2', 'f32', 6, 'kg m^2', 'UAV + arm inertia about r_c, B axes, planned', None, None, False, 76),
+        FieldSpec('measured_force_b_n', 'f32', 3, 'N', 'force on the UAV, frame B, from the measured state', None, None, False, 100),
+        FieldSpec('measured_torque_b_nm', 'f32', 3, 'N m', "torque on the UAV about B's origin, frame B, measured", None, None, False, 112),
+        FieldSpec('measured_arm_com_b_m', 'f32', 3, 'm', 'arm centre of mass in B, measured', None, None, False, 124),
+        FieldSpec('measured_combined_com_b_m', 'f32', 3, 'm', 'UAV + arm centre of mass r_c in B, measured', None, None, False, 136),
+        FieldSpec('measured_arm_inertia_kgm2', 'f32', 6, 'kg m^2', 'arm inertia about r_c, B axes (xx yy zz xy xz yz), measured', None, None, False, 148),
+        FieldSpec('measured_combined_inertia_kgm2', 'f32', 6, 'kg m^2', 'UAV + arm inertia about r_c, B axes, measured', None, None, False, 172),
+        FieldSpec('model', 'u8', 0, '', 'wrench model used', 'WrenchModel', None, False, 196),
     )
 
     t_us: int = 0  # firmware time of the joint state used, modulo 2^32 [us]
@@ -748,15 +748,15 @@ class WrenchPreview(Message):
     BODY_BYTES: ClassVar[int] = 401
     _STRUCT: ClassVar[struct.Struct] = struct.Struct('<HHIIHHB48f48f')
     FIELDS: ClassVar[tuple[FieldSpec, ...]] = (
-        FieldSpec('preview_id', 'u16', 0, '', 'increments per preview; all its chunks share it', None, None, False),
-        FieldSpec('trajectory_id', 'u16', 0, '', 'trajectory the preview was computed from', None, None, False),
-        FieldSpec('t0_us', 'u32', 0, 'us', 'firmware time of sample 0, modulo 2^32', None, None, False),
-        FieldSpec('dt_us', 'u32', 0, 'us', 'time between samples', None, None, False),
-        FieldSpec('total_samples', 'u16', 0, '', 'samples in the whole preview', None, None, False),
-        FieldSpec('start_index', 'u16', 0, '', "index of this chunk's first sample", None, None, False),
-        FieldSpec('count', 'u8', 0, '', 'valid samples in this chunk (<= PREVIEW_CHUNK_SAMPLES); the rest are 0', None, None, False),
-        FieldSpec('force_b_n', 'f32', 48, 'N', 'force on the UAV in B per sample, x y z sample after sample', None, None, False),
-        FieldSpec('torque_b_nm', 'f32', 48, 'N m', 'torque on the UAV in B per sample, x y z sample after sample', None, None, False),
+        FieldSpec('preview_id', 'u16', 0, '', 'increments per preview; all its chunks share it', None, None, False, 0),
+        FieldSpec('trajectory_id', 'u16', 0, '', 'trajectory the preview was computed from', None, None, False, 2),
+        FieldSpec('t0_us', 'u32', 0, 'us', 'firmware time of sample 0, modulo 2^32', None, None, False, 4),
+        FieldSpec('dt_us', 'u32', 0, 'us', 'time between samples', None, None, False, 8),
+        FieldSpec('total_samples', 'u16', 0, '', 'samples in the whole preview', None, None, False, 12),
+        FieldSpec('start_index', 'u16', 0, '', "index of this chunk's first sample", None, None, False, 14),
+        FieldSpec('count', 'u8', 0, '', 'valid samples in this chunk (<= PREVIEW_CHUNK_SAMPLES); the rest are 0', None, None, False, 16),
+        FieldSpec('force_b_n', 'f32', 48, 'N', 'force on the UAV in B per sample, x y z sample after sample', None, None, False, 17),
+        FieldSpec('torque_b_nm', 'f32', 48, 'N m', 'torque on the UAV in B per sample, x y z sample after sample', None, None, False, 209),
     )
 
     preview_id: int = 0  # increments per preview; all its chunks share it
@@ -790,8 +790,8 @@ class Ack(Message):
     BODY_BYTES: ClassVar[int] = 3
     _STRUCT: ClassVar[struct.Struct] = struct.Struct('<HB')
     FIELDS: ClassVar[tuple[FieldSpec, ...]] = (
-        FieldSpec('ack_seq', 'u16', 0, '', 'sequence of the command', None, None, False),
-        FieldSpec('ack_msg_id', 'u8', 0, '', 'message id of the command', None, None, False),
+        FieldSpec('ack_seq', 'u16', 0, '', 'sequence of the command', None, None, False, 0),
+        FieldSpec('ack_msg_id', 'u8', 0, '', 'message id of the command', None, None, False, 2),
     )
 
     ack_seq: int = 0  # sequence of the command
@@ -816,10 +816,10 @@ class Nack(Message):
     BODY_BYTES: ClassVar[int] = 6
     _STRUCT: ClassVar[struct.Struct] = struct.Struct('<HBBH')
     FIELDS: ClassVar[tuple[FieldSpec, ...]] = (
-        FieldSpec('nack_seq', 'u16', 0, '', 'sequence of the command', None, None, False),
-        FieldSpec('nack_msg_id', 'u8', 0, '', 'message id of the command', None, None, False),
-        FieldSpec('code', 'u8', 0, '', 'why', 'NackCode', None, False),
-        FieldSpec('detail', 'u16', 0, '', 'joint index, parameter id or field index the code is about (0 if none)', None, None, False),
+        FieldSpec('nack_seq', 'u16', 0, '', 'sequence of the command', None, None, False, 0),
+        FieldSpec('nack_msg_id', 'u8', 0, '', 'message id of the command', None, None, False, 2),
+        FieldSpec('code', 'u8', 0, '', 'why', 'NackCode', None, False, 3),
+        FieldSpec('detail', 'u16', 0, '', 'joint index, parameter id or field index the code is about (0 if none)', None, None, False, 4),
     )
 
     nack_seq: int = 0  # sequence of the command
@@ -846,11 +846,11 @@ class ParamValue(Message):
     BODY_BYTES: ClassVar[int] = 12
     _STRUCT: ClassVar[struct.Struct] = struct.Struct('<HHfHH')
     FIELDS: ClassVar[tuple[FieldSpec, ...]] = (
-        FieldSpec('request_seq', 'u16', 0, '', 'sequence of the SET_PARAM / GET_PARAM answered', None, None, False),
-        FieldSpec('param_id', 'u16', 0, '', 'parameter id', None, None, False),
-        FieldSpec('value', 'f32', 0, '', "current value in the parameter's unit", None, None, False),
-        FieldSpec('index', 'u16', 0, '', 'position of this parameter in the table (0-based)', None, None, False),
-        FieldSpec('param_count', 'u16', 0, '', 'number of parameters in the table', None, None, False),
+        FieldSpec('request_seq', 'u16', 0, '', 'sequence of the SET_PARAM / GET_PARAM answered', None, None, False, 0),
+        FieldSpec('param_id', 'u16', 0, '', 'parameter id', None, None, False, 2),
+        FieldSpec('value', 'f32', 0, '', "current value in the parameter's unit", None, None, False, 4),
+        FieldSpec('index', 'u16', 0, '', 'position of this parameter in the table (0-based)', None, None, False, 8),
+        FieldSpec('param_count', 'u16', 0, '', 'number of parameters in the table', None, None, False, 10),
     )
 
     request_seq: int = 0  # sequence of the SET_PARAM / GET_PARAM answered
@@ -878,11 +878,11 @@ class Log(Message):
     BODY_BYTES: ClassVar[int] = 72
     _STRUCT: ClassVar[struct.Struct] = struct.Struct('<IBHB64s')
     FIELDS: ClassVar[tuple[FieldSpec, ...]] = (
-        FieldSpec('t_us', 'u32', 0, 'us', 'firmware clock, modulo 2^32', None, None, False),
-        FieldSpec('level', 'u8', 0, '', 'severity', 'LogLevel', None, False),
-        FieldSpec('suppressed', 'u16', 0, '', 'lines dropped by the rate limit since the previous LOG', None, None, False),
-        FieldSpec('text_len', 'u8', 0, 'B', 'used bytes of text', None, None, False),
-        FieldSpec('text', 'u8', 64, '', 'ASCII text, padded with 0x00', None, None, True),
+        FieldSpec('t_us', 'u32', 0, 'us', 'firmware clock, modulo 2^32', None, None, False, 0),
+        FieldSpec('level', 'u8', 0, '', 'severity', 'LogLevel', None, False, 4),
+        FieldSpec('suppressed', 'u16', 0, '', 'lines dropped by the rate limit since the previous LOG', None, None, False, 5),
+        FieldSpec('text_len', 'u8', 0, 'B', 'used bytes of text', None, None, False, 7),
+        FieldSpec('text', 'u8', 64, '', 'ASCII text, padded with 0x00', None, None, True, 8),
     )
 
     t_us: int = 0  # firmware clock, modulo 2^32 [us]
@@ -911,10 +911,10 @@ class TimeSync(Message):
     BODY_BYTES: ClassVar[int] = 14
     _STRUCT: ClassVar[struct.Struct] = struct.Struct('<HIII')
     FIELDS: ClassVar[tuple[FieldSpec, ...]] = (
-        FieldSpec('heartbeat_seq', 'u16', 0, '', 'sequence of the HEARTBEAT answered', None, None, False),
-        FieldSpec('host_time_us', 'u32', 0, 'us', 'HEARTBEAT.host_time_us echoed (t1)', None, None, False),
-        FieldSpec('fw_rx_us', 'u32', 0, 'us', "firmware clock when the HEARTBEAT's last byte was decoded (t2)", None, None, False),
-        FieldSpec('fw_tx_us', 'u32', 0, 'us', 'firmware clock when this frame was queued (t3)', None, None, False),
+        FieldSpec('heartbeat_seq', 'u16', 0, '', 'sequence of the HEARTBEAT answered', None, None, False, 0),
+        FieldSpec('host_time_us', 'u32', 0, 'us', 'HEARTBEAT.host_time_us echoed (t1)', None, None, False, 2),
+        FieldSpec('fw_rx_us', 'u32', 0, 'us', "firmware clock when the HEARTBEAT's last byte was decoded (t2)", None, None, False, 6),
+        FieldSpec('fw_tx_us', 'u32', 0, 'us', 'firmware clock when this frame was queued (t3)', None, None, False, 10),
     )
 
     heartbeat_seq: int = 0  # sequence of the HEARTBEAT answered

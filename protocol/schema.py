@@ -113,6 +113,11 @@ class Message:
         return sum(f.size for f in self.fields)
 
     @property
+    def offsets(self) -> tuple[int, ...]:
+        """Byte offset of each field in the body (packed, in field order)."""
+        return field_offsets(self.fields)
+
+    @property
     def class_name(self) -> str:
         """CamelCase name used for the Python dataclass and the C++ struct."""
         return "".join(part.capitalize() for part in self.name.split("_"))
@@ -188,6 +193,16 @@ class Schema:
             if e.name == name:
                 return e
         raise KeyError(name)
+
+
+def field_offsets(fields: tuple[Field, ...]) -> tuple[int, ...]:
+    """Byte offset of each of ``fields`` laid out packed, in order, from 0."""
+    out: list[int] = []
+    at = 0
+    for f in fields:
+        out.append(at)
+        at += f.size
+    return tuple(out)
 
 
 def cobs_max_encoded(n: int) -> int:

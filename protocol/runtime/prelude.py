@@ -40,6 +40,7 @@ class FieldSpec:
     enum: str | None
     flags: str | None
     text: bool
+    offset: int  # byte offset in the body (the C++ codec's k<Field>Offset)
 
 
 @dataclass(frozen=True)

@@ -66,3 +66,29 @@ TEST_CASE("tables: first_nonfinite_field finds NaN and infinity") {
     Stop s{};
     CHECK(first_nonfinite_field(s) == -1);
 }
+
+TEST_CASE("tables: the codec writes and reads each field at its offset constant") {
+    static_assert(Wrench::kTUsOffset == 0 && Wrench::kModelOffset + 1 == Wrench::kBodyBytes, "");
+    static_assert(SetCartesianTarget::kIkBranchOffset == 12, "after point_m_m (3 x f32)");
+    Wrench w{};
+    w.model = WrenchModel::kThesis;
+    w.measured_force_b_n[1] = 1.0f;  // 0x3F800000
+    uint8_t body[Wrench::kBodyBytes] = {};
+    REQUIRE(encode_body(w, body, sizeof body) == Wrench::kBodyBytes);
+    CHECK(body[Wrench::kModelOffset] == 1u);
+    const size_t f1 = Wrench::kMeasuredForceBNOffset + 4;
+    CHECK(body[f1] == 0x00u && body[f1 + 2] == 0x80u && body[f1 + 3] == 0x3Fu);
+    size_t nonzero = 0;
+    for (uint8_t b : body) nonzero += b != 0u ? 1u : 0u;
+    CHECK(nonzero == 3u);
+    Wrench back{};
+    REQUIRE(decode_body(body, sizeof body, back));
+    CHECK(back == w);
+    Status s{};
+    uint8_t sb[Status::kBodyBytes] = {};
+    sb[Status::kModeOffset] = static_cast<uint8_t>(Mode::kMoving);
+    sb[Status::kHeartbeatAgeMsOffset + 1] = 0x01u;  // 256, little-endian
+    REQUIRE(decode_body(sb, sizeof sb, s));
+    CHECK(s.mode == Mode::kMoving);
+    CHECK(s.heartbeat_age_ms == 256u);
+}

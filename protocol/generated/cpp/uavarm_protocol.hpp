@@ -436,31 +436,37 @@ struct Hello {
     static constexpr Direction kDirection = Direction::kHostToFw;
     static constexpr size_t kBodyBytes = 8;
     static constexpr const char* kName = "HELLO";
+    static constexpr size_t kHostSchemaHashOffset = 0;
+    static constexpr size_t kHostTimeUsOffset = 4;
     uint32_t host_schema_hash{};  // SCHEMA_HASH the host was built from
     uint32_t host_time_us{};  // host monotonic clock, modulo 2^32 [us]
 };
+static_assert(Hello::kHostTimeUsOffset + 4 == Hello::kBodyBytes,
+              "fields packed up to the body length");
+
+// Writes the fields at their offsets from out (kBodyBytes bytes).
+inline void put_fields(const Hello& m, uint8_t* out) {
+    wire::put_u32(out + Hello::kHostSchemaHashOffset, m.host_schema_hash);
+    wire::put_u32(out + Hello::kHostTimeUsOffset, m.host_time_us);
+}
+
+// Reads the fields from their offsets in in (kBodyBytes bytes).
+inline void get_fields(const uint8_t* in, Hello& m) {
+    m.host_schema_hash = wire::get_u32(in + Hello::kHostSchemaHashOffset);
+    m.host_time_us = wire::get_u32(in + Hello::kHostTimeUsOffset);
+}
 
 // Writes the body; returns kBodyBytes, or 0 when cap is too small.
 inline size_t encode_body(const Hello& m, uint8_t* out, size_t cap) {
     if (out == nullptr || cap < Hello::kBodyBytes) return 0;
-    uint8_t* p = out;
-    wire::put_u32(p, m.host_schema_hash);
-    p += 4;
-    wire::put_u32(p, m.host_time_us);
-    p += 4;
-    (void)p;
+    put_fields(m, out);
     return Hello::kBodyBytes;
 }
 
 // Reads a body; false (m untouched) when len is not kBodyBytes.
 inline bool decode_body(const uint8_t* in, size_t len, Hello& m) {
     if (in == nullptr || len != Hello::kBodyBytes) return false;
-    const uint8_t* p = in;
-    m.host_schema_hash = wire::get_u32(p);
-    p += 4;
-    m.host_time_us = wire::get_u32(p);
-    p += 4;
-    (void)p;
+    get_fields(in, m);
     return true;
 }
 
@@ -483,26 +489,33 @@ struct Heartbeat {
     static constexpr Direction kDirection = Direction::kHostToFw;
     static constexpr size_t kBodyBytes = 4;
     static constexpr const char* kName = "HEARTBEAT";
+    static constexpr size_t kHostTimeUsOffset = 0;
     uint32_t host_time_us{};  // host monotonic clock when sent, modulo 2^32 [us]
 };
+static_assert(Heartbeat::kHostTimeUsOffset + 4 == Heartbeat::kBodyBytes,
+              "fields packed up to the body length");
+
+// Writes the fields at their offsets from out (kBodyBytes bytes).
+inline void put_fields(const Heartbeat& m, uint8_t* out) {
+    wire::put_u32(out + Heartbeat::kHostTimeUsOffset, m.host_time_us);
+}
+
+// Reads the fields from their offsets in in (kBodyBytes bytes).
+inline void get_fields(const uint8_t* in, Heartbeat& m) {
+    m.host_time_us = wire::get_u32(in + Heartbeat::kHostTimeUsOffset);
+}
 
 // Writes the body; returns kBodyBytes, or 0 when cap is too small.
 inline size_t encode_body(const Heartbeat& m, uint8_t* out, size_t cap) {
     if (out == nullptr || cap < Heartbeat::kBodyBytes) return 0;
-    uint8_t* p = out;
-    wire::put_u32(p, m.host_time_us);
-    p += 4;
-    (void)p;
+    put_fields(m, out);
     return Heartbeat::kBodyBytes;
 }
 
 // Reads a body; false (m untouched) when len is not kBodyBytes.
 inline bool decode_body(const uint8_t* in, size_t len, Heartbeat& m) {
     if (in == nullptr || len != Heartbeat::kBodyBytes) return false;
-    const uint8_t* p = in;
-    m.host_time_us = wire::get_u32(p);
-    p += 4;
-    (void)p;
+    get_fields(in, m);
     return true;
 }
 
@@ -524,40 +537,41 @@ struct SetJointTarget {
     static constexpr Direction kDirection = Direction::kHostToFw;
     static constexpr size_t kBodyBytes = 16;
     static constexpr const char* kName = "SET_JOINT_TARGET";
+    static constexpr size_t kJointAngleRadOffset = 0;
+    static constexpr size_t kDurationSOffset = 8;
+    static constexpr size_t kMaxSpeedRadSOffset = 12;
     float joint_angle_rad[2]{};  // target joint angles theta1, theta2 [rad]
     float duration_s{};  // time to reach the target; 0: as fast as max_speed allows [s]
     float max_speed_rad_s{};  // speed limit (<= joint max); 0: the joint limits [rad/s]
 };
+static_assert(SetJointTarget::kMaxSpeedRadSOffset + 4 == SetJointTarget::kBodyBytes,
+              "fields packed up to the body length");
+
+// Writes the fields at their offsets from out (kBodyBytes bytes).
+inline void put_fields(const SetJointTarget& m, uint8_t* out) {
+    wire::put_f32s(out + SetJointTarget::kJointAngleRadOffset, m.joint_angle_rad, 2);
+    wire::put_f32(out + SetJointTarget::kDurationSOffset, m.duration_s);
+    wire::put_f32(out + SetJointTarget::kMaxSpeedRadSOffset, m.max_speed_rad_s);
+}
+
+// Reads the fields from their offsets in in (kBodyBytes bytes).
+inline void get_fields(const uint8_t* in, SetJointTarget& m) {
+    wire::get_f32s(in + SetJointTarget::kJointAngleRadOffset, m.joint_angle_rad, 2);
+    m.duration_s = wire::get_f32(in + SetJointTarget::kDurationSOffset);
+    m.max_speed_rad_s = wire::get_f32(in + SetJointTarget::kMaxSpeedRadSOffset);
+}
 
 // Writes the body; returns kBodyBytes, or 0 when cap is too small.
 inline size_t encode_body(const SetJointTarget& m, uint8_t* out, size_t cap) {
     if (out == nullptr || cap < SetJointTarget::kBodyBytes) return 0;
-    uint8_t* p = out;
-    for (size_t i = 0; i < 2; ++i) {
-        wire::put_f32(p, m.joint_angle_rad[i]);
-        p += 4;
-    }
-    wire::put_f32(p, m.duration_s);
-    p += 4;
-    wire::put_f32(p, m.max_speed_rad_s);
-    p += 4;
-    (void)p;
+    put_fields(m, out);
     return SetJointTarget::kBodyBytes;
 }
 
 // Reads a body; false (m untouched) when len is not kBodyBytes.
 inline bool decode_body(const uint8_t* in, size_t len, SetJointTarget& m) {
     if (in == nullptr || len != SetJointTarget::kBodyBytes) return false;
-    const uint8_t* p = in;
-    for (size_t i = 0; i < 2; ++i) {
-        m.joint_angle_rad[i] = wire::get_f32(p);
-        p += 4;
-    }
-    m.duration_s = wire::get_f32(p);
-    p += 4;
-    m.max_speed_rad_s = wire::get_f32(p);
-    p += 4;
-    (void)p;
+    get_fields(in, m);
     return true;
 }
 
@@ -585,45 +599,45 @@ struct SetCartesianTarget {
     static constexpr Direction kDirection = Direction::kHostToFw;
     static constexpr size_t kBodyBytes = 21;
     static constexpr const char* kName = "SET_CARTESIAN_TARGET";
+    static constexpr size_t kPointMMOffset = 0;
+    static constexpr size_t kIkBranchOffset = 12;
+    static constexpr size_t kDurationSOffset = 13;
+    static constexpr size_t kMaxSpeedRadSOffset = 17;
     float point_m_m[3]{};  // end-effector point in frame M [m]
     IkBranch ik_branch{};  // which IK solution
     float duration_s{};  // time to reach the target; 0: as fast as max_speed allows [s]
     float max_speed_rad_s{};  // joint speed limit (<= joint max); 0: the joint limits [rad/s]
 };
+static_assert(SetCartesianTarget::kMaxSpeedRadSOffset + 4 == SetCartesianTarget::kBodyBytes,
+              "fields packed up to the body length");
+
+// Writes the fields at their offsets from out (kBodyBytes bytes).
+inline void put_fields(const SetCartesianTarget& m, uint8_t* out) {
+    wire::put_f32s(out + SetCartesianTarget::kPointMMOffset, m.point_m_m, 3);
+    wire::put_u8(out + SetCartesianTarget::kIkBranchOffset, static_cast<uint8_t>(m.ik_branch));
+    wire::put_f32(out + SetCartesianTarget::kDurationSOffset, m.duration_s);
+    wire::put_f32(out + SetCartesianTarget::kMaxSpeedRadSOffset, m.max_speed_rad_s);
+}
+
+// Reads the fields from their offsets in in (kBodyBytes bytes).
+inline void get_fields(const uint8_t* in, SetCartesianTarget& m) {
+    wire::get_f32s(in + SetCartesianTarget::kPointMMOffset, m.point_m_m, 3);
+    m.ik_branch = static_cast<IkBranch>(wire::get_u8(in + SetCartesianTarget::kIkBranchOffset));
+    m.duration_s = wire::get_f32(in + SetCartesianTarget::kDurationSOffset);
+    m.max_speed_rad_s = wire::get_f32(in + SetCartesianTarget::kMaxSpeedRadSOffset);
+}
 
 // Writes the body; returns kBodyBytes, or 0 when cap is too small.
 inline size_t encode_body(const SetCartesianTarget& m, uint8_t* out, size_t cap) {
     if (out == nullptr || cap < SetCartesianTarget::kBodyBytes) return 0;
-    uint8_t* p = out;
-    for (size_t i = 0; i < 3; ++i) {
-        wire::put_f32(p, m.point_m_m[i]);
-        p += 4;
-    }
-    wire::put_u8(p, static_cast<uint8_t>(m.ik_branch));
-    p += 1;
-    wire::put_f32(p, m.duration_s);
-    p += 4;
-    wire::put_f32(p, m.max_speed_rad_s);
-    p += 4;
-    (void)p;
+    put_fields(m, out);
     return SetCartesianTarget::kBodyBytes;
 }
 
 // Reads a body; false (m untouched) when len is not kBodyBytes.
 inline bool decode_body(const uint8_t* in, size_t len, SetCartesianTarget& m) {
     if (in == nullptr || len != SetCartesianTarget::kBodyBytes) return false;
-    const uint8_t* p = in;
-    for (size_t i = 0; i < 3; ++i) {
-        m.point_m_m[i] = wire::get_f32(p);
-        p += 4;
-    }
-    m.ik_branch = static_cast<IkBranch>(wire::get_u8(p));
-    p += 1;
-    m.duration_s = wire::get_f32(p);
-    p += 4;
-    m.max_speed_rad_s = wire::get_f32(p);
-    p += 4;
-    (void)p;
+    get_fields(in, m);
     return true;
 }
 
@@ -652,26 +666,33 @@ struct Stop {
     static constexpr Direction kDirection = Direction::kHostToFw;
     static constexpr size_t kBodyBytes = 1;
     static constexpr const char* kName = "STOP";
+    static constexpr size_t kKindOffset = 0;
     StopKind kind{};  // decelerate or freeze
 };
+static_assert(Stop::kKindOffset + 1 == Stop::kBodyBytes,
+              "fields packed up to the body length");
+
+// Writes the fields at their offsets from out (kBodyBytes bytes).
+inline void put_fields(const Stop& m, uint8_t* out) {
+    wire::put_u8(out + Stop::kKindOffset, static_cast<uint8_t>(m.kind));
+}
+
+// Reads the fields from their offsets in in (kBodyBytes bytes).
+inline void get_fields(const uint8_t* in, Stop& m) {
+    m.kind = static_cast<StopKind>(wire::get_u8(in + Stop::kKindOffset));
+}
 
 // Writes the body; returns kBodyBytes, or 0 when cap is too small.
 inline size_t encode_body(const Stop& m, uint8_t* out, size_t cap) {
     if (out == nullptr || cap < Stop::kBodyBytes) return 0;
-    uint8_t* p = out;
-    wire::put_u8(p, static_cast<uint8_t>(m.kind));
-    p += 1;
-    (void)p;
+    put_fields(m, out);
     return Stop::kBodyBytes;
 }
 
 // Reads a body; false (m untouched) when len is not kBodyBytes.
 inline bool decode_body(const uint8_t* in, size_t len, Stop& m) {
     if (in == nullptr || len != Stop::kBodyBytes) return false;
-    const uint8_t* p = in;
-    m.kind = static_cast<StopKind>(wire::get_u8(p));
-    p += 1;
-    (void)p;
+    get_fields(in, m);
     return true;
 }
 
@@ -693,26 +714,33 @@ struct Torque {
     static constexpr Direction kDirection = Direction::kHostToFw;
     static constexpr size_t kBodyBytes = 1;
     static constexpr const char* kName = "TORQUE";
+    static constexpr size_t kEnableOffset = 0;
     uint8_t enable{};  // 1: torque on, 0: torque off
 };
+static_assert(Torque::kEnableOffset + 1 == Torque::kBodyBytes,
+              "fields packed up to the body length");
+
+// Writes the fields at their offsets from out (kBodyBytes bytes).
+inline void put_fields(const Torque& m, uint8_t* out) {
+    wire::put_u8(out + Torque::kEnableOffset, m.enable);
+}
+
+// Reads the fields from their offsets in in (kBodyBytes bytes).
+inline void get_fields(const uint8_t* in, Torque& m) {
+    m.enable = wire::get_u8(in + Torque::kEnableOffset);
+}
 
 // Writes the body; returns kBodyBytes, or 0 when cap is too small.
 inline size_t encode_body(const Torque& m, uint8_t* out, size_t cap) {
     if (out == nullptr || cap < Torque::kBodyBytes) return 0;
-    uint8_t* p = out;
-    wire::put_u8(p, m.enable);
-    p += 1;
-    (void)p;
+    put_fields(m, out);
     return Torque::kBodyBytes;
 }
 
 // Reads a body; false (m untouched) when len is not kBodyBytes.
 inline bool decode_body(const uint8_t* in, size_t len, Torque& m) {
     if (in == nullptr || len != Torque::kBodyBytes) return false;
-    const uint8_t* p = in;
-    m.enable = wire::get_u8(p);
-    p += 1;
-    (void)p;
+    get_fields(in, m);
     return true;
 }
 
@@ -734,31 +762,37 @@ struct SetParam {
     static constexpr Direction kDirection = Direction::kHostToFw;
     static constexpr size_t kBodyBytes = 6;
     static constexpr const char* kName = "SET_PARAM";
+    static constexpr size_t kParamIdOffset = 0;
+    static constexpr size_t kValueOffset = 2;
     uint16_t param_id{};  // parameter id (see the parameter table)
     float value{};  // new value in the parameter's unit
 };
+static_assert(SetParam::kValueOffset + 4 == SetParam::kBodyBytes,
+              "fields packed up to the body length");
+
+// Writes the fields at their offsets from out (kBodyBytes bytes).
+inline void put_fields(const SetParam& m, uint8_t* out) {
+    wire::put_u16(out + SetParam::kParamIdOffset, m.param_id);
+    wire::put_f32(out + SetParam::kValueOffset, m.value);
+}
+
+// Reads the fields from their offsets in in (kBodyBytes bytes).
+inline void get_fields(const uint8_t* in, SetParam& m) {
+    m.param_id = wire::get_u16(in + SetParam::kParamIdOffset);
+    m.value = wire::get_f32(in + SetParam::kValueOffset);
+}
 
 // Writes the body; returns kBodyBytes, or 0 when cap is too small.
 inline size_t encode_body(const SetParam& m, uint8_t* out, size_t cap) {
     if (out == nullptr || cap < SetParam::kBodyBytes) return 0;
-    uint8_t* p = out;
-    wire::put_u16(p, m.param_id);
-    p += 2;
-    wire::put_f32(p, m.value);
-    p += 4;
-    (void)p;
+    put_fields(m, out);
     return SetParam::kBodyBytes;
 }
 
 // Reads a body; false (m untouched) when len is not kBodyBytes.
 inline bool decode_body(const uint8_t* in, size_t len, SetParam& m) {
     if (in == nullptr || len != SetParam::kBodyBytes) return false;
-    const uint8_t* p = in;
-    m.param_id = wire::get_u16(p);
-    p += 2;
-    m.value = wire::get_f32(p);
-    p += 4;
-    (void)p;
+    get_fields(in, m);
     return true;
 }
 
@@ -781,26 +815,33 @@ struct GetParam {
     static constexpr Direction kDirection = Direction::kHostToFw;
     static constexpr size_t kBodyBytes = 2;
     static constexpr const char* kName = "GET_PARAM";
+    static constexpr size_t kParamIdOffset = 0;
     uint16_t param_id{};  // parameter id, or PARAM_ID_ALL
 };
+static_assert(GetParam::kParamIdOffset + 2 == GetParam::kBodyBytes,
+              "fields packed up to the body length");
+
+// Writes the fields at their offsets from out (kBodyBytes bytes).
+inline void put_fields(const GetParam& m, uint8_t* out) {
+    wire::put_u16(out + GetParam::kParamIdOffset, m.param_id);
+}
+
+// Reads the fields from their offsets in in (kBodyBytes bytes).
+inline void get_fields(const uint8_t* in, GetParam& m) {
+    m.param_id = wire::get_u16(in + GetParam::kParamIdOffset);
+}
 
 // Writes the body; returns kBodyBytes, or 0 when cap is too small.
 inline size_t encode_body(const GetParam& m, uint8_t* out, size_t cap) {
     if (out == nullptr || cap < GetParam::kBodyBytes) return 0;
-    uint8_t* p = out;
-    wire::put_u16(p, m.param_id);
-    p += 2;
-    (void)p;
+    put_fields(m, out);
     return GetParam::kBodyBytes;
 }
 
 // Reads a body; false (m untouched) when len is not kBodyBytes.
 inline bool decode_body(const uint8_t* in, size_t len, GetParam& m) {
     if (in == nullptr || len != GetParam::kBodyBytes) return false;
-    const uint8_t* p = in;
-    m.param_id = wire::get_u16(p);
-    p += 2;
-    (void)p;
+    get_fields(in, m);
     return true;
 }
 
@@ -822,26 +863,33 @@ struct ParamsStore {
     static constexpr Direction kDirection = Direction::kHostToFw;
     static constexpr size_t kBodyBytes = 1;
     static constexpr const char* kName = "PARAMS_STORE";
+    static constexpr size_t kActionOffset = 0;
     ParamStoreAction action{};  // save, load or defaults
 };
+static_assert(ParamsStore::kActionOffset + 1 == ParamsStore::kBodyBytes,
+              "fields packed up to the body length");
+
+// Writes the fields at their offsets from out (kBodyBytes bytes).
+inline void put_fields(const ParamsStore& m, uint8_t* out) {
+    wire::put_u8(out + ParamsStore::kActionOffset, static_cast<uint8_t>(m.action));
+}
+
+// Reads the fields from their offsets in in (kBodyBytes bytes).
+inline void get_fields(const uint8_t* in, ParamsStore& m) {
+    m.action = static_cast<ParamStoreAction>(wire::get_u8(in + ParamsStore::kActionOffset));
+}
 
 // Writes the body; returns kBodyBytes, or 0 when cap is too small.
 inline size_t encode_body(const ParamsStore& m, uint8_t* out, size_t cap) {
     if (out == nullptr || cap < ParamsStore::kBodyBytes) return 0;
-    uint8_t* p = out;
-    wire::put_u8(p, static_cast<uint8_t>(m.action));
-    p += 1;
-    (void)p;
+    put_fields(m, out);
     return ParamsStore::kBodyBytes;
 }
 
 // Reads a body; false (m untouched) when len is not kBodyBytes.
 inline bool decode_body(const uint8_t* in, size_t len, ParamsStore& m) {
     if (in == nullptr || len != ParamsStore::kBodyBytes) return false;
-    const uint8_t* p = in;
-    m.action = static_cast<ParamStoreAction>(wire::get_u8(p));
-    p += 1;
-    (void)p;
+    get_fields(in, m);
     return true;
 }
 
@@ -863,26 +911,33 @@ struct ClearFaults {
     static constexpr Direction kDirection = Direction::kHostToFw;
     static constexpr size_t kBodyBytes = 4;
     static constexpr const char* kName = "CLEAR_FAULTS";
+    static constexpr size_t kMaskOffset = 0;
     uint32_t mask{};  // fault bits to clear
 };
+static_assert(ClearFaults::kMaskOffset + 4 == ClearFaults::kBodyBytes,
+              "fields packed up to the body length");
+
+// Writes the fields at their offsets from out (kBodyBytes bytes).
+inline void put_fields(const ClearFaults& m, uint8_t* out) {
+    wire::put_u32(out + ClearFaults::kMaskOffset, m.mask);
+}
+
+// Reads the fields from their offsets in in (kBodyBytes bytes).
+inline void get_fields(const uint8_t* in, ClearFaults& m) {
+    m.mask = wire::get_u32(in + ClearFaults::kMaskOffset);
+}
 
 // Writes the body; returns kBodyBytes, or 0 when cap is too small.
 inline size_t encode_body(const ClearFaults& m, uint8_t* out, size_t cap) {
     if (out == nullptr || cap < ClearFaults::kBodyBytes) return 0;
-    uint8_t* p = out;
-    wire::put_u32(p, m.mask);
-    p += 4;
-    (void)p;
+    put_fields(m, out);
     return ClearFaults::kBodyBytes;
 }
 
 // Reads a body; false (m untouched) when len is not kBodyBytes.
 inline bool decode_body(const uint8_t* in, size_t len, ClearFaults& m) {
     if (in == nullptr || len != ClearFaults::kBodyBytes) return false;
-    const uint8_t* p = in;
-    m.mask = wire::get_u32(p);
-    p += 4;
-    (void)p;
+    get_fields(in, m);
     return true;
 }
 
@@ -904,26 +959,33 @@ struct EnterBootloader {
     static constexpr Direction kDirection = Direction::kHostToFw;
     static constexpr size_t kBodyBytes = 4;
     static constexpr const char* kName = "ENTER_BOOTLOADER";
+    static constexpr size_t kMagicOffset = 0;
     uint32_t magic{};  // must be BOOTLOADER_MAGIC
 };
+static_assert(EnterBootloader::kMagicOffset + 4 == EnterBootloader::kBodyBytes,
+              "fields packed up to the body length");
+
+// Writes the fields at their offsets from out (kBodyBytes bytes).
+inline void put_fields(const EnterBootloader& m, uint8_t* out) {
+    wire::put_u32(out + EnterBootloader::kMagicOffset, m.magic);
+}
+
+// Reads the fields from their offsets in in (kBodyBytes bytes).
+inline void get_fields(const uint8_t* in, EnterBootloader& m) {
+    m.magic = wire::get_u32(in + EnterBootloader::kMagicOffset);
+}
 
 // Writes the body; returns kBodyBytes, or 0 when cap is too small.
 inline size_t encode_body(const EnterBootloader& m, uint8_t* out, size_t cap) {
     if (out == nullptr || cap < EnterBootloader::kBodyBytes) return 0;
-    uint8_t* p = out;
-    wire::put_u32(p, m.magic);
-    p += 4;
-    (void)p;
+    put_fields(m, out);
     return EnterBootloader::kBodyBytes;
 }
 
 // Reads a body; false (m untouched) when len is not kBodyBytes.
 inline bool decode_body(const uint8_t* in, size_t len, EnterBootloader& m) {
     if (in == nullptr || len != EnterBootloader::kBodyBytes) return false;
-    const uint8_t* p = in;
-    m.magic = wire::get_u32(p);
-    p += 4;
-    (void)p;
+    get_fields(in, m);
     return true;
 }
 
@@ -945,6 +1007,18 @@ struct HelloReply {
     static constexpr Direction kDirection = Direction::kFwToHost;
     static constexpr size_t kBodyBytes = 31;
     static constexpr const char* kName = "HELLO_REPLY";
+    static constexpr size_t kHelloSeqOffset = 0;
+    static constexpr size_t kResultOffset = 2;
+    static constexpr size_t kSchemaHashOffset = 3;
+    static constexpr size_t kProtocolVersionOffset = 7;
+    static constexpr size_t kFwVersionOffset = 8;
+    static constexpr size_t kBuildIdOffset = 11;
+    static constexpr size_t kTargetOffset = 15;
+    static constexpr size_t kMaxFrameBytesOffset = 16;
+    static constexpr size_t kResetCauseOffset = 18;
+    static constexpr size_t kCrashPcOffset = 19;
+    static constexpr size_t kCrashLrOffset = 23;
+    static constexpr size_t kFwTimeUsOffset = 27;
     uint16_t hello_seq{};  // sequence of the HELLO answered
     HelloResult result{};  // OK or SCHEMA_MISMATCH
     uint32_t schema_hash{};  // SCHEMA_HASH the firmware was built from
@@ -958,72 +1032,52 @@ struct HelloReply {
     uint32_t crash_lr{};  // link register of that hard fault, else 0
     uint32_t fw_time_us{};  // firmware clock when sent, modulo 2^32 [us]
 };
+static_assert(HelloReply::kFwTimeUsOffset + 4 == HelloReply::kBodyBytes,
+              "fields packed up to the body length");
+
+// Writes the fields at their offsets from out (kBodyBytes bytes).
+inline void put_fields(const HelloReply& m, uint8_t* out) {
+    wire::put_u16(out + HelloReply::kHelloSeqOffset, m.hello_seq);
+    wire::put_u8(out + HelloReply::kResultOffset, static_cast<uint8_t>(m.result));
+    wire::put_u32(out + HelloReply::kSchemaHashOffset, m.schema_hash);
+    wire::put_u8(out + HelloReply::kProtocolVersionOffset, m.protocol_version);
+    wire::put_u8s(out + HelloReply::kFwVersionOffset, m.fw_version, 3);
+    wire::put_u32(out + HelloReply::kBuildIdOffset, m.build_id);
+    wire::put_u8(out + HelloReply::kTargetOffset, static_cast<uint8_t>(m.target));
+    wire::put_u16(out + HelloReply::kMaxFrameBytesOffset, m.max_frame_bytes);
+    wire::put_u8(out + HelloReply::kResetCauseOffset, m.reset_cause);
+    wire::put_u32(out + HelloReply::kCrashPcOffset, m.crash_pc);
+    wire::put_u32(out + HelloReply::kCrashLrOffset, m.crash_lr);
+    wire::put_u32(out + HelloReply::kFwTimeUsOffset, m.fw_time_us);
+}
+
+// Reads the fields from their offsets in in (kBodyBytes bytes).
+inline void get_fields(const uint8_t* in, HelloReply& m) {
+    m.hello_seq = wire::get_u16(in + HelloReply::kHelloSeqOffset);
+    m.result = static_cast<HelloResult>(wire::get_u8(in + HelloReply::kResultOffset));
+    m.schema_hash = wire::get_u32(in + HelloReply::kSchemaHashOffset);
+    m.protocol_version = wire::get_u8(in + HelloReply::kProtocolVersionOffset);
+    wire::get_u8s(in + HelloReply::kFwVersionOffset, m.fw_version, 3);
+    m.build_id = wire::get_u32(in + HelloReply::kBuildIdOffset);
+    m.target = static_cast<Target>(wire::get_u8(in + HelloReply::kTargetOffset));
+    m.max_frame_bytes = wire::get_u16(in + HelloReply::kMaxFrameBytesOffset);
+    m.reset_cause = wire::get_u8(in + HelloReply::kResetCauseOffset);
+    m.crash_pc = wire::get_u32(in + HelloReply::kCrashPcOffset);
+    m.crash_lr = wire::get_u32(in + HelloReply::kCrashLrOffset);
+    m.fw_time_us = wire::get_u32(in + HelloReply::kFwTimeUsOffset);
+}
 
 // Writes the body; returns kBodyBytes, or 0 when cap is too small.
 inline size_t encode_body(const HelloReply& m, uint8_t* out, size_t cap) {
     if (out == nullptr || cap < HelloReply::kBodyBytes) return 0;
-    uint8_t* p = out;
-    wire::put_u16(p, m.hello_seq);
-    p += 2;
-    wire::put_u8(p, static_cast<uint8_t>(m.result));
-    p += 1;
-    wire::put_u32(p, m.schema_hash);
-    p += 4;
-    wire::put_u8(p, m.protocol_version);
-    p += 1;
-    for (size_t i = 0; i < 3; ++i) {
-        wire::put_u8(p, m.fw_version[i]);
-        p += 1;
-    }
-    wire::put_u32(p, m.build_id);
-    p += 4;
-    wire::put_u8(p, static_cast<uint8_t>(m.target));
-    p += 1;
-    wire::put_u16(p, m.max_frame_bytes);
-    p += 2;
-    wire::put_u8(p, m.reset_cause);
-    p += 1;
-    wire::put_u32(p, m.crash_pc);
-    p += 4;
-    wire::put_u32(p, m.crash_lr);
-    p += 4;
-    wire::put_u32(p, m.fw_time_us);
-    p += 4;
-    (void)p;
+    put_fields(m, out);
     return HelloReply::kBodyBytes;
 }
 
 // Reads a body; false (m untouched) when len is not kBodyBytes.
 inline bool decode_body(const uint8_t* in, size_t len, HelloReply& m) {
     if (in == nullptr || len != HelloReply::kBodyBytes) return false;
-    const uint8_t* p = in;
-    m.hello_seq = wire::get_u16(p);
-    p += 2;
-    m.result = static_cast<HelloResult>(wire::get_u8(p));
-    p += 1;
-    m.schema_hash = wire::get_u32(p);
-    p += 4;
-    m.protocol_version = wire::get_u8(p);
-    p += 1;
-    for (size_t i = 0; i < 3; ++i) {
-        m.fw_version[i] = wire::get_u8(p);
-        p += 1;
-    }
-    m.build_id = wire::get_u32(p);
-    p += 4;
-    m.target = static_cast<Target>(wire::get_u8(p));
-    p += 1;
-    m.max_frame_bytes = wire::get_u16(p);
-    p += 2;
-    m.reset_cause = wire::get_u8(p);
-    p += 1;
-    m.crash_pc = wire::get_u32(p);
-    p += 4;
-    m.crash_lr = wire::get_u32(p);
-    p += 4;
-    m.fw_time_us = wire::get_u32(p);
-    p += 4;
-    (void)p;
+    get_fields(in, m);
     return true;
 }
 
@@ -1057,6 +1111,40 @@ struct Status {
     static constexpr Direction kDirection = Direction::kFwToHost;
     static constexpr size_t kBodyBytes = 137;
     static constexpr const char* kName = "STATUS";
+    static constexpr size_t kTUsOffset = 0;
+    static constexpr size_t kUptimeSOffset = 4;
+    static constexpr size_t kModeOffset = 8;
+    static constexpr size_t kTorqueOnOffset = 9;
+    static constexpr size_t kSessionOpenOffset = 10;
+    static constexpr size_t kFaultBitsOffset = 11;
+    static constexpr size_t kFaultLatchedOffset = 15;
+    static constexpr size_t kRxFramesOkOffset = 19;
+    static constexpr size_t kRxOversizeOffset = 23;
+    static constexpr size_t kRxTooShortOffset = 27;
+    static constexpr size_t kRxBadCrcOffset = 31;
+    static constexpr size_t kRxWrongVersionOffset = 35;
+    static constexpr size_t kRxUnknownIdOffset = 39;
+    static constexpr size_t kRxBadLengthOffset = 43;
+    static constexpr size_t kRxCobsErrorOffset = 47;
+    static constexpr size_t kRxResyncsOffset = 51;
+    static constexpr size_t kRxDuplicatesOffset = 55;
+    static constexpr size_t kTxFramesOffset = 59;
+    static constexpr size_t kTxDroppedOffset = 63;
+    static constexpr size_t kNacksSentOffset = 67;
+    static constexpr size_t kLogsSuppressedOffset = 71;
+    static constexpr size_t kLoopCountOffset = 75;
+    static constexpr size_t kLoopPeriodUsOffset = 79;
+    static constexpr size_t kLoopPeriodMaxUsOffset = 81;
+    static constexpr size_t kLoopBusyMaxUsOffset = 83;
+    static constexpr size_t kLoopOverrunsOffset = 85;
+    static constexpr size_t kTaskWorstUsOffset = 89;
+    static constexpr size_t kStackFreeBytesOffset = 105;
+    static constexpr size_t kServoTimeoutsOffset = 107;
+    static constexpr size_t kServoCrcErrorsOffset = 115;
+    static constexpr size_t kServoHwErrorOffset = 123;
+    static constexpr size_t kServoVoltageVOffset = 125;
+    static constexpr size_t kServoTemperatureCOffset = 133;
+    static constexpr size_t kHeartbeatAgeMsOffset = 135;
     uint32_t t_us{};  // firmware clock, modulo 2^32 [us]
     uint32_t uptime_s{};  // seconds since boot [s]
     Mode mode{};  // current mode
@@ -1092,180 +1180,96 @@ struct Status {
     uint8_t servo_temperature_c[2]{};  // servo temperature, per joint [degC]
     uint16_t heartbeat_age_ms{};  // time since the last HEARTBEAT (saturates) [ms]
 };
+static_assert(Status::kHeartbeatAgeMsOffset + 2 == Status::kBodyBytes,
+              "fields packed up to the body length");
+
+// Writes the fields at their offsets from out (kBodyBytes bytes).
+inline void put_fields(const Status& m, uint8_t* out) {
+    wire::put_u32(out + Status::kTUsOffset, m.t_us);
+    wire::put_u32(out + Status::kUptimeSOffset, m.uptime_s);
+    wire::put_u8(out + Status::kModeOffset, static_cast<uint8_t>(m.mode));
+    wire::put_u8(out + Status::kTorqueOnOffset, m.torque_on);
+    wire::put_u8(out + Status::kSessionOpenOffset, m.session_open);
+    wire::put_u32(out + Status::kFaultBitsOffset, m.fault_bits);
+    wire::put_u32(out + Status::kFaultLatchedOffset, m.fault_latched);
+    wire::put_u32(out + Status::kRxFramesOkOffset, m.rx_frames_ok);
+    wire::put_u32(out + Status::kRxOversizeOffset, m.rx_oversize);
+    wire::put_u32(out + Status::kRxTooShortOffset, m.rx_too_short);
+    wire::put_u32(out + Status::kRxBadCrcOffset, m.rx_bad_crc);
+    wire::put_u32(out + Status::kRxWrongVersionOffset, m.rx_wrong_version);
+    wire::put_u32(out + Status::kRxUnknownIdOffset, m.rx_unknown_id);
+    wire::put_u32(out + Status::kRxBadLengthOffset, m.rx_bad_length);
+    wire::put_u32(out + Status::kRxCobsErrorOffset, m.rx_cobs_error);
+    wire::put_u32(out + Status::kRxResyncsOffset, m.rx_resyncs);
+    wire::put_u32(out + Status::kRxDuplicatesOffset, m.rx_duplicates);
+    wire::put_u32(out + Status::kTxFramesOffset, m.tx_frames);
+    wire::put_u32(out + Status::kTxDroppedOffset, m.tx_dropped);
+    wire::put_u32(out + Status::kNacksSentOffset, m.nacks_sent);
+    wire::put_u32(out + Status::kLogsSuppressedOffset, m.logs_suppressed);
+    wire::put_u32(out + Status::kLoopCountOffset, m.loop_count);
+    wire::put_u16(out + Status::kLoopPeriodUsOffset, m.loop_period_us);
+    wire::put_u16(out + Status::kLoopPeriodMaxUsOffset, m.loop_period_max_us);
+    wire::put_u16(out + Status::kLoopBusyMaxUsOffset, m.loop_busy_max_us);
+    wire::put_u32(out + Status::kLoopOverrunsOffset, m.loop_overruns);
+    wire::put_u16s(out + Status::kTaskWorstUsOffset, m.task_worst_us, 8);
+    wire::put_u16(out + Status::kStackFreeBytesOffset, m.stack_free_bytes);
+    wire::put_u32s(out + Status::kServoTimeoutsOffset, m.servo_timeouts, 2);
+    wire::put_u32s(out + Status::kServoCrcErrorsOffset, m.servo_crc_errors, 2);
+    wire::put_u8s(out + Status::kServoHwErrorOffset, m.servo_hw_error, 2);
+    wire::put_f32s(out + Status::kServoVoltageVOffset, m.servo_voltage_v, 2);
+    wire::put_u8s(out + Status::kServoTemperatureCOffset, m.servo_temperature_c, 2);
+    wire::put_u16(out + Status::kHeartbeatAgeMsOffset, m.heartbeat_age_ms);
+}
+
+// Reads the fields from their offsets in in (kBodyBytes bytes).
+inline void get_fields(const uint8_t* in, Status& m) {
+    m.t_us = wire::get_u32(in + Status::kTUsOffset);
+    m.uptime_s = wire::get_u32(in + Status::kUptimeSOffset);
+    m.mode = static_cast<Mode>(wire::get_u8(in + Status::kModeOffset));
+    m.torque_on = wire::get_u8(in + Status::kTorqueOnOffset);
+    m.session_open = wire::get_u8(in + Status::kSessionOpenOffset);
+    m.fault_bits = wire::get_u32(in + Status::kFaultBitsOffset);
+    m.fault_latched = wire::get_u32(in + Status::kFaultLatchedOffset);
+    m.rx_frames_ok = wire::get_u32(in + Status::kRxFramesOkOffset);
+    m.rx_oversize = wire::get_u32(in + Status::kRxOversizeOffset);
+    m.rx_too_short = wire::get_u32(in + Status::kRxTooShortOffset);
+    m.rx_bad_crc = wire::get_u32(in + Status::kRxBadCrcOffset);
+    m.rx_wrong_version = wire::get_u32(in + Status::kRxWrongVersionOffset);
+    m.rx_unknown_id = wire::get_u32(in + Status::kRxUnknownIdOffset);
+    m.rx_bad_length = wire::get_u32(in + Status::kRxBadLengthOffset);
+    m.rx_cobs_error = wire::get_u32(in + Status::kRxCobsErrorOffset);
+    m.rx_resyncs = wire::get_u32(in + Status::kRxResyncsOffset);
+    m.rx_duplicates = wire::get_u32(in + Status::kRxDuplicatesOffset);
+    m.tx_frames = wire::get_u32(in + Status::kTxFramesOffset);
+    m.tx_dropped = wire::get_u32(in + Status::kTxDroppedOffset);
+    m.nacks_sent = wire::get_u32(in + Status::kNacksSentOffset);
+    m.logs_suppressed = wire::get_u32(in + Status::kLogsSuppressedOffset);
+    m.loop_count = wire::get_u32(in + Status::kLoopCountOffset);
+    m.loop_period_us = wire::get_u16(in + Status::kLoopPeriodUsOffset);
+    m.loop_period_max_us = wire::get_u16(in + Status::kLoopPeriodMaxUsOffset);
+    m.loop_busy_max_us = wire::get_u16(in + Status::kLoopBusyMaxUsOffset);
+    m.loop_overruns = wire::get_u32(in + Status::kLoopOverrunsOffset);
+    wire::get_u16s(in + Status::kTaskWorstUsOffset, m.task_worst_us, 8);
+    m.stack_free_bytes = wire::get_u16(in + Status::kStackFreeBytesOffset);
+    wire::get_u32s(in + Status::kServoTimeoutsOffset, m.servo_timeouts, 2);
+    wire::get_u32s(in + Status::kServoCrcErrorsOffset, m.servo_crc_errors, 2);
+    wire::get_u8s(in + Status::kServoHwErrorOffset, m.servo_hw_error, 2);
+    wire::get_f32s(in + Status::kServoVoltageVOffset, m.servo_voltage_v, 2);
+    wire::get_u8s(in + Status::kServoTemperatureCOffset, m.servo_temperature_c, 2);
+    m.heartbeat_age_ms = wire::get_u16(in + Status::kHeartbeatAgeMsOffset);
+}
 
 // Writes the body; returns kBodyBytes, or 0 when cap is too small.
 inline size_t encode_body(const Status& m, uint8_t* out, size_t cap) {
     if (out == nullptr || cap < Status::kBodyBytes) return 0;
-    uint8_t* p = out;
-    wire::put_u32(p, m.t_us);
-    p += 4;
-    wire::put_u32(p, m.uptime_s);
-    p += 4;
-    wire::put_u8(p, static_cast<uint8_t>(m.mode));
-    p += 1;
-    wire::put_u8(p, m.torque_on);
-    p += 1;
-    wire::put_u8(p, m.session_open);
-    p += 1;
-    wire::put_u32(p, m.fault_bits);
-    p += 4;
-    wire::put_u32(p, m.fault_latched);
-    p += 4;
-    wire::put_u32(p, m.rx_frames_ok);
-    p += 4;
-    wire::put_u32(p, m.rx_oversize);
-    p += 4;
-    wire::put_u32(p, m.rx_too_short);
-    p += 4;
-    wire::put_u32(p, m.rx_bad_crc);
-    p += 4;
-    wire::put_u32(p, m.rx_wrong_version);
-    p += 4;
-    wire::put_u32(p, m.rx_unknown_id);
-    p += 4;
-    wire::put_u32(p, m.rx_bad_length);
-    p += 4;
-    wire::put_u32(p, m.rx_cobs_error);
-    p += 4;
-    wire::put_u32(p, m.rx_resyncs);
-    p += 4;
-    wire::put_u32(p, m.rx_duplicates);
-    p += 4;
-    wire::put_u32(p, m.tx_frames);
-    p += 4;
-    wire::put_u32(p, m.tx_dropped);
-    p += 4;
-    wire::put_u32(p, m.nacks_sent);
-    p += 4;
-    wire::put_u32(p, m.logs_suppressed);
-    p += 4;
-    wire::put_u32(p, m.loop_count);
-    p += 4;
-    wire::put_u16(p, m.loop_period_us);
-    p += 2;
-    wire::put_u16(p, m.loop_period_max_us);
-    p += 2;
-    wire::put_u16(p, m.loop_busy_max_us);
-    p += 2;
-    wire::put_u32(p, m.loop_overruns);
-    p += 4;
-    for (size_t i = 0; i < 8; ++i) {
-        wire::put_u16(p, m.task_worst_us[i]);
-        p += 2;
-    }
-    wire::put_u16(p, m.stack_free_bytes);
-    p += 2;
-    for (size_t i = 0; i < 2; ++i) {
-        wire::put_u32(p, m.servo_timeouts[i]);
-        p += 4;
-    }
-    for (size_t i = 0; i < 2; ++i) {
-        wire::put_u32(p, m.servo_crc_errors[i]);
-        p += 4;
-    }
-    for (size_t i = 0; i < 2; ++i) {
-        wire::put_u8(p, m.servo_hw_error[i]);
-        p += 1;
-    }
-    for (size_t i = 0; i < 2; ++i) {
-        wire::put_f32(p, m.servo_voltage_v[i]);
-        p += 4;
-    }
-    for (size_t i = 0; i < 2; ++i) {
-        wire::put_u8(p, m.servo_temperature_c[i]);
-        p += 1;
-    }
-    wire::put_u16(p, m.heartbeat_age_ms);
-    p += 2;
-    (void)p;
+    put_fields(m, out);
     return Status::kBodyBytes;
 }
 
 // Reads a body; false (m untouched) when len is not kBodyBytes.
 inline bool decode_body(const uint8_t* in, size_t len, Status& m) {
     if (in == nullptr || len != Status::kBodyBytes) return false;
-    const uint8_t* p = in;
-    m.t_us = wire::get_u32(p);
-    p += 4;
-    m.uptime_s = wire::get_u32(p);
-    p += 4;
-    m.mode = static_cast<Mode>(wire::get_u8(p));
-    p += 1;
-    m.torque_on = wire::get_u8(p);
-    p += 1;
-    m.session_open = wire::get_u8(p);
-    p += 1;
-    m.fault_bits = wire::get_u32(p);
-    p += 4;
-    m.fault_latched = wire::get_u32(p);
-    p += 4;
-    m.rx_frames_ok = wire::get_u32(p);
-    p += 4;
-    m.rx_oversize = wire::get_u32(p);
-    p += 4;
-    m.rx_too_short = wire::get_u32(p);
-    p += 4;
-    m.rx_bad_crc = wire::get_u32(p);
-    p += 4;
-    m.rx_wrong_version = wire::get_u32(p);
-    p += 4;
-    m.rx_unknown_id = wire::get_u32(p);
-    p += 4;
-    m.rx_bad_length = wire::get_u32(p);
-    p += 4;
-    m.rx_cobs_error = wire::get_u32(p);
-    p += 4;
-    m.rx_resyncs = wire::get_u32(p);
-    p += 4;
-    m.rx_duplicates = wire::get_u32(p);
-    p += 4;
-    m.tx_frames = wire::get_u32(p);
-    p += 4;
-    m.tx_dropped = wire::get_u32(p);
-    p += 4;
-    m.nacks_sent = wire::get_u32(p);
-    p += 4;
-    m.logs_suppressed = wire::get_u32(p);
-    p += 4;
-    m.loop_count = wire::get_u32(p);
-    p += 4;
-    m.loop_period_us = wire::get_u16(p);
-    p += 2;
-    m.loop_period_max_us = wire::get_u16(p);
-    p += 2;
-    m.loop_busy_max_us = wire::get_u16(p);
-    p += 2;
-    m.loop_overruns = wire::get_u32(p);
-    p += 4;
-    for (size_t i = 0; i < 8; ++i) {
-        m.task_worst_us[i] = wire::get_u16(p);
-        p += 2;
-    }
-    m.stack_free_bytes = wire::get_u16(p);
-    p += 2;
-    for (size_t i = 0; i < 2; ++i) {
-        m.servo_timeouts[i] = wire::get_u32(p);
-        p += 4;
-    }
-    for (size_t i = 0; i < 2; ++i) {
-        m.servo_crc_errors[i] = wire::get_u32(p);
-        p += 4;
-    }
-    for (size_t i = 0; i < 2; ++i) {
-        m.servo_hw_error[i] = wire::get_u8(p);
-        p += 1;
-    }
-    for (size_t i = 0; i < 2; ++i) {
-        m.servo_voltage_v[i] = wire::get_f32(p);
-        p += 4;
-    }
-    for (size_t i = 0; i < 2; ++i) {
-        m.servo_temperature_c[i] = wire::get_u8(p);
-        p += 1;
-    }
-    m.heartbeat_age_ms = wire::get_u16(p);
-    p += 2;
-    (void)p;
+    get_fields(in, m);
     return true;
 }
 
@@ -1327,6 +1331,16 @@ struct JointState {
     static constexpr Direction kDirection = Direction::kFwToHost;
     static constexpr size_t kBodyBytes = 63;
     static constexpr const char* kName = "JOINT_STATE";
+    static constexpr size_t kTUsOffset = 0;
+    static constexpr size_t kMeasuredAngleRadOffset = 4;
+    static constexpr size_t kMeasuredRateRadSOffset = 12;
+    static constexpr size_t kMeasuredAccelRadS2Offset = 20;
+    static constexpr size_t kPlannedAngleRadOffset = 28;
+    static constexpr size_t kPlannedRateRadSOffset = 36;
+    static constexpr size_t kPlannedAccelRadS2Offset = 44;
+    static constexpr size_t kServoLoadOffset = 52;
+    static constexpr size_t kTrajectoryIdOffset = 60;
+    static constexpr size_t kModeOffset = 62;
     uint32_t t_us{};  // firmware time the servo positions were sampled, modulo 2^32 [us]
     float measured_angle_rad[2]{};  // measured joint angles [rad]
     float measured_rate_rad_s[2]{};  // measured joint rates (filtered) [rad/s]
@@ -1338,88 +1352,48 @@ struct JointState {
     uint16_t trajectory_id{};  // increments with every new trajectory
     Mode mode{};  // current mode
 };
+static_assert(JointState::kModeOffset + 1 == JointState::kBodyBytes,
+              "fields packed up to the body length");
+
+// Writes the fields at their offsets from out (kBodyBytes bytes).
+inline void put_fields(const JointState& m, uint8_t* out) {
+    wire::put_u32(out + JointState::kTUsOffset, m.t_us);
+    wire::put_f32s(out + JointState::kMeasuredAngleRadOffset, m.measured_angle_rad, 2);
+    wire::put_f32s(out + JointState::kMeasuredRateRadSOffset, m.measured_rate_rad_s, 2);
+    wire::put_f32s(out + JointState::kMeasuredAccelRadS2Offset, m.measured_accel_rad_s2, 2);
+    wire::put_f32s(out + JointState::kPlannedAngleRadOffset, m.planned_angle_rad, 2);
+    wire::put_f32s(out + JointState::kPlannedRateRadSOffset, m.planned_rate_rad_s, 2);
+    wire::put_f32s(out + JointState::kPlannedAccelRadS2Offset, m.planned_accel_rad_s2, 2);
+    wire::put_f32s(out + JointState::kServoLoadOffset, m.servo_load, 2);
+    wire::put_u16(out + JointState::kTrajectoryIdOffset, m.trajectory_id);
+    wire::put_u8(out + JointState::kModeOffset, static_cast<uint8_t>(m.mode));
+}
+
+// Reads the fields from their offsets in in (kBodyBytes bytes).
+inline void get_fields(const uint8_t* in, JointState& m) {
+    m.t_us = wire::get_u32(in + JointState::kTUsOffset);
+    wire::get_f32s(in + JointState::kMeasuredAngleRadOffset, m.measured_angle_rad, 2);
+    wire::get_f32s(in + JointState::kMeasuredRateRadSOffset, m.measured_rate_rad_s, 2);
+    wire::get_f32s(in + JointState::kMeasuredAccelRadS2Offset, m.measured_accel_rad_s2, 2);
+    wire::get_f32s(in + JointState::kPlannedAngleRadOffset, m.planned_angle_rad, 2);
+    wire::get_f32s(in + JointState::kPlannedRateRadSOffset, m.planned_rate_rad_s, 2);
+    wire::get_f32s(in + JointState::kPlannedAccelRadS2Offset, m.planned_accel_rad_s2, 2);
+    wire::get_f32s(in + JointState::kServoLoadOffset, m.servo_load, 2);
+    m.trajectory_id = wire::get_u16(in + JointState::kTrajectoryIdOffset);
+    m.mode = static_cast<Mode>(wire::get_u8(in + JointState::kModeOffset));
+}
 
 // Writes the body; returns kBodyBytes, or 0 when cap is too small.
 inline size_t encode_body(const JointState& m, uint8_t* out, size_t cap) {
     if (out == nullptr || cap < JointState::kBodyBytes) return 0;
-    uint8_t* p = out;
-    wire::put_u32(p, m.t_us);
-    p += 4;
-    for (size_t i = 0; i < 2; ++i) {
-        wire::put_f32(p, m.measured_angle_rad[i]);
-        p += 4;
-    }
-    for (size_t i = 0; i < 2; ++i) {
-        wire::put_f32(p, m.measured_rate_rad_s[i]);
-        p += 4;
-    }
-    for (size_t i = 0; i < 2; ++i) {
-        wire::put_f32(p, m.measured_accel_rad_s2[i]);
-        p += 4;
-    }
-    for (size_t i = 0; i < 2; ++i) {
-        wire::put_f32(p, m.planned_angle_rad[i]);
-        p += 4;
-    }
-    for (size_t i = 0; i < 2; ++i) {
-        wire::put_f32(p, m.planned_rate_rad_s[i]);
-        p += 4;
-    }
-    for (size_t i = 0; i < 2; ++i) {
-        wire::put_f32(p, m.planned_accel_rad_s2[i]);
-        p += 4;
-    }
-    for (size_t i = 0; i < 2; ++i) {
-        wire::put_f32(p, m.servo_load[i]);
-        p += 4;
-    }
-    wire::put_u16(p, m.trajectory_id);
-    p += 2;
-    wire::put_u8(p, static_cast<uint8_t>(m.mode));
-    p += 1;
-    (void)p;
+    put_fields(m, out);
     return JointState::kBodyBytes;
 }
 
 // Reads a body; false (m untouched) when len is not kBodyBytes.
 inline bool decode_body(const uint8_t* in, size_t len, JointState& m) {
     if (in == nullptr || len != JointState::kBodyBytes) return false;
-    const uint8_t* p = in;
-    m.t_us = wire::get_u32(p);
-    p += 4;
-    for (size_t i = 0; i < 2; ++i) {
-        m.measured_angle_rad[i] = wire::get_f32(p);
-        p += 4;
-    }
-    for (size_t i = 0; i < 2; ++i) {
-        m.measured_rate_rad_s[i] = wire::get_f32(p);
-        p += 4;
-    }
-    for (size_t i = 0; i < 2; ++i) {
-        m.measured_accel_rad_s2[i] = wire::get_f32(p);
-        p += 4;
-    }
-    for (size_t i = 0; i < 2; ++i) {
-        m.planned_angle_rad[i] = wire::get_f32(p);
-        p += 4;
-    }
-    for (size_t i = 0; i < 2; ++i) {
-        m.planned_rate_rad_s[i] = wire::get_f32(p);
-        p += 4;
-    }
-    for (size_t i = 0; i < 2; ++i) {
-        m.planned_accel_rad_s2[i] = wire::get_f32(p);
-        p += 4;
-    }
-    for (size_t i = 0; i < 2; ++i) {
-        m.servo_load[i] = wire::get_f32(p);
-        p += 4;
-    }
-    m.trajectory_id = wire::get_u16(p);
-    p += 2;
-    m.mode = static_cast<Mode>(wire::get_u8(p));
-    p += 1;
-    (void)p;
+    get_fields(in, m);
     return true;
 }
 
@@ -1470,6 +1444,20 @@ struct Wrench {
     static constexpr Direction kDirection = Direction::kFwToHost;
     static constexpr size_t kBodyBytes = 197;
     static constexpr const char* kName = "WRENCH";
+    static constexpr size_t kTUsOffset = 0;
+    static constexpr size_t kPlannedForceBNOffset = 4;
+    static constexpr size_t kPlannedTorqueBNmOffset = 16;
+    static constexpr size_t kPlannedArmComBMOffset = 28;
+    static constexpr size_t kPlannedCombinedComBMOffset = 40;
+    static constexpr size_t kPlannedArmInertiaKgm2Offset = 52;
+    static constexpr size_t kPlannedCombinedInertiaKgm2Offset = 76;
+    static constexpr size_t kMeasuredForceBNOffset = 100;
+    static constexpr size_t kMeasuredTorqueBNmOffset = 112;
+    static constexpr size_t kMeasuredArmComBMOffset = 124;
+    static constexpr size_t kMeasuredCombinedComBMOffset = 136;
+    static constexpr size_t kMeasuredArmInertiaKgm2Offset = 148;
+    static constexpr size_t kMeasuredCombinedInertiaKgm2Offset = 172;
+    static constexpr size_t kModelOffset = 196;
     uint32_t t_us{};  // firmware time of the joint state used, modulo 2^32 [us]
     float planned_force_b_n[3]{};  // force on the UAV, frame B, from the planned state [N]
     float planned_torque_b_nm[3]{};  // torque on the UAV about B's origin, frame B, planned [N m]
@@ -1485,124 +1473,56 @@ struct Wrench {
     float measured_combined_inertia_kgm2[6]{};  // UAV + arm inertia about r_c, B axes, measured [kg m^2]
     WrenchModel model{};  // wrench model used
 };
+static_assert(Wrench::kModelOffset + 1 == Wrench::kBodyBytes,
+              "fields packed up to the body length");
+
+// Writes the fields at their offsets from out (kBodyBytes bytes).
+inline void put_fields(const Wrench& m, uint8_t* out) {
+    wire::put_u32(out + Wrench::kTUsOffset, m.t_us);
+    wire::put_f32s(out + Wrench::kPlannedForceBNOffset, m.planned_force_b_n, 3);
+    wire::put_f32s(out + Wrench::kPlannedTorqueBNmOffset, m.planned_torque_b_nm, 3);
+    wire::put_f32s(out + Wrench::kPlannedArmComBMOffset, m.planned_arm_com_b_m, 3);
+    wire::put_f32s(out + Wrench::kPlannedCombinedComBMOffset, m.planned_combined_com_b_m, 3);
+    wire::put_f32s(out + Wrench::kPlannedArmInertiaKgm2Offset, m.planned_arm_inertia_kgm2, 6);
+    wire::put_f32s(out + Wrench::kPlannedCombinedInertiaKgm2Offset, m.planned_combined_inertia_kgm2, 6);
+    wire::put_f32s(out + Wrench::kMeasuredForceBNOffset, m.measured_force_b_n, 3);
+    wire::put_f32s(out + Wrench::kMeasuredTorqueBNmOffset, m.measured_torque_b_nm, 3);
+    wire::put_f32s(out + Wrench::kMeasuredArmComBMOffset, m.measured_arm_com_b_m, 3);
+    wire::put_f32s(out + Wrench::kMeasuredCombinedComBMOffset, m.measured_combined_com_b_m, 3);
+    wire::put_f32s(out + Wrench::kMeasuredArmInertiaKgm2Offset, m.measured_arm_inertia_kgm2, 6);
+    wire::put_f32s(out + Wrench::kMeasuredCombinedInertiaKgm2Offset, m.measured_combined_inertia_kgm2, 6);
+    wire::put_u8(out + Wrench::kModelOffset, static_cast<uint8_t>(m.model));
+}
+
+// Reads the fields from their offsets in in (kBodyBytes bytes).
+inline void get_fields(const uint8_t* in, Wrench& m) {
+    m.t_us = wire::get_u32(in + Wrench::kTUsOffset);
+    wire::get_f32s(in + Wrench::kPlannedForceBNOffset, m.planned_force_b_n, 3);
+    wire::get_f32s(in + Wrench::kPlannedTorqueBNmOffset, m.planned_torque_b_nm, 3);
+    wire::get_f32s(in + Wrench::kPlannedArmComBMOffset, m.planned_arm_com_b_m, 3);
+    wire::get_f32s(in + Wrench::kPlannedCombinedComBMOffset, m.planned_combined_com_b_m, 3);
+    wire::get_f32s(in + Wrench::kPlannedArmInertiaKgm2Offset, m.planned_arm_inertia_kgm2, 6);
+    wire::get_f32s(in + Wrench::kPlannedCombinedInertiaKgm2Offset, m.planned_combined_inertia_kgm2, 6);
+    wire::get_f32s(in + Wrench::kMeasuredForceBNOffset, m.measured_force_b_n, 3);
+    wire::get_f32s(in + Wrench::kMeasuredTorqueBNmOffset, m.measured_torque_b_nm, 3);
+    wire::get_f32s(in + Wrench::kMeasuredArmComBMOffset, m.measured_arm_com_b_m, 3);
+    wire::get_f32s(in + Wrench::kMeasuredCombinedComBMOffset, m.measured_combined_com_b_m, 3);
+    wire::get_f32s(in + Wrench::kMeasuredArmInertiaKgm2Offset, m.measured_arm_inertia_kgm2, 6);
+    wire::get_f32s(in + Wrench::kMeasuredCombinedInertiaKgm2Offset, m.measured_combined_inertia_kgm2, 6);
+    m.model = static_cast<WrenchModel>(wire::get_u8(in + Wrench::kModelOffset));
+}
 
 // Writes the body; returns kBodyBytes, or 0 when cap is too small.
 inline size_t encode_body(const Wrench& m, uint8_t* out, size_t cap) {
     if (out == nullptr || cap < Wrench::kBodyBytes) return 0;
-    uint8_t* p = out;
-    wire::put_u32(p, m.t_us);
-    p += 4;
-    for (size_t i = 0; i < 3; ++i) {
-        wire::put_f32(p, m.planned_force_b_n[i]);
-        p += 4;
-    }
-    for (size_t i = 0; i < 3; ++i) {
-        wire::put_f32(p, m.planned_torque_b_nm[i]);
-        p += 4;
-    }
-    for (size_t i = 0; i < 3; ++i) {
-        wire::put_f32(p, m.planned_arm_com_b_m[i]);
-        p += 4;
-    }
-    for (size_t i = 0; i < 3; ++i) {
-        wire::put_f32(p, m.planned_combined_com_b_m[i]);
-        p += 4;
-    }
-    for (size_t i = 0; i < 6; ++i) {
-        wire::put_f32(p, m.planned_arm_inertia_kgm2[i]);
-        p += 4;
-    }
-    for (size_t i = 0; i < 6; ++i) {
-        wire::put_f32(p, m.planned_combined_inertia_kgm2[i]);
-        p += 4;
-    }
-    for (size_t i = 0; i < 3; ++i) {
-        wire::put_f32(p, m.measured_force_b_n[i]);
-        p += 4;
-    }
-    for (size_t i = 0; i < 3; ++i) {
-        wire::put_f32(p, m.measured_torque_b_nm[i]);
-        p += 4;
-    }
-    for (size_t i = 0; i < 3; ++i) {
-        wire::put_f32(p, m.measured_arm_com_b_m[i]);
-        p += 4;
-    }
-    for (size_t i = 0; i < 3; ++i) {
-        wire::put_f32(p, m.measured_combined_com_b_m[i]);
-        p += 4;
-    }
-    for (size_t i = 0; i < 6; ++i) {
-        wire::put_f32(p, m.measured_arm_inertia_kgm2[i]);
-        p += 4;
-    }
-    for (size_t i = 0; i < 6; ++i) {
-        wire::put_f32(p, m.measured_combined_inertia_kgm2[i]);
-        p += 4;
-    }
-    wire::put_u8(p, static_cast<uint8_t>(m.model));
-    p += 1;
-    (void)p;
+    put_fields(m, out);
     return Wrench::kBodyBytes;
 }
 
 // Reads a body; false (m untouched) when len is not kBodyBytes.
 inline bool decode_body(const uint8_t* in, size_t len, Wrench& m) {
     if (in == nullptr || len != Wrench::kBodyBytes) return false;
-    const uint8_t* p = in;
-    m.t_us = wire::get_u32(p);
-    p += 4;
-    for (size_t i = 0; i < 3; ++i) {
-        m.planned_force_b_n[i] = wire::get_f32(p);
-        p += 4;
-    }
-    for (size_t i = 0; i < 3; ++i) {
-        m.planned_torque_b_nm[i] = wire::get_f32(p);
-        p += 4;
-    }
-    for (size_t i = 0; i < 3; ++i) {
-        m.planned_arm_com_b_m[i] = wire::get_f32(p);
-        p += 4;
-    }
-    for (size_t i = 0; i < 3; ++i) {
-        m.planned_combined_com_b_m[i] = wire::get_f32(p);
-        p += 4;
-    }
-    for (size_t i = 0; i < 6; ++i) {
-        m.planned_arm_inertia_kgm2[i] = wire::get_f32(p);
-        p += 4;
-    }
-    for (size_t i = 0; i < 6; ++i) {
-        m.planned_combined_inertia_kgm2[i] = wire::get_f32(p);
-        p += 4;
-    }
-    for (size_t i = 0; i < 3; ++i) {
-        m.measured_force_b_n[i] = wire::get_f32(p);
-        p += 4;
-    }
-    for (size_t i = 0; i < 3; ++i) {
-        m.measured_torque_b_nm[i] = wire::get_f32(p);
-        p += 4;
-    }
-    for (size_t i = 0; i < 3; ++i) {
-        m.measured_arm_com_b_m[i] = wire::get_f32(p);
-        p += 4;
-    }
-    for (size_t i = 0; i < 3; ++i) {
-        m.measured_combined_com_b_m[i] = wire::get_f32(p);
-        p += 4;
-    }
-    for (size_t i = 0; i < 6; ++i) {
-        m.measured_arm_inertia_kgm2[i] = wire::get_f32(p);
-        p += 4;
-    }
-    for (size_t i = 0; i < 6; ++i) {
-        m.measured_combined_inertia_kgm2[i] = wire::get_f32(p);
-        p += 4;
-    }
-    m.model = static_cast<WrenchModel>(wire::get_u8(p));
-    p += 1;
-    (void)p;
+    get_fields(in, m);
     return true;
 }
 
@@ -1672,6 +1592,15 @@ struct WrenchPreview {
     static constexpr Direction kDirection = Direction::kFwToHost;
     static constexpr size_t kBodyBytes = 401;
     static constexpr const char* kName = "WRENCH_PREVIEW";
+    static constexpr size_t kPreviewIdOffset = 0;
+    static constexpr size_t kTrajectoryIdOffset = 2;
+    static constexpr size_t kT0UsOffset = 4;
+    static constexpr size_t kDtUsOffset = 8;
+    static constexpr size_t kTotalSamplesOffset = 12;
+    static constexpr size_t kStartIndexOffset = 14;
+    static constexpr size_t kCountOffset = 16;
+    static constexpr size_t kForceBNOffset = 17;
+    static constexpr size_t kTorqueBNmOffset = 209;
     uint16_t preview_id{};  // increments per preview; all its chunks share it
     uint16_t trajectory_id{};  // trajectory the preview was computed from
     uint32_t t0_us{};  // firmware time of sample 0, modulo 2^32 [us]
@@ -1682,64 +1611,46 @@ struct WrenchPreview {
     float force_b_n[48]{};  // force on the UAV in B per sample, x y z sample after sample [N]
     float torque_b_nm[48]{};  // torque on the UAV in B per sample, x y z sample after sample [N m]
 };
+static_assert(WrenchPreview::kTorqueBNmOffset + 192 == WrenchPreview::kBodyBytes,
+              "fields packed up to the body length");
+
+// Writes the fields at their offsets from out (kBodyBytes bytes).
+inline void put_fields(const WrenchPreview& m, uint8_t* out) {
+    wire::put_u16(out + WrenchPreview::kPreviewIdOffset, m.preview_id);
+    wire::put_u16(out + WrenchPreview::kTrajectoryIdOffset, m.trajectory_id);
+    wire::put_u32(out + WrenchPreview::kT0UsOffset, m.t0_us);
+    wire::put_u32(out + WrenchPreview::kDtUsOffset, m.dt_us);
+    wire::put_u16(out + WrenchPreview::kTotalSamplesOffset, m.total_samples);
+    wire::put_u16(out + WrenchPreview::kStartIndexOffset, m.start_index);
+    wire::put_u8(out + WrenchPreview::kCountOffset, m.count);
+    wire::put_f32s(out + WrenchPreview::kForceBNOffset, m.force_b_n, 48);
+    wire::put_f32s(out + WrenchPreview::kTorqueBNmOffset, m.torque_b_nm, 48);
+}
+
+// Reads the fields from their offsets in in (kBodyBytes bytes).
+inline void get_fields(const uint8_t* in, WrenchPreview& m) {
+    m.preview_id = wire::get_u16(in + WrenchPreview::kPreviewIdOffset);
+    m.trajectory_id = wire::get_u16(in + WrenchPreview::kTrajectoryIdOffset);
+    m.t0_us = wire::get_u32(in + WrenchPreview::kT0UsOffset);
+    m.dt_us = wire::get_u32(in + WrenchPreview::kDtUsOffset);
+    m.total_samples = wire::get_u16(in + WrenchPreview::kTotalSamplesOffset);
+    m.start_index = wire::get_u16(in + WrenchPreview::kStartIndexOffset);
+    m.count = wire::get_u8(in + WrenchPreview::kCountOffset);
+    wire::get_f32s(in + WrenchPreview::kForceBNOffset, m.force_b_n, 48);
+    wire::get_f32s(in + WrenchPreview::kTorqueBNmOffset, m.torque_b_nm, 48);
+}
 
 // Writes the body; returns kBodyBytes, or 0 when cap is too small.
 inline size_t encode_body(const WrenchPreview& m, uint8_t* out, size_t cap) {
     if (out == nullptr || cap < WrenchPreview::kBodyBytes) return 0;
-    uint8_t* p = out;
-    wire::put_u16(p, m.preview_id);
-    p += 2;
-    wire::put_u16(p, m.trajectory_id);
-    p += 2;
-    wire::put_u32(p, m.t0_us);
-    p += 4;
-    wire::put_u32(p, m.dt_us);
-    p += 4;
-    wire::put_u16(p, m.total_samples);
-    p += 2;
-    wire::put_u16(p, m.start_index);
-    p += 2;
-    wire::put_u8(p, m.count);
-    p += 1;
-    for (size_t i = 0; i < 48; ++i) {
-        wire::put_f32(p, m.force_b_n[i]);
-        p += 4;
-    }
-    for (size_t i = 0; i < 48; ++i) {
-        wire::put_f32(p, m.torque_b_nm[i]);
-        p += 4;
-    }
-    (void)p;
+    put_fields(m, out);
     return WrenchPreview::kBodyBytes;
 }
 
 // Reads a body; false (m untouched) when len is not kBodyBytes.
 inline bool decode_body(const uint8_t* in, size_t len, WrenchPreview& m) {
     if (in == nullptr || len != WrenchPreview::kBodyBytes) return false;
-    const uint8_t* p = in;
-    m.preview_id = wire::get_u16(p);
-    p += 2;
-    m.trajectory_id = wire::get_u16(p);
-    p += 2;
-    m.t0_us = wire::get_u32(p);
-    p += 4;
-    m.dt_us = wire::get_u32(p);
-    p += 4;
-    m.total_samples = wire::get_u16(p);
-    p += 2;
-    m.start_index = wire::get_u16(p);
-    p += 2;
-    m.count = wire::get_u8(p);
-    p += 1;
-    for (size_t i = 0; i < 48; ++i) {
-        m.force_b_n[i] = wire::get_f32(p);
-        p += 4;
-    }
-    for (size_t i = 0; i < 48; ++i) {
-        m.torque_b_nm[i] = wire::get_f32(p);
-        p += 4;
-    }
-    (void)p;
+    get_fields(in, m);
     return true;
 }
 
@@ -1774,31 +1685,37 @@ struct Ack {
     static constexpr Direction kDirection = Direction::kFwToHost;
     static constexpr size_t kBodyBytes = 3;
     static constexpr const char* kName = "ACK";
+    static constexpr size_t kAckSeqOffset = 0;
+    static constexpr size_t kAckMsgIdOffset = 2;
     uint16_t ack_seq{};  // sequence of the command
     uint8_t ack_msg_id{};  // message id of the command
 };
+static_assert(Ack::kAckMsgIdOffset + 1 == Ack::kBodyBytes,
+              "fields packed up to the body length");
+
+// Writes the fields at their offsets from out (kBodyBytes bytes).
+inline void put_fields(const Ack& m, uint8_t* out) {
+    wire::put_u16(out + Ack::kAckSeqOffset, m.ack_seq);
+    wire::put_u8(out + Ack::kAckMsgIdOffset, m.ack_msg_id);
+}
+
+// Reads the fields from their offsets in in (kBodyBytes bytes).
+inline void get_fields(const uint8_t* in, Ack& m) {
+    m.ack_seq = wire::get_u16(in + Ack::kAckSeqOffset);
+    m.ack_msg_id = wire::get_u8(in + Ack::kAckMsgIdOffset);
+}
 
 // Writes the body; returns kBodyBytes, or 0 when cap is too small.
 inline size_t encode_body(const Ack& m, uint8_t* out, size_t cap) {
     if (out == nullptr || cap < Ack::kBodyBytes) return 0;
-    uint8_t* p = out;
-    wire::put_u16(p, m.ack_seq);
-    p += 2;
-    wire::put_u8(p, m.ack_msg_id);
-    p += 1;
-    (void)p;
+    put_fields(m, out);
     return Ack::kBodyBytes;
 }
 
 // Reads a body; false (m untouched) when len is not kBodyBytes.
 inline bool decode_body(const uint8_t* in, size_t len, Ack& m) {
     if (in == nullptr || len != Ack::kBodyBytes) return false;
-    const uint8_t* p = in;
-    m.ack_seq = wire::get_u16(p);
-    p += 2;
-    m.ack_msg_id = wire::get_u8(p);
-    p += 1;
-    (void)p;
+    get_fields(in, m);
     return true;
 }
 
@@ -1821,41 +1738,45 @@ struct Nack {
     static constexpr Direction kDirection = Direction::kFwToHost;
     static constexpr size_t kBodyBytes = 6;
     static constexpr const char* kName = "NACK";
+    static constexpr size_t kNackSeqOffset = 0;
+    static constexpr size_t kNackMsgIdOffset = 2;
+    static constexpr size_t kCodeOffset = 3;
+    static constexpr size_t kDetailOffset = 4;
     uint16_t nack_seq{};  // sequence of the command
     uint8_t nack_msg_id{};  // message id of the command
     NackCode code{};  // why
     uint16_t detail{};  // joint index, parameter id or field index the code is about (0 if none)
 };
+static_assert(Nack::kDetailOffset + 2 == Nack::kBodyBytes,
+              "fields packed up to the body length");
+
+// Writes the fields at their offsets from out (kBodyBytes bytes).
+inline void put_fields(const Nack& m, uint8_t* out) {
+    wire::put_u16(out + Nack::kNackSeqOffset, m.nack_seq);
+    wire::put_u8(out + Nack::kNackMsgIdOffset, m.nack_msg_id);
+    wire::put_u8(out + Nack::kCodeOffset, static_cast<uint8_t>(m.code));
+    wire::put_u16(out + Nack::kDetailOffset, m.detail);
+}
+
+// Reads the fields from their offsets in in (kBodyBytes bytes).
+inline void get_fields(const uint8_t* in, Nack& m) {
+    m.nack_seq = wire::get_u16(in + Nack::kNackSeqOffset);
+    m.nack_msg_id = wire::get_u8(in + Nack::kNackMsgIdOffset);
+    m.code = static_cast<NackCode>(wire::get_u8(in + Nack::kCodeOffset));
+    m.detail = wire::get_u16(in + Nack::kDetailOffset);
+}
 
 // Writes the body; returns kBodyBytes, or 0 when cap is too small.
 inline size_t encode_body(const Nack& m, uint8_t* out, size_t cap) {
     if (out == nullptr || cap < Nack::kBodyBytes) return 0;
-    uint8_t* p = out;
-    wire::put_u16(p, m.nack_seq);
-    p += 2;
-    wire::put_u8(p, m.nack_msg_id);
-    p += 1;
-    wire::put_u8(p, static_cast<uint8_t>(m.code));
-    p += 1;
-    wire::put_u16(p, m.detail);
-    p += 2;
-    (void)p;
+    put_fields(m, out);
     return Nack::kBodyBytes;
 }
 
 // Reads a body; false (m untouched) when len is not kBodyBytes.
 inline bool decode_body(const uint8_t* in, size_t len, Nack& m) {
     if (in == nullptr || len != Nack::kBodyBytes) return false;
-    const uint8_t* p = in;
-    m.nack_seq = wire::get_u16(p);
-    p += 2;
-    m.nack_msg_id = wire::get_u8(p);
-    p += 1;
-    m.code = static_cast<NackCode>(wire::get_u8(p));
-    p += 1;
-    m.detail = wire::get_u16(p);
-    p += 2;
-    (void)p;
+    get_fields(in, m);
     return true;
 }
 
@@ -1880,46 +1801,49 @@ struct ParamValue {
     static constexpr Direction kDirection = Direction::kFwToHost;
     static constexpr size_t kBodyBytes = 12;
     static constexpr const char* kName = "PARAM_VALUE";
+    static constexpr size_t kRequestSeqOffset = 0;
+    static constexpr size_t kParamIdOffset = 2;
+    static constexpr size_t kValueOffset = 4;
+    static constexpr size_t kIndexOffset = 8;
+    static constexpr size_t kParamCountOffset = 10;
     uint16_t request_seq{};  // sequence of the SET_PARAM / GET_PARAM answered
     uint16_t param_id{};  // parameter id
     float value{};  // current value in the parameter's unit
     uint16_t index{};  // position of this parameter in the table (0-based)
     uint16_t param_count{};  // number of parameters in the table
 };
+static_assert(ParamValue::kParamCountOffset + 2 == ParamValue::kBodyBytes,
+              "fields packed up to the body length");
+
+// Writes the fields at their offsets from out (kBodyBytes bytes).
+inline void put_fields(const ParamValue& m, uint8_t* out) {
+    wire::put_u16(out + ParamValue::kRequestSeqOffset, m.request_seq);
+    wire::put_u16(out + ParamValue::kParamIdOffset, m.param_id);
+    wire::put_f32(out + ParamValue::kValueOffset, m.value);
+    wire::put_u16(out + ParamValue::kIndexOffset, m.index);
+    wire::put_u16(out + ParamValue::kParamCountOffset, m.param_count);
+}
+
+// Reads the fields from their offsets in in (kBodyBytes bytes).
+inline void get_fields(const uint8_t* in, ParamValue& m) {
+    m.request_seq = wire::get_u16(in + ParamValue::kRequestSeqOffset);
+    m.param_id = wire::get_u16(in + ParamValue::kParamIdOffset);
+    m.value = wire::get_f32(in + ParamValue::kValueOffset);
+    m.index = wire::get_u16(in + ParamValue::kIndexOffset);
+    m.param_count = wire::get_u16(in + ParamValue::kParamCountOffset);
+}
 
 // Writes the body; returns kBodyBytes, or 0 when cap is too small.
 inline size_t encode_body(const ParamValue& m, uint8_t* out, size_t cap) {
     if (out == nullptr || cap < ParamValue::kBodyBytes) return 0;
-    uint8_t* p = out;
-    wire::put_u16(p, m.request_seq);
-    p += 2;
-    wire::put_u16(p, m.param_id);
-    p += 2;
-    wire::put_f32(p, m.value);
-    p += 4;
-    wire::put_u16(p, m.index);
-    p += 2;
-    wire::put_u16(p, m.param_count);
-    p += 2;
-    (void)p;
+    put_fields(m, out);
     return ParamValue::kBodyBytes;
 }
 
 // Reads a body; false (m untouched) when len is not kBodyBytes.
 inline bool decode_body(const uint8_t* in, size_t len, ParamValue& m) {
     if (in == nullptr || len != ParamValue::kBodyBytes) return false;
-    const uint8_t* p = in;
-    m.request_seq = wire::get_u16(p);
-    p += 2;
-    m.param_id = wire::get_u16(p);
-    p += 2;
-    m.value = wire::get_f32(p);
-    p += 4;
-    m.index = wire::get_u16(p);
-    p += 2;
-    m.param_count = wire::get_u16(p);
-    p += 2;
-    (void)p;
+    get_fields(in, m);
     return true;
 }
 
@@ -1945,50 +1869,49 @@ struct Log {
     static constexpr Direction kDirection = Direction::kFwToHost;
     static constexpr size_t kBodyBytes = 72;
     static constexpr const char* kName = "LOG";
+    static constexpr size_t kTUsOffset = 0;
+    static constexpr size_t kLevelOffset = 4;
+    static constexpr size_t kSuppressedOffset = 5;
+    static constexpr size_t kTextLenOffset = 7;
+    static constexpr size_t kTextOffset = 8;
     uint32_t t_us{};  // firmware clock, modulo 2^32 [us]
     LogLevel level{};  // severity
     uint16_t suppressed{};  // lines dropped by the rate limit since the previous LOG
     uint8_t text_len{};  // used bytes of text [B]
     uint8_t text[64]{};  // ASCII text, padded with 0x00
 };
+static_assert(Log::kTextOffset + 64 == Log::kBodyBytes,
+              "fields packed up to the body length");
+
+// Writes the fields at their offsets from out (kBodyBytes bytes).
+inline void put_fields(const Log& m, uint8_t* out) {
+    wire::put_u32(out + Log::kTUsOffset, m.t_us);
+    wire::put_u8(out + Log::kLevelOffset, static_cast<uint8_t>(m.level));
+    wire::put_u16(out + Log::kSuppressedOffset, m.suppressed);
+    wire::put_u8(out + Log::kTextLenOffset, m.text_len);
+    wire::put_u8s(out + Log::kTextOffset, m.text, 64);
+}
+
+// Reads the fields from their offsets in in (kBodyBytes bytes).
+inline void get_fields(const uint8_t* in, Log& m) {
+    m.t_us = wire::get_u32(in + Log::kTUsOffset);
+    m.level = static_cast<LogLevel>(wire::get_u8(in + Log::kLevelOffset));
+    m.suppressed = wire::get_u16(in + Log::kSuppressedOffset);
+    m.text_len = wire::get_u8(in + Log::kTextLenOffset);
+    wire::get_u8s(in + Log::kTextOffset, m.text, 64);
+}
 
 // Writes the body; returns kBodyBytes, or 0 when cap is too small.
 inline size_t encode_body(const Log& m, uint8_t* out, size_t cap) {
     if (out == nullptr || cap < Log::kBodyBytes) return 0;
-    uint8_t* p = out;
-    wire::put_u32(p, m.t_us);
-    p += 4;
-    wire::put_u8(p, static_cast<uint8_t>(m.level));
-    p += 1;
-    wire::put_u16(p, m.suppressed);
-    p += 2;
-    wire::put_u8(p, m.text_len);
-    p += 1;
-    for (size_t i = 0; i < 64; ++i) {
-        wire::put_u8(p, m.text[i]);
-        p += 1;
-    }
-    (void)p;
+    put_fields(m, out);
     return Log::kBodyBytes;
 }
 
 // Reads a body; false (m untouched) when len is not kBodyBytes.
 inline bool decode_body(const uint8_t* in, size_t len, Log& m) {
     if (in == nullptr || len != Log::kBodyBytes) return false;
-    const uint8_t* p = in;
-    m.t_us = wire::get_u32(p);
-    p += 4;
-    m.level = static_cast<LogLevel>(wire::get_u8(p));
-    p += 1;
-    m.suppressed = wire::get_u16(p);
-    p += 2;
-    m.text_len = wire::get_u8(p);
-    p += 1;
-    for (size_t i = 0; i < 64; ++i) {
-        m.text[i] = wire::get_u8(p);
-        p += 1;
-    }
-    (void)p;
+    get_fields(in, m);
     return true;
 }
 
@@ -2015,41 +1938,45 @@ struct TimeSync {
     static constexpr Direction kDirection = Direction::kFwToHost;
     static constexpr size_t kBodyBytes = 14;
     static constexpr const char* kName = "TIME_SYNC";
+    static constexpr size_t kHeartbeatSeqOffset = 0;
+    static constexpr size_t kHostTimeUsOffset = 2;
+    static constexpr size_t kFwRxUsOffset = 6;
+    static constexpr size_t kFwTxUsOffset = 10;
     uint16_t heartbeat_seq{};  // sequence of the HEARTBEAT answered
     uint32_t host_time_us{};  // HEARTBEAT.host_time_us echoed (t1) [us]
     uint32_t fw_rx_us{};  // firmware clock when the HEARTBEAT's last byte was decoded (t2) [us]
     uint32_t fw_tx_us{};  // firmware clock when this frame was queued (t3) [us]
 };
+static_assert(TimeSync::kFwTxUsOffset + 4 == TimeSync::kBodyBytes,
+              "fields packed up to the body length");
+
+// Writes the fields at their offsets from out (kBodyBytes bytes).
+inline void put_fields(const TimeSync& m, uint8_t* out) {
+    wire::put_u16(out + TimeSync::kHeartbeatSeqOffset, m.heartbeat_seq);
+    wire::put_u32(out + TimeSync::kHostTimeUsOffset, m.host_time_us);
+    wire::put_u32(out + TimeSync::kFwRxUsOffset, m.fw_rx_us);
+    wire::put_u32(out + TimeSync::kFwTxUsOffset, m.fw_tx_us);
+}
+
+// Reads the fields from their offsets in in (kBodyBytes bytes).
+inline void get_fields(const uint8_t* in, TimeSync& m) {
+    m.heartbeat_seq = wire::get_u16(in + TimeSync::kHeartbeatSeqOffset);
+    m.host_time_us = wire::get_u32(in + TimeSync::kHostTimeUsOffset);
+    m.fw_rx_us = wire::get_u32(in + TimeSync::kFwRxUsOffset);
+    m.fw_tx_us = wire::get_u32(in + TimeSync::kFwTxUsOffset);
+}
 
 // Writes the body; returns kBodyBytes, or 0 when cap is too small.
 inline size_t encode_body(const TimeSync& m, uint8_t* out, size_t cap) {
     if (out == nullptr || cap < TimeSync::kBodyBytes) return 0;
-    uint8_t* p = out;
-    wire::put_u16(p, m.heartbeat_seq);
-    p += 2;
-    wire::put_u32(p, m.host_time_us);
-    p += 4;
-    wire::put_u32(p, m.fw_rx_us);
-    p += 4;
-    wire::put_u32(p, m.fw_tx_us);
-    p += 4;
-    (void)p;
+    put_fields(m, out);
     return TimeSync::kBodyBytes;
 }
 
 // Reads a body; false (m untouched) when len is not kBodyBytes.
 inline bool decode_body(const uint8_t* in, size_t len, TimeSync& m) {
     if (in == nullptr || len != TimeSync::kBodyBytes) return false;
-    const uint8_t* p = in;
-    m.heartbeat_seq = wire::get_u16(p);
-    p += 2;
-    m.host_time_us = wire::get_u32(p);
-    p += 4;
-    m.fw_rx_us = wire::get_u32(p);
-    p += 4;
-    m.fw_tx_us = wire::get_u32(p);
-    p += 4;
-    (void)p;
+    get_fields(in, m);
     return true;
 }
 

@@ -5,6 +5,7 @@
 // generated header as uavarm_wire.hpp; edit this file, never the copy.
 #pragma once
 
+#include <cstddef>
 #include <cstdint>
 #include <cstring>
 
@@ -61,6 +62,50 @@ inline float get_f32(const uint8_t* p) {
     float v = 0.0f;
     std::memcpy(&v, &u, sizeof v);
     return v;
+}
+
+// Arrays of n elements, packed (one loop per element type, shared by every array field).
+inline void put_u8s(uint8_t* p, const uint8_t* v, size_t n) {
+    for (size_t i = 0; i < n; ++i, p += sizeof(v[0])) put_u8(p, v[i]);
+}
+inline void put_u16s(uint8_t* p, const uint16_t* v, size_t n) {
+    for (size_t i = 0; i < n; ++i, p += sizeof(v[0])) put_u16(p, v[i]);
+}
+inline void put_u32s(uint8_t* p, const uint32_t* v, size_t n) {
+    for (size_t i = 0; i < n; ++i, p += sizeof(v[0])) put_u32(p, v[i]);
+}
+inline void put_i8s(uint8_t* p, const int8_t* v, size_t n) {
+    for (size_t i = 0; i < n; ++i, p += sizeof(v[0])) put_i8(p, v[i]);
+}
+inline void put_i16s(uint8_t* p, const int16_t* v, size_t n) {
+    for (size_t i = 0; i < n; ++i, p += sizeof(v[0])) put_i16(p, v[i]);
+}
+inline void put_i32s(uint8_t* p, const int32_t* v, size_t n) {
+    for (size_t i = 0; i < n; ++i, p += sizeof(v[0])) put_i32(p, v[i]);
+}
+inline void put_f32s(uint8_t* p, const float* v, size_t n) {
+    for (size_t i = 0; i < n; ++i, p += sizeof(v[0])) put_f32(p, v[i]);
+}
+inline void get_u8s(const uint8_t* p, uint8_t* v, size_t n) {
+    for (size_t i = 0; i < n; ++i, p += sizeof(v[0])) v[i] = get_u8(p);
+}
+inline void get_u16s(const uint8_t* p, uint16_t* v, size_t n) {
+    for (size_t i = 0; i < n; ++i, p += sizeof(v[0])) v[i] = get_u16(p);
+}
+inline void get_u32s(const uint8_t* p, uint32_t* v, size_t n) {
+    for (size_t i = 0; i < n; ++i, p += sizeof(v[0])) v[i] = get_u32(p);
+}
+inline void get_i8s(const uint8_t* p, int8_t* v, size_t n) {
+    for (size_t i = 0; i < n; ++i, p += sizeof(v[0])) v[i] = get_i8(p);
+}
+inline void get_i16s(const uint8_t* p, int16_t* v, size_t n) {
+    for (size_t i = 0; i < n; ++i, p += sizeof(v[0])) v[i] = get_i16(p);
+}
+inline void get_i32s(const uint8_t* p, int32_t* v, size_t n) {
+    for (size_t i = 0; i < n; ++i, p += sizeof(v[0])) v[i] = get_i32(p);
+}
+inline void get_f32s(const uint8_t* p, float* v, size_t n) {
+    for (size_t i = 0; i < n; ++i, p += sizeof(v[0])) v[i] = get_f32(p);
 }
 
 }  // namespace uavarm::proto::wire
