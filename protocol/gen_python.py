@@ -13,13 +13,20 @@ BANNER = (
 def _py_type(f: Field) -> str:
     if f.text:
         return "bytes"
+    if f.enum or f.flags:
+        return f.enum or f.flags or ""
     base = "float" if f.scalar == "f32" else "int"
     return f"tuple[{base}, ...]" if f.count else base
 
 
-def _py_default(f: Field) -> str:
+def _py_default(schema: Schema, f: Field) -> str:
+    # Every default encodes to zero bytes; an enum's is its zero member (or the value 0).
     if f.text:
         return 'b""'
+    ref = f.enum or f.flags
+    if ref is not None:
+        zero_members = [v.name for v in schema.enum(ref).values if v.value == 0]
+        return f"{ref}.{zero_members[0]}" if zero_members else f"{ref}(0)"
     zero = "0.0" if f.scalar == "f32" else "0"
     if f.count:
         return "(" + ", ".join([zero] * f.count) + ("," if f.count == 1 else "") + ")"
@@ -64,7 +71,19 @@ def _flat_and_unflat(m: Message) -> tuple[list[str], list[str]]:
     return lines, unflat
 
 
-def _message_class(m: Message) -> list[str]:
+def _post_init(m: Message) -> list[str]:
+    # Enum and flag fields hold the enum whatever the caller passed (an int from a decoded
+    # body, a literal): an unknown value becomes a pseudo-member (OpenEnum), never an error.
+    typed = [f for f in m.fields if f.enum or f.flags]
+    if not typed:
+        return []
+    out = ["", "    def __post_init__(self) -> None:"]
+    for f in typed:
+        out.append(f"        object.__setattr__(self, {f.name!r}, {_py_type(f)}(self.{f.name}))")
+    return out
+
+
+def _message_class(schema: Schema, m: Message) -> list[str]:
     out = [
         "",
         "",
@@ -90,7 +109,12 @@ def _message_class(m: Message) -> list[str]:
     for f in m.fields:
         unit = f" [{f.unit}]" if f.unit else ""
         ref = f" ({f.enum})" if f.enum else (f" (flags of {f.flags})" if f.flags else "")
-        out.append(f"    {f.name}: {_py_type(f)} = {_py_default(f)}  # {f.doc}{unit}{ref}")
+        default = _py_default(schema, f)
+        # An enum without a zero member defaults to Enum(0): an immutable value, not a call
+        # with a shared mutable result.
+        noqa = "  # noqa: RUF009" if default.endswith("(0)") else ""
+        out.append(f"    {f.name}: {_py_type(f)} = {default}  # {f.doc}{unit}{ref}{noqa}")
+    out += _post_init(m)
     flat, unflat = _flat_and_unflat(m)
     out += ["", "    def _flat(self) -> tuple[Any, ...]:", *flat, ""]
     out += [
@@ -104,7 +128,7 @@ def _message_class(m: Message) -> list[str]:
 def _enum_block(schema: Schema) -> list[str]:
     out: list[str] = []
     for e in schema.enums:
-        base = "enum.IntFlag" if e.flags else "enum.IntEnum"
+        base = "enum.IntFlag" if e.flags else "OpenEnum"
         out += ["", "", f"class {e.name}({base}):", f'    """{e.doc}."""', ""]
         for v in e.values:
             value = f"0x{v.value:08X}" if e.flags else str(v.value)
@@ -134,7 +158,9 @@ def _param_block(schema: Schema) -> list[str]:
 
 
 # The runtime names messages.py re-exports (users import them from messages).
-_RUNTIME_EXPORTS = ("DecodeError", "Direction", "EncodeError", "FieldSpec", "Message", "ParamSpec")
+_RUNTIME_EXPORTS = (
+    "DecodeError", "Direction", "EncodeError", "FieldSpec", "Message", "OpenEnum", "ParamSpec",
+)
 
 
 def _imports(runtime_digest: str) -> list[str]:
@@ -179,7 +205,7 @@ def generate_python(schema: Schema, runtime_digest: str) -> str:
     out += ["", "", "class MsgId(enum.IntEnum):", '    """Message ids."""', ""]
     out += [f"    {m.name} = 0x{m.id:02X}  # {m.doc}" for m in schema.messages]
     for m in schema.messages:
-        out += _message_class(m)
+        out += _message_class(schema, m)
     out += ["", "", "MESSAGES: Final[dict[int, type[Message]]] = {"]
     out += [f"    0x{m.id:02X}: {m.class_name}," for m in schema.messages]
     out += ["}", "MESSAGES_BY_NAME: Final[dict[str, type[Message]]] = {"]

@@ -13,12 +13,13 @@ import struct
 from dataclasses import dataclass
 from typing import Any, ClassVar, Final, Self
 
-# The runtime this file was generated against: prelude.py sha256 7f51706c2623.
+# The runtime this file was generated against: prelude.py sha256 bff08d0f2025.
 from .runtime.prelude import DecodeError as DecodeError
 from .runtime.prelude import Direction as Direction
 from .runtime.prelude import EncodeError as EncodeError
 from .runtime.prelude import FieldSpec as FieldSpec
 from .runtime.prelude import Message as Message
+from .runtime.prelude import OpenEnum as OpenEnum
 from .runtime.prelude import ParamSpec as ParamSpec
 from .runtime.prelude import check_array, check_text
 
@@ -40,7 +41,7 @@ TASK_COUNT: Final = 8  # scheduler tasks reported in STATUS
 PARAM_ID_ALL: Final = 65535  # GET_PARAM id asking for every parameter
 
 
-class Mode(enum.IntEnum):
+class Mode(OpenEnum):
     """What the firmware is doing."""
 
     BOOT = 0  # initialising: parameters loading, servos being pinged
@@ -70,7 +71,7 @@ class FaultBit(enum.IntFlag):
     STOP_BUTTON = 0x00004000  # the local stop button was pressed
 
 
-class NackCode(enum.IntEnum):
+class NackCode(OpenEnum):
     """Why a command was refused (NACK.code)."""
 
     UNKNOWN_MESSAGE = 1  # intact frame, but not a command this firmware takes
@@ -87,14 +88,14 @@ class NackCode(enum.IntEnum):
     STORE_FAILED = 12  # the parameter store reported an error
 
 
-class HelloResult(enum.IntEnum):
+class HelloResult(OpenEnum):
     """Outcome of a HELLO (HELLO_REPLY.result)."""
 
     OK = 0  # schemas match: session open
     SCHEMA_MISMATCH = 1  # host and firmware schema hashes differ: refusing
 
 
-class IkBranch(enum.IntEnum):
+class IkBranch(OpenEnum):
     """Which of the two inverse-kinematics solutions (thesis eq. 5 and 6) to use."""
 
     NEAREST = 0  # the solution closest to the current planned joint state
@@ -102,14 +103,14 @@ class IkBranch(enum.IntEnum):
     SECONDARY = 2  # the other solution (thesis eq. 6)
 
 
-class StopKind(enum.IntEnum):
+class StopKind(OpenEnum):
     """How STOP ends the current motion."""
 
     DECELERATE = 0  # brake within the acceleration limits, then hold
     FREEZE = 1  # hold the measured position now
 
 
-class ParamStoreAction(enum.IntEnum):
+class ParamStoreAction(OpenEnum):
     """What PARAMS_STORE does."""
 
     SAVE = 0  # write every parameter to persistent storage
@@ -117,7 +118,7 @@ class ParamStoreAction(enum.IntEnum):
     DEFAULTS = 2  # reset every parameter to its default (not saved)
 
 
-class LogLevel(enum.IntEnum):
+class LogLevel(OpenEnum):
     """Severity of a LOG line."""
 
     DEBUG = 0  # diagnostics
@@ -126,28 +127,28 @@ class LogLevel(enum.IntEnum):
     ERROR = 3  # something failed
 
 
-class FaultPolicy(enum.IntEnum):
+class FaultPolicy(OpenEnum):
     """What the firmware does when a fault latches (parameter fault_policy)."""
 
     HOLD = 0  # decelerate and hold position with torque on
     TORQUE_OFF = 1  # switch servo torque off (the arm falls limp)
 
 
-class BootTorque(enum.IntEnum):
+class BootTorque(OpenEnum):
     """Servo torque after a firmware restart or a CLEAR_FAULTS that ends a fault which took the torque (parameter boot_torque)."""
 
     HOLD = 0  # torque on, holding the pose the servos report (the arm never drops its payload)
     OFF = 1  # torque off until a TORQUE command (the arm hangs limp)
 
 
-class WrenchModel(enum.IntEnum):
+class WrenchModel(OpenEnum):
     """Which wrench model the firmware computes (parameter wrench_model)."""
 
     EXACT = 0  # rigid-body Newton-Euler of the arm about the UAV origin
     THESIS = 1  # the thesis's force decomposition (section 4, eq. 8-15)
 
 
-class Task(enum.IntEnum):
+class Task(OpenEnum):
     """Scheduler tasks; index into STATUS.task_worst_us."""
 
     LINK_RX = 0  # host bytes in, frame decoding
@@ -160,14 +161,14 @@ class Task(enum.IntEnum):
     HOUSEKEEPING = 7  # heartbeat watchdog, LED, parameter store
 
 
-class Target(enum.IntEnum):
+class Target(OpenEnum):
     """What the firmware runs on."""
 
     BOARD = 0  # the OpenCM 9.04 (STM32F103CB)
     NATIVE = 1  # the native SIL build on a computer
 
 
-class ParamType(enum.IntEnum):
+class ParamType(OpenEnum):
     """Storage type of a firmware parameter (values always travel as f32)."""
 
     U8 = 0  # unsigned 8-bit integer
@@ -300,9 +301,12 @@ class SetCartesianTarget(Message):
     )
 
     point_m_m: tuple[float, ...] = (0.0, 0.0, 0.0)  # end-effector point in frame M [m]
-    ik_branch: int = 0  # which IK solution (IkBranch)
+    ik_branch: IkBranch = IkBranch.NEAREST  # which IK solution (IkBranch)
     duration_s: float = 0.0  # time to reach the target; 0: as fast as max_speed allows [s]
     max_speed_rad_s: float = 0.0  # joint speed limit (<= joint max); 0: the joint limits [rad/s]
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, 'ik_branch', IkBranch(self.ik_branch))
 
     def _flat(self) -> tuple[Any, ...]:
         check_array(self.NAME, 'point_m_m', self.point_m_m, 3)
@@ -327,7 +331,10 @@ class Stop(Message):
         FieldSpec('kind', 'u8', 0, '', 'decelerate or freeze', 'StopKind', None, False, 0),
     )
 
-    kind: int = 0  # decelerate or freeze (StopKind)
+    kind: StopKind = StopKind.DECELERATE  # decelerate or freeze (StopKind)
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, 'kind', StopKind(self.kind))
 
     def _flat(self) -> tuple[Any, ...]:
         return (self.kind,)
@@ -425,7 +432,10 @@ class ParamsStore(Message):
         FieldSpec('action', 'u8', 0, '', 'save, load or defaults', 'ParamStoreAction', None, False, 0),
     )
 
-    action: int = 0  # save, load or defaults (ParamStoreAction)
+    action: ParamStoreAction = ParamStoreAction.SAVE  # save, load or defaults (ParamStoreAction)
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, 'action', ParamStoreAction(self.action))
 
     def _flat(self) -> tuple[Any, ...]:
         return (self.action,)
@@ -449,7 +459,10 @@ class ClearFaults(Message):
         FieldSpec('mask', 'u32', 0, '', 'fault bits to clear', None, 'FaultBit', False, 0),
     )
 
-    mask: int = 0  # fault bits to clear (flags of FaultBit)
+    mask: FaultBit = FaultBit(0)  # fault bits to clear (flags of FaultBit)  # noqa: RUF009
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, 'mask', FaultBit(self.mask))
 
     def _flat(self) -> tuple[Any, ...]:
         return (self.mask,)
@@ -509,17 +522,21 @@ class HelloReply(Message):
     )
 
     hello_seq: int = 0  # sequence of the HELLO answered
-    result: int = 0  # OK or SCHEMA_MISMATCH (HelloResult)
+    result: HelloResult = HelloResult.OK  # OK or SCHEMA_MISMATCH (HelloResult)
     schema_hash: int = 0  # SCHEMA_HASH the firmware was built from
     protocol_version: int = 0  # protocol version the firmware speaks
     fw_version: tuple[int, ...] = (0, 0, 0)  # firmware version major, minor, patch
     build_id: int = 0  # build identifier (first 8 hex digits of the git commit)
-    target: int = 0  # board or native (Target)
+    target: Target = Target.BOARD  # board or native (Target)
     max_frame_bytes: int = 0  # largest frame the firmware accepts, before COBS [B]
     reset_cause: int = 0  # target-specific reset cause code (0: power-on / unknown)
     crash_pc: int = 0  # program counter of a hard fault before the reset, else 0
     crash_lr: int = 0  # link register of that hard fault, else 0
     fw_time_us: int = 0  # firmware clock when sent, modulo 2^32 [us]
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, 'result', HelloResult(self.result))
+        object.__setattr__(self, 'target', Target(self.target))
 
     def _flat(self) -> tuple[Any, ...]:
         check_array(self.NAME, 'fw_version', self.fw_version, 3)
@@ -579,11 +596,11 @@ class Status(Message):
 
     t_us: int = 0  # firmware clock, modulo 2^32 [us]
     uptime_s: int = 0  # seconds since boot [s]
-    mode: int = 0  # current mode (Mode)
+    mode: Mode = Mode.BOOT  # current mode (Mode)
     torque_on: int = 0  # 1 while servo torque is enabled
     session_open: int = 0  # 1 after a successful HELLO until the heartbeat times out
-    fault_bits: int = 0  # faults active now (flags of FaultBit)
-    fault_latched: int = 0  # faults latched until CLEAR_FAULTS (flags of FaultBit)
+    fault_bits: FaultBit = FaultBit(0)  # faults active now (flags of FaultBit)  # noqa: RUF009
+    fault_latched: FaultBit = FaultBit(0)  # faults latched until CLEAR_FAULTS (flags of FaultBit)  # noqa: RUF009
     rx_frames_ok: int = 0  # frames received intact
     rx_oversize: int = 0  # frames rejected: longer than the maximum
     rx_too_short: int = 0  # frames rejected: shorter than header and CRC
@@ -611,6 +628,11 @@ class Status(Message):
     servo_voltage_v: tuple[float, ...] = (0.0, 0.0)  # servo supply voltage, per joint [V]
     servo_temperature_c: tuple[int, ...] = (0, 0)  # servo temperature, per joint [degC]
     heartbeat_age_ms: int = 0  # time since the last HEARTBEAT (saturates) [ms]
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, 'mode', Mode(self.mode))
+        object.__setattr__(self, 'fault_bits', FaultBit(self.fault_bits))
+        object.__setattr__(self, 'fault_latched', FaultBit(self.fault_latched))
 
     def _flat(self) -> tuple[Any, ...]:
         check_array(self.NAME, 'task_worst_us', self.task_worst_us, 8)
@@ -658,7 +680,10 @@ class JointState(Message):
     planned_accel_rad_s2: tuple[float, ...] = (0.0, 0.0)  # planned joint accelerations at t_us [rad/s^2]
     servo_load: tuple[float, ...] = (0.0, 0.0)  # servo load estimate, signed fraction of maximum torque [1]
     trajectory_id: int = 0  # increments with every new trajectory
-    mode: int = 0  # current mode (Mode)
+    mode: Mode = Mode.BOOT  # current mode (Mode)
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, 'mode', Mode(self.mode))
 
     def _flat(self) -> tuple[Any, ...]:
         check_array(self.NAME, 'measured_angle_rad', self.measured_angle_rad, 2)
@@ -715,7 +740,10 @@ class Wrench(Message):
     measured_combined_com_b_m: tuple[float, ...] = (0.0, 0.0, 0.0)  # UAV + arm centre of mass r_c in B, measured [m]
     measured_arm_inertia_kgm2: tuple[float, ...] = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0)  # arm inertia about r_c, B axes (xx yy zz xy xz yz), measured [kg m^2]
     measured_combined_inertia_kgm2: tuple[float, ...] = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0)  # UAV + arm inertia about r_c, B axes, measured [kg m^2]
-    model: int = 0  # wrench model used (WrenchModel)
+    model: WrenchModel = WrenchModel.EXACT  # wrench model used (WrenchModel)
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, 'model', WrenchModel(self.model))
 
     def _flat(self) -> tuple[Any, ...]:
         check_array(self.NAME, 'planned_force_b_n', self.planned_force_b_n, 3)
@@ -824,8 +852,11 @@ class Nack(Message):
 
     nack_seq: int = 0  # sequence of the command
     nack_msg_id: int = 0  # message id of the command
-    code: int = 0  # why (NackCode)
+    code: NackCode = NackCode(0)  # why (NackCode)  # noqa: RUF009
     detail: int = 0  # joint index, parameter id or field index the code is about (0 if none)
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, 'code', NackCode(self.code))
 
     def _flat(self) -> tuple[Any, ...]:
         return (self.nack_seq, self.nack_msg_id, self.code, self.detail)
@@ -886,10 +917,13 @@ class Log(Message):
     )
 
     t_us: int = 0  # firmware clock, modulo 2^32 [us]
-    level: int = 0  # severity (LogLevel)
+    level: LogLevel = LogLevel.DEBUG  # severity (LogLevel)
     suppressed: int = 0  # lines dropped by the rate limit since the previous LOG
     text_len: int = 0  # used bytes of text [B]
     text: bytes = b""  # ASCII text, padded with 0x00
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, 'level', LogLevel(self.level))
 
     def _flat(self) -> tuple[Any, ...]:
         check_text(self.NAME, 'text', self.text, 64)

@@ -222,7 +222,7 @@ def parse_request(data: bytes) -> ControlRequest:
         x, y, z = _vector(req, "point_m_m", 3)
         branch = _enum_choice(req, "ik_branch", IkBranch, "nearest")
         d, s = _timing(req)
-        msg = SetCartesianTarget((x, y, z), int(branch), d, s)
+        msg = SetCartesianTarget((x, y, z), branch, d, s)
         text = (
             f"move to point {x:.4f} {y:.4f} {z:.4f} m (frame M, IK {branch.name.lower()}) "
             f"{_timing_text(d, s)}"
@@ -230,7 +230,7 @@ def parse_request(data: bytes) -> ControlRequest:
         return ControlRequest(op, msg, text, rid)
     if op == "stop":
         kind = _enum_choice(req, "kind", StopKind, "decelerate")
-        return ControlRequest(op, Stop(int(kind)), f"stop ({kind.name.lower()})", rid)
+        return ControlRequest(op, Stop(kind), f"stop ({kind.name.lower()})", rid)
     if op == "torque":
         enable = req.get("enable")
         if not isinstance(enable, bool):
@@ -238,7 +238,7 @@ def parse_request(data: bytes) -> ControlRequest:
         return ControlRequest(op, Torque(int(enable)), f"torque {'on' if enable else 'off'}", rid)
     if op == "clear_faults":
         mask, text = _fault_mask(req.get("faults", "all"))
-        return ControlRequest(op, ClearFaults(mask), f"clear faults ({text})", rid)
+        return ControlRequest(op, ClearFaults(FaultBit(mask)), f"clear faults ({text})", rid)
     raise BadRequest(f"op: expected one of {', '.join(OPS)}, got {op!r}")
 
 

@@ -537,10 +537,11 @@ class CommandMix:
 
     def _make_stop(self) -> CommandSpec:
         kind = StopKind.FREEZE if self._rng.random() < 0.3 else StopKind.DECELERATE
-        return self._spec("stop", Stop(int(kind)), writes=frozenset({MODE}))
+        return self._spec("stop", Stop(kind), writes=frozenset({MODE}))
 
     def _make_stop_bad_kind(self) -> CommandSpec:
-        return self._spec("stop_bad_kind", Stop(int(self._rng.integers(len(StopKind), 256))))
+        kind = StopKind(int(self._rng.integers(len(StopKind), 256)))  # UNKNOWN_<n>
+        return self._spec("stop_bad_kind", Stop(kind))
 
     def _make_torque_on(self) -> CommandSpec:
         return self._spec("torque_on", Torque(1), frozenset({MODE}), frozenset({MODE}))
@@ -552,14 +553,14 @@ class CommandMix:
         return self._spec("torque_bad_value", Torque(int(self._rng.integers(2, 256))))
 
     def _make_cartesian_bad_branch(self) -> CommandSpec:
-        branch = int(self._rng.integers(len(IkBranch), 256))
+        branch = IkBranch(int(self._rng.integers(len(IkBranch), 256)))  # UNKNOWN_<n>
         msg = SetCartesianTarget((0.1, 0.0, -0.2), branch, 0.5, 0.0)
         return self._spec("cartesian_bad_branch", msg)
 
     def _make_cartesian_nan(self) -> CommandSpec:
         point = [0.1, 0.0, -0.2]
         point[int(self._rng.integers(3))] = math.nan
-        msg = SetCartesianTarget((point[0], point[1], point[2]), int(IkBranch.NEAREST), 0.5, 0.0)
+        msg = SetCartesianTarget((point[0], point[1], point[2]), IkBranch.NEAREST, 0.5, 0.0)
         return self._spec("cartesian_nan", msg)
 
     def _make_bootloader_bad_magic(self) -> CommandSpec:

@@ -561,7 +561,7 @@ class LoopbackRun:
     def _clear_faults(self, mask: int) -> None:
         """CLEAR_FAULTS what latched before the run; the STATUS after it is the truth."""
         self._note(f"latched before the run, cleared: {', '.join(fault_names(mask))}")
-        spec = CommandSpec("clear_faults", ClearFaults(mask), False, frozenset(),
+        spec = CommandSpec("clear_faults", ClearFaults(FaultBit(mask)), False, frozenset(),
                            frozenset({MODE}))  # fmt: skip
         self._run_phase(iter([spec]), "setup")
         after = self._poll_no
@@ -690,7 +690,7 @@ def _setup_plan(msg: GetParam | SetParam) -> Planned:
 
 
 def _stop_spec() -> CommandSpec:
-    return CommandSpec("stop", Stop(int(StopKind.DECELERATE)), False, frozenset(),
+    return CommandSpec("stop", Stop(StopKind.DECELERATE), False, frozenset(),
                        frozenset({MODE}))  # fmt: skip
 
 

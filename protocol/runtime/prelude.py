@@ -28,6 +28,31 @@ class Direction(enum.IntEnum):
     FW_TO_HOST = 1
 
 
+class OpenEnum(enum.IntEnum):
+    """Base of the schema's enums: an IntEnum that also holds the values it does not name.
+
+    A message field typed with an enum holds a member of it; a value the schema does not name
+    (a bad value sent on purpose to test a refusal, a newer peer's value) becomes a
+    pseudo-member ``UNKNOWN_<value>``: it encodes as its number, compares equal to it and is
+    not among the members (``value in set(Mode)`` is False), so checks keep working and
+    decoding never fails on it.
+    """
+
+    @classmethod
+    def _missing_(cls, value: object) -> OpenEnum | None:
+        if not isinstance(value, int) or isinstance(value, bool):
+            return None
+        member = int.__new__(cls, value)
+        member._name_ = f"UNKNOWN_{value}"
+        member._value_ = value
+        return member
+
+    @classmethod
+    def is_member(cls, value: int) -> bool:
+        """Tell whether ``value`` is one the schema names."""
+        return value in cls._value2member_map_
+
+
 @dataclass(frozen=True)
 class FieldSpec:
     """Description of one message field, from the schema."""

@@ -138,7 +138,7 @@ class Mission:
                                                   duration_s=duration, max_speed_rad_s=0.0)
             else:
                 msg = m.SetCartesianTarget(point_m_m=tuple(move.target_m_m),
-                                           ik_branch=int(m.IkBranch.NEAREST),
+                                           ik_branch=m.IkBranch.NEAREST,
                                            duration_s=duration, max_speed_rad_s=0.0)
             self._send(link, msg, t_us)
 

@@ -1,8 +1,10 @@
 """What the generators emit beyond the codec itself: explicit byte offsets in both languages
-agree with the packed layout the struct format (and the wire) has."""
+agree with the packed layout the struct format (and the wire) has; enum fields hold their
+enum."""
 
 import re
 import struct
+import typing
 from pathlib import Path
 
 import pytest
@@ -61,3 +63,40 @@ def test_cpp_offsets_are_the_python_ones():
             camel = "".join(p[:1].upper() + p[1:] for p in f.name.split("_"))
             assert int(found[f"k{camel}Offset"]) == spec.offset
         assert struct_format(m) == cls._STRUCT.format
+
+
+def _enum_fields() -> list[tuple[type[M.Message], M.FieldSpec]]:
+    return [(cls, s) for cls in CLASSES for s in cls.FIELDS if s.enum or s.flags]
+
+
+@pytest.mark.parametrize(("cls", "spec"), _enum_fields(), ids=lambda x: getattr(x, "name", ""))
+def test_enum_fields_are_typed_with_their_enum(cls, spec):
+    enum_cls = getattr(M, spec.enum or spec.flags)
+    assert typing.get_type_hints(cls)[spec.name] is enum_cls
+    # The default, a literal and a decoded value all hold the enum (an int is converted).
+    assert isinstance(getattr(cls(), spec.name), enum_cls)
+    first = next(iter(enum_cls))
+    literal = cls(**{spec.name: int(first)})
+    assert type(getattr(literal, spec.name)) is enum_cls
+    decoded = cls.decode_body(literal.encode_body())
+    assert getattr(decoded, spec.name) is first or getattr(decoded, spec.name) == first
+    assert type(getattr(decoded, spec.name)) is enum_cls
+
+
+def test_enum_values_the_schema_does_not_name_stay_representable():
+    # A refused value (the loopback sends them on purpose) round-trips as a pseudo-member
+    # that is not among the members.
+    stop = M.Stop(M.StopKind(7))
+    assert stop.kind == 7 and stop.kind not in set(M.StopKind)
+    assert stop.kind.name == "UNKNOWN_7" and not M.StopKind.is_member(7)
+    assert M.StopKind.is_member(1)
+    back = M.Stop.decode_body(stop.encode_body())
+    assert back == stop and isinstance(back.kind, M.StopKind) and back.kind == 7
+    assert M.Nack().code == 0 and M.Nack().encode_body() == bytes(M.Nack.BODY_BYTES)
+    # Flags keep every bit, named or not.
+    s = M.Status(fault_bits=M.FaultBit.SERVO1_NO_REPLY | 0x8000_0000)
+    assert isinstance(s.fault_bits, M.FaultBit)
+    assert M.FaultBit.SERVO1_NO_REPLY in s.fault_bits and int(s.fault_bits) & 0x8000_0000
+    assert M.Status.decode_body(s.encode_body()).fault_bits == s.fault_bits
+    with pytest.raises(ValueError, match="not a valid"):
+        M.StopKind(1.5)  # type: ignore[arg-type]
