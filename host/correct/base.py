@@ -48,6 +48,20 @@ class RawCorrection:
     torque_roll_rad: float = 0.0
     torque_pitch_rad: float = 0.0
     torque_yaw_rad: float = 0.0
+    fault: bool = False  # the model's output was not finite: switched off (note says why)
+
+    def nonfinite(self) -> list[str]:
+        """Name the fields that are not finite numbers."""
+        values = {
+            "roll_rad": self.roll_rad,
+            "pitch_rad": self.pitch_rad,
+            "yaw_rad": self.yaw_rad,
+            "offset_w_m": math.fsum(abs(v) for v in self.offset_w_m),
+            "torque_roll_rad": self.torque_roll_rad,
+            "torque_pitch_rad": self.torque_pitch_rad,
+            "torque_yaw_rad": self.torque_yaw_rad,
+        }
+        return [name for name, v in values.items() if not math.isfinite(v)]
 
 
 class Corrector(ABC):
@@ -78,6 +92,8 @@ class Corrector(ABC):
         self._last_now_us: int | None = None
         self._last_checked_us: int | None = None
         self.tracker: ModelTracker | None = None
+        self._model_fault = ""
+        self._model_ok_since_us: int | None = None
 
     def _attach_tracker(
         self, model: DisturbanceModel, form: str, wanted: tuple[str, ...]
@@ -152,6 +168,30 @@ class Corrector(ABC):
         """Return the method's own details for :meth:`describe` (empty: none)."""
         return ""
 
+    def _latch_model_fault(self, now_us: int, fault: str) -> str:
+        """Keep a model fault until the output has been usable for ``residual_recover_s``."""
+        if fault:
+            self._model_fault = self._model_fault or fault
+            self._model_ok_since_us = None
+        elif self._model_fault:
+            if self._model_ok_since_us is None:
+                self._model_ok_since_us = now_us
+            if (now_us - self._model_ok_since_us) * 1e-6 >= self.config.residual_recover_s:
+                self._model_fault = ""
+        return self._model_fault
+
+    def configured_masses_kg(self) -> tuple[float, float, float] | None:
+        """Return the UAV, arm and payload masses configured (None without a UAV mass).
+
+        The daemon's shell bounds the published mass parameter around them.
+        """
+        c = self.config
+        if not (math.isfinite(c.uav_mass_kg) and c.uav_mass_kg > 0.0):
+            return None
+        arm = c.arm_mass_kg if math.isfinite(c.arm_mass_kg) else 0.0
+        payload = c.payload_kg if math.isfinite(c.payload_kg) else 0.0
+        return (c.uav_mass_kg, arm, payload)
+
     def step(self, snapshot: Snapshot) -> Correction:
         """Compute this cycle's correction.
 
@@ -185,6 +225,9 @@ class Corrector(ABC):
             if source is not None
             else RawCorrection(ok=False, note="no wrench telemetry yet")
         )
+        fault = self._latch_model_fault(now, _model_fault(raw) if raw.ok else "")
+        if fault:  # a model that diverged (or NaN that got in): nothing of it is shaped
+            raw = RawCorrection(ok=False, fault=True, note=fault)
         gate = (
             self._gate_state(snapshot)
             if c.residual_switch and self.uses_gate
@@ -230,6 +273,8 @@ class Corrector(ABC):
         state_age_s: float,
     ) -> tuple[CorrectionStatus, str]:
         note = raw.note
+        if raw.fault:
+            return CorrectionStatus.OFF, note
         if source is None or not raw.ok:
             return CorrectionStatus.NO_DATA, note or "no data"
         if fade == 0.0:
@@ -242,6 +287,30 @@ class Corrector(ABC):
             age = max(wrench_age_s, state_age_s)
             return CorrectionStatus.FADING, f"telemetry {age * 1e3:.0f} ms old; {note}".rstrip("; ")
         return CorrectionStatus.ACTIVE, note
+
+
+# A raw correction beyond these is no correction but a model that went wrong (a diverging
+# prediction, absurd coefficients): a tilt or yaw of more than 90 degrees is no attitude
+# correction at all, and the arm cannot push the UAV 10 m off its reference.
+IMPLAUSIBLE_ANGLE_RAD = math.pi / 2.0
+IMPLAUSIBLE_OFFSET_M = 10.0
+
+
+def _model_fault(raw: RawCorrection) -> str:
+    """Say why ``raw`` cannot be a correction ("" when it can): not finite, or absurdly large."""
+    bad = raw.nonfinite()
+    if bad:
+        return f"model output not finite: {', '.join(bad)}"
+    tilt = math.hypot(raw.roll_rad, raw.pitch_rad)
+    offset = max(abs(v) for v in raw.offset_w_m)
+    for what, value, bound, unit in (
+        ("tilt", tilt, IMPLAUSIBLE_ANGLE_RAD, "rad"),
+        ("yaw", abs(raw.yaw_rad), IMPLAUSIBLE_ANGLE_RAD, "rad"),
+        ("offset", offset, IMPLAUSIBLE_OFFSET_M, "m"),
+    ):
+        if value > bound:
+            return f"model output implausible ({what} over {bound:.3g} {unit})"
+    return ""
 
 
 def _tilted_mass_kg(snapshot: Snapshot, mass: MassState) -> float:

@@ -18,6 +18,7 @@ from uavarm.host.daemon.control import ControlServer, default_control_socket
 from uavarm.host.daemon.loop import DaemonLoop, EventSink
 from uavarm.host.daemon.plugin import build_step, describe_step
 from uavarm.host.daemon.runner import monotonic_us, run_realtime, stop_on_signals
+from uavarm.host.daemon.safety import mass_band_kg
 from uavarm.host.daemon.sdnotify import SystemdNotifier
 from uavarm.host.flightstack import FlightStackAdapter, FlightStackSpecError, open_flight_stack
 from uavarm.host.link.ports import serial_opener
@@ -44,6 +45,18 @@ def _config_json(config: DaemonConfig) -> dict[str, Any]:
     out["correction"] = dict(config.correction)
     out["arm"] = dict(config.arm)
     return json.loads(json.dumps(out, default=str))  # type: ignore[no-any-return]
+
+
+def _mass_band(config: DaemonConfig, step: CorrectionStep) -> tuple[float, float] | None:
+    """Return the mass band from the config, else from the masses the step was configured with."""
+    band = config.mass_band_kg()
+    if band is not None:
+        return band
+    masses = getattr(step, "configured_masses_kg", None)
+    got = masses() if callable(masses) else None
+    if isinstance(got, tuple) and len(got) == 3:
+        return mass_band_kg(*(float(v) for v in got))
+    return None
 
 
 def print_event(ev: LinkEvent) -> None:
@@ -98,7 +111,8 @@ def build_loop(
                 "config": _config_json(config),
             },
         )
-    loop = DaemonLoop(link, stack, chosen_step, log, config, on_event)
+    band = _mass_band(config, chosen_step)
+    loop = DaemonLoop(link, stack, chosen_step, log, config, on_event, mass_band_kg=band)
     loop.event(clock(), "start", f"daemon started: port {config.port}, flight stack {stack.name}")
     for line in describe_step(chosen_step):
         loop.event(clock(), "start", line)

@@ -16,6 +16,15 @@ from pathlib import Path
 from typing import Any
 
 from uavarm.config import ConfigError, arm_params_from_table, load_toml
+from uavarm.host.daemon.safety import mass_band_kg
+from uavarm.host.link.session import LinkConfig
+from uavarm.protocol.messages import PARAMS_BY_NAME
+
+# The firmware's heartbeat_timeout_ms as it ships (protocol/schema.toml).
+FIRMWARE_HEARTBEAT_TIMEOUT_MS = float(PARAMS_BY_NAME["heartbeat_timeout_ms"].default)
+# Heartbeats per firmware heartbeat timeout at least: two may be lost in a row (a burst of
+# line noise, a USB hiccup) without the firmware closing the session.
+HEARTBEATS_PER_TIMEOUT = 3
 
 
 class StopPolicy(enum.Enum):
@@ -41,15 +50,26 @@ class DaemonConfig:
     stop_timeout_ms: float = 500.0
     # Cycle as soon as a WRENCH arrives (lowest latency), else on the fixed grid only.
     cycle_on_wrench: bool = True
-    # Shell-level hard limit on the attitude additions; the correction clamps tighter itself.
-    max_tilt_deg: float = 10.0
-    max_yaw_deg: float = 20.0
+    # The safety limits on what is published, enforced last by the shell (the methods' own
+    # clamps are shaping): the tilt magnitude of roll and pitch together, the yaw addition,
+    # each axis of the position offset.
+    max_tilt_deg: float = 5.0
+    max_yaw_deg: float = 10.0
+    max_offset_m: float = 0.5
+    # After a switch-off for a non-finite input or a failing step: every input and answer
+    # usable this long before the correction resumes.
+    recover_s: float = 1.0
+    # The flight-stack adapter may bind an address other than the loopback.
+    allow_remote: bool = False
     link_log_hz: float = 10.0
     # The control socket (`uavarm arm move` etc.); None: control.default_control_socket().
     control_socket: str | None = None
     heartbeat_hz: float = 20.0
     command_timeout_ms: float = 50.0
     command_retries: int = 3
+    # The firmware's heartbeat_timeout_ms parameter (as set on the board): the heartbeat
+    # must come at least HEARTBEATS_PER_TIMEOUT times within it.
+    firmware_heartbeat_timeout_ms: float = FIRMWARE_HEARTBEAT_TIMEOUT_MS
     correction: Mapping[str, Any] = field(default_factory=dict)
     # The [arm] table as written (checked on loading; empty: the default arm).
     arm: Mapping[str, Any] = field(default_factory=dict)
@@ -61,6 +81,9 @@ class DaemonConfig:
             ("stop_timeout_ms", 0.0 <= self.stop_timeout_ms <= 10_000.0),
             ("max_tilt_deg", 0.0 <= self.max_tilt_deg <= 45.0),
             ("max_yaw_deg", 0.0 <= self.max_yaw_deg <= 180.0),
+            ("max_offset_m", 0.0 <= self.max_offset_m <= 5.0),
+            ("recover_s", 0.0 <= self.recover_s <= 60.0),
+            ("firmware_heartbeat_timeout_ms", 20.0 <= self.firmware_heartbeat_timeout_ms <= 1e4),
             ("link_log_hz", 0.0 <= self.link_log_hz <= 100.0),
             ("heartbeat_hz", 0.1 <= self.heartbeat_hz <= 1000.0),
             ("command_timeout_ms", 1.0 <= self.command_timeout_ms <= 10_000.0),
@@ -71,6 +94,46 @@ class DaemonConfig:
             value = getattr(self, name)
             if not ok or (isinstance(value, float) and not math.isfinite(value)):
                 raise ConfigError(f"daemon: {name} = {value!r} is out of range")
+        period_ms = 1000.0 / self.heartbeat_hz
+        timeout_ms = self.firmware_heartbeat_timeout_ms
+        if period_ms * HEARTBEATS_PER_TIMEOUT > timeout_ms:
+            raise ConfigError(
+                f"[link] heartbeat_hz = {self.heartbeat_hz:g} (one every {period_ms:g} ms) is "
+                f"too slow for the firmware's heartbeat_timeout_ms = {timeout_ms:g}: it closes "
+                f"the session unless {HEARTBEATS_PER_TIMEOUT} heartbeats fit in the timeout "
+                f"(heartbeat_hz >= {HEARTBEATS_PER_TIMEOUT * 1000.0 / timeout_ms:g})"
+            )
+        try:
+            LinkConfig(heartbeat_hz=self.heartbeat_hz)
+        except ValueError as exc:
+            raise ConfigError(f"[link] {exc}") from None
+
+    def mass_band_kg(self) -> tuple[float, float] | None:
+        """Return the plausible mass parameter from the configured masses (None: no UAV mass).
+
+        ``[correction] uav_mass_kg`` with the arm's masses (``[correction] arm_mass_kg`` and
+        ``payload_kg``, else ``[arm]`` m1 + m2 and m3): see
+        :func:`uavarm.host.daemon.safety.mass_band_kg`.
+        """
+        c = self.correction
+
+        def number(key: str) -> float | None:
+            v = c.get(key)
+            if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v):
+                return None
+            return float(v)
+
+        uav = number("uav_mass_kg")
+        if uav is None or uav <= 0.0:
+            return None
+        arm = arm_params_from_table(dict(self.arm))
+        arm_kg = number("arm_mass_kg")
+        payload = number("payload_kg")
+        return mass_band_kg(
+            uav,
+            arm.m1_kg + arm.m2_kg if arm_kg is None else arm_kg,
+            arm.m3_kg if payload is None else payload,
+        )
 
 
 # TOML section -> keys it may hold (the [correction] table is passed through whole).
@@ -88,10 +151,18 @@ _SECTIONS = {
         "cycle_on_wrench",
         "max_tilt_deg",
         "max_yaw_deg",
+        "max_offset_m",
+        "recover_s",
+        "allow_remote",
         "link_log_hz",
         "control_socket",
     ),
-    "link": ("heartbeat_hz", "command_timeout_ms", "command_retries"),
+    "link": (
+        "heartbeat_hz",
+        "command_timeout_ms",
+        "command_retries",
+        "firmware_heartbeat_timeout_ms",
+    ),
 }
 
 

@@ -2,9 +2,12 @@
 
 :class:`DaemonLoop` owns no clock and no thread: :meth:`DaemonLoop.poll_link` and
 :meth:`DaemonLoop.cycle` take the host time, so the real-time runner and the simulator's
-lockstep drive the same code. The hard rules live here, not in the correction step: zero
-attitude additions while telemetry is stale (older than ``stale_ms``) or the link is down, a
-hard clamp, and zero when the step fails.
+lockstep drive the same code. The hard rules live here, not in the correction step
+(:mod:`uavarm.host.daemon.safety`): zero attitude additions while telemetry is stale (older
+than ``stale_ms``) or the link is down; zero and a latched switch-off when an input (the
+firmware's telemetry, the flight stack's setpoint or state) is not finite or the step fails
+(raises, answers something that is not a finite, plausible correction); and, last, on every
+published number, the one safety clamp (tilt magnitude, yaw, position offset, mass band).
 """
 
 from __future__ import annotations
@@ -26,6 +29,15 @@ from uavarm.host.cycle import (
 )
 from uavarm.host.daemon import records
 from uavarm.host.daemon.config import DaemonConfig, StopPolicy
+from uavarm.host.daemon.safety import (
+    FALLBACK_MASS_BAND_KG,
+    Limits,
+    SwitchOff,
+    final_clamp,
+    nonfinite_inputs,
+    output_problem,
+    without_nonfinite,
+)
 from uavarm.host.daemon.telemetry import TelemetryStore
 from uavarm.host.flightstack.adapter import FlightStackAdapter
 from uavarm.host.flightstack.types import CorrectionOutput, apply_correction
@@ -59,6 +71,9 @@ class LoopStats:
     compute_p99_us: float | None
     latency_p50_us: float | None  # WRENCH read from the port to correction published
     latency_p99_us: float | None
+    nonfinite_inputs: int = 0  # cycles with a NaN or an infinity in an input
+    switched_off_cycles: int = 0  # cycles the shell's latched switch-off held at zero
+    mass_refused: int = 0  # cycles whose mass parameter was outside the band (sent as NaN)
 
 
 def _percentiles(values: deque[float]) -> tuple[float | None, float | None]:
@@ -85,6 +100,9 @@ class DaemonLoop:
         Rates, staleness bound, limits.
     on_event
         Also called with every event (the command line prints them).
+    mass_band_kg
+        The plausible mass parameter (kg); None: from the configured masses, else
+        :data:`~uavarm.host.daemon.safety.FALLBACK_MASS_BAND_KG`.
     """
 
     def __init__(
@@ -95,6 +113,7 @@ class DaemonLoop:
         log: FlightLogWriter | None,
         config: DaemonConfig,
         on_event: EventSink | None = None,
+        mass_band_kg: tuple[float, float] | None = None,
     ) -> None:
         self.link = link
         self.flight_stack = flight_stack
@@ -103,13 +122,22 @@ class DaemonLoop:
         self.config = config
         self.store = TelemetryStore(stale_us=round(config.stale_ms * 1000.0))
         self._on_event = on_event
-        self._max_tilt_rad = math.radians(config.max_tilt_deg)
-        self._max_yaw_rad = math.radians(config.max_yaw_deg)
+        band = mass_band_kg or config.mass_band_kg() or FALLBACK_MASS_BAND_KG
+        self.limits = Limits(
+            max_tilt_rad=math.radians(config.max_tilt_deg),
+            max_yaw_rad=math.radians(config.max_yaw_deg),
+            max_offset_m=config.max_offset_m,
+            mass_band_kg=band,
+        )
+        self._switch_off = SwitchOff(round(config.recover_s * 1e6))
+        self._input_failing = False
+        self._mass_failing = False
         self._link_log_period_us = round(1e6 / config.link_log_hz) if config.link_log_hz else 0
         self._next_link_log_us = 0
         self._last_state_rx_us: int | None = None
         self._was_stale: bool | None = None
         self._last_status: Correction | None = None
+        self._off_logged = False  # a switch_off event waits for its switch_on
         self._step_failing = False
         self._last_mass_kg = math.nan
         self._last_method = "none"
@@ -117,7 +145,9 @@ class DaemonLoop:
         self.command_results: list[CommandResult] = []
         self._compute_us: deque[float] = deque(maxlen=2000)
         self._latency_us: deque[float] = deque(maxlen=2000)
-        self._n = {"cycles": 0, "stale": 0, "step_errors": 0, "clamped": 0}
+        self._n = dict.fromkeys(
+            ("cycles", "stale", "step_errors", "clamped", "nonfinite", "off", "mass"), 0
+        )
         self.last_cycle: CycleResult | None = None
         self.closed = False  # set by whoever closes the log, flight stack and link
 
@@ -178,7 +208,7 @@ class DaemonLoop:
             row = records.uav_state_row(flight.state_rx_us or now_us, flight.state)
             self._append("uav_state", row)
         snap = self.store.snapshot(now_us, self.link.is_up, flight)
-        cmd = self._correct(snap)
+        cmd = self._limit(now_us, self._correct(snap))
         out = self._output(now_us, snap, cmd)
         self.flight_stack.publish(out)
         t_end = time.perf_counter_ns()
@@ -196,28 +226,41 @@ class DaemonLoop:
         return result
 
     def _correct(self, snap: Snapshot) -> Correction:
+        """Call the step and apply the rules: switch-off, staleness (the clamp comes after)."""
+        now = snap.now_us
+        bad = self.store.take_nonfinite() + nonfinite_inputs(snap)
+        input_problem = ""
+        if bad:
+            self._n["nonfinite"] += 1
+            input_problem = "non-finite input: " + ", ".join(dict.fromkeys(bad))
+            snap = without_nonfinite(snap)  # the step sees no NaN, and a gap: it ramps to zero
+            if not self._input_failing:
+                self.event(now, "fault", f"{input_problem}: zero correction, switched off")
+        elif self._input_failing:
+            self.event(now, "fault", "inputs finite again")
+        self._input_failing = bool(bad)
         try:
             cmd = self.step(snap)
-            ok = isinstance(cmd, Correction) and cmd.finite()
-            problem = "" if ok else f"step returned an unusable correction: {cmd!r}"
+            step_problem = output_problem(cmd, self.limits)
         except Exception as exc:  # a failing step must not stop the daemon
-            cmd, problem = Correction(), f"step raised {type(exc).__name__}: {exc}"
-        if problem:
+            cmd, step_problem = Correction(), f"step raised {type(exc).__name__}: {exc}"
+        if step_problem:
             self._n["step_errors"] += 1
             if not self._step_failing:
-                self.event(snap.now_us, "fault", problem)
-            self._step_failing = True
+                self.event(now, "fault", step_problem)
+        elif self._step_failing:
+            self.event(now, "fault", "step works again")
+        self._step_failing = bool(step_problem)
+        problem = input_problem or ("step_error" if step_problem else "")
+        reason = self._switch_off.update(now, problem)
+        if reason is not None:
+            self._n["off"] += 1
             return Correction(
                 mass_kg=self._last_mass_kg,
                 method=self._last_method,
                 status=CorrectionStatus.OFF,
-                reason="step_error",
+                reason=reason,
             )
-        if self._step_failing:
-            self.event(snap.now_us, "fault", "step works again")
-        self._step_failing = False
-        if not math.isnan(cmd.mass_kg):
-            self._last_mass_kg = cmd.mass_kg
         self._last_method = cmd.method
         if snap.stale:
             self._n["stale"] += 1
@@ -225,19 +268,30 @@ class DaemonLoop:
             return Correction(
                 mass_kg=cmd.mass_kg, method=cmd.method, status=CorrectionStatus.STALE
             )
-        return self._clamp(cmd)
+        return cmd
 
-    def _clamp(self, cmd: Correction) -> Correction:
-        def clip(v: float, limit: float) -> float:
-            return max(-limit, min(limit, v))
-
-        r = clip(cmd.roll_rad, self._max_tilt_rad)
-        p = clip(cmd.pitch_rad, self._max_tilt_rad)
-        y = clip(cmd.yaw_rad, self._max_yaw_rad)
-        if (r, p, y) == (cmd.roll_rad, cmd.pitch_rad, cmd.yaw_rad):
-            return cmd
-        self._n["clamped"] += 1
-        return replace(cmd, roll_rad=r, pitch_rad=p, yaw_rad=y)
+    def _limit(self, now_us: int, cmd: Correction) -> Correction:
+        """Apply the final clamp: every published number within the limits (safety.py)."""
+        result = final_clamp(cmd, self.limits)
+        if result.clamped:
+            self._n["clamped"] += 1
+        if result.mass_refused:
+            self._n["mass"] += 1
+            if not self._mass_failing:
+                lo, hi = self.limits.mass_band_kg
+                self.event(
+                    now_us,
+                    "fault",
+                    f"mass parameter {cmd.mass_kg:g} kg outside the plausible "
+                    f"{lo:.2f} .. {hi:.2f} kg: not published (NaN)",
+                )
+            self._mass_failing = True
+        elif not math.isnan(cmd.mass_kg):
+            if self._mass_failing:
+                self.event(now_us, "fault", "mass parameter plausible again")
+            self._mass_failing = False
+            self._last_mass_kg = cmd.mass_kg  # kept through a switch-off
+        return result.correction
 
     def _output(self, now_us: int, snap: Snapshot, cmd: Correction) -> CorrectionOutput:
         out = CorrectionOutput(
@@ -272,12 +326,10 @@ class DaemonLoop:
             if cmd.status.switched_off:
                 why = cmd.reason or cmd.status.value
                 self.event(now_us, "switch_off", f"{cmd.method}: {why}")
-            elif (
-                last is not None
-                and last.status.switched_off
-                and cmd.status is not CorrectionStatus.STALE
-            ):
+                self._off_logged = True
+            elif self._off_logged and cmd.status is not CorrectionStatus.STALE:
                 self.event(now_us, "switch_on", f"{cmd.method}: {cmd.status_text}")
+                self._off_logged = False
             self._last_status = cmd
         self._append("correction", records.correction_row(out, cmd.method, cmd.status_text))
         if self._link_log_period_us and now_us >= self._next_link_log_us:
@@ -301,5 +353,6 @@ class DaemonLoop:
         l50, l99 = _percentiles(self._latency_us)
         n = self._n
         return LoopStats(
-            n["cycles"], n["stale"], n["step_errors"], n["clamped"], c50, c99, l50, l99
+            n["cycles"], n["stale"], n["step_errors"], n["clamped"], c50, c99, l50, l99,
+            n["nonfinite"], n["off"], n["mass"],
         )

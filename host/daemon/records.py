@@ -42,16 +42,16 @@ def wrench_rows(r: Received, m: Wrench) -> tuple[Row, Row]:
     planned: Row = [
         t,
         WRENCH_SOURCE_PLANNED,
-        *m.planned_force_b_n,
-        *m.planned_torque_b_nm,
-        *m.planned_combined_com_b_m,
+        *m.planned.force_b_n,
+        *m.planned.torque_b_nm,
+        *m.planned.combined_com_b_m,
     ]
     measured: Row = [
         t,
         WRENCH_SOURCE_MEASURED,
-        *m.measured_force_b_n,
-        *m.measured_torque_b_nm,
-        *m.measured_combined_com_b_m,
+        *m.measured.force_b_n,
+        *m.measured.torque_b_nm,
+        *m.measured.combined_com_b_m,
     ]
     return planned, measured
 

@@ -52,6 +52,8 @@ from uavarm.protocol.messages import (
 
 U32 = 1 << 32
 _DELIMITER = b"\x00"
+# Heartbeats per heartbeat-reply timeout at least: one answer may be lost without a link drop.
+HEARTBEATS_PER_REPLY_TIMEOUT = 2
 _COUNTERS = (
     "frames_out",
     "bytes_out",
@@ -110,6 +112,14 @@ class LinkConfig:
     def __post_init__(self) -> None:
         if not 0.1 <= self.heartbeat_hz <= 1000.0:
             raise ValueError(f"heartbeat_hz must be within 0.1..1000, got {self.heartbeat_hz}")
+        period_us = 1e6 / self.heartbeat_hz
+        if HEARTBEATS_PER_REPLY_TIMEOUT * period_us > self.heartbeat_reply_timeout_us:
+            raise ValueError(
+                f"heartbeat_hz = {self.heartbeat_hz:g} (one every {period_us / 1000:g} ms) "
+                f"is too slow for the link's heartbeat reply timeout of "
+                f"{self.heartbeat_reply_timeout_us / 1000:g} ms: it would take the link down "
+                f"between two heartbeats (at least {HEARTBEATS_PER_REPLY_TIMEOUT} per timeout)"
+            )
 
 
 @dataclass(frozen=True)
@@ -231,6 +241,7 @@ class Link:
         self._next_heartbeat_us = 0
         self._next_open_us = 0
         self._open_failed_reported = False
+        self._last_open_error: TransportError | None = None
         self._last_rx_us: int | None = None
         self._last_time_sync_us = 0
         self._events: list[LinkEvent] = []
@@ -260,6 +271,16 @@ class Link:
     def last_status(self) -> Status | None:
         """The last STATUS received."""
         return self._last_status
+
+    @property
+    def open_error(self) -> TransportError | None:
+        """Why the last attempt to open the port failed (None once it opened).
+
+        A :class:`~uavarm.host.link.transport.PortBusyError` means another process holds
+        the port: a command that cannot wait (``uavarm monitor``, ``uavarm loopback``) says
+        so and stops; the daemon keeps trying.
+        """
+        return self._last_open_error
 
     @property
     def refusal(self) -> str | None:
@@ -411,6 +432,7 @@ class Link:
         try:
             self._transport = self._opener()
         except TransportError as exc:
+            self._last_open_error = exc
             self._n["open_failures"] += 1
             self._next_open_us = now_us + self._cfg.reopen_interval_us
             if not self._open_failed_reported:
@@ -418,6 +440,7 @@ class Link:
                 self._open_failed_reported = True
             return
         self._open_failed_reported = False
+        self._last_open_error = None
         self._decoder = StreamDecoder(accept=Direction.FW_TO_HOST)
         self._last_rx_us = None
         self._start_handshake(now_us)

@@ -24,7 +24,7 @@ import numpy as np
 from uavarm.host.link.commands import CommandResult, Outcome
 from uavarm.host.link.session import Link, LinkConfig, SchemaMismatchError
 from uavarm.host.link.stats import LinkStats
-from uavarm.host.link.transport import TransportOpener
+from uavarm.host.link.transport import PortBusyError, TransportOpener
 from uavarm.host.loopback.corrupt import Switch, corrupting_opener
 from uavarm.host.loopback.garbage import GarbageInjector, InjectorStats
 from uavarm.host.loopback.ledger import CommandSummary, Ledger
@@ -303,6 +303,8 @@ class LoopbackRun:
         except SchemaMismatchError as exc:
             raise LoopbackError(f"the firmware refused the session: {exc}") from exc
         self._poll_no += 1
+        if isinstance(self.link.open_error, PortBusyError):
+            raise LoopbackError(str(self.link.open_error))  # another program holds the port
         for ev in result.events:
             if ev.kind == "open_failed":
                 self._open_error = ev.text

@@ -29,13 +29,13 @@ def test_file_values_and_command_line_overrides(tmp_path: Path) -> None:
     path = tmp_path / "d.toml"
     path.write_text(
         '[daemon]\nport = "/dev/ttyACM3"\nmodel = "m.json"\non_stop = "torque_off"\n'
-        "rate_hz = 50\n[link]\nheartbeat_hz = 10\ncommand_retries = 5\n"
+        "rate_hz = 50\n[link]\nheartbeat_hz = 25\ncommand_retries = 5\n"
         '[correction]\nmethod = "thesis"\n[arm]\nl2_m = 0.3\n'
     )
     cfg = load_daemon_config(path)
     assert cfg.port == "/dev/ttyACM3" and cfg.model == str(tmp_path / "m.json")
     assert cfg.on_stop is StopPolicy.TORQUE_OFF and cfg.rate_hz == 50.0
-    assert cfg.heartbeat_hz == 10.0 and cfg.command_retries == 5
+    assert cfg.heartbeat_hz == 25.0 and cfg.command_retries == 5
     assert cfg.correction == {"method": "thesis"}
     over = with_overrides(cfg, port="auto", on_stop="none", rate_hz=None)
     assert over.port == "auto" and over.on_stop is StopPolicy.NONE and over.rate_hz == 50.0

@@ -187,13 +187,17 @@ def test_shell_clamps_and_rejects_non_finite(
 ) -> None:
     drv, step, _ = rig
     step.command = Correction(
-        roll_rad=1.0, pitch_rad=-1.0, yaw_rad=3.0, status=CorrectionStatus.ACTIVE
+        roll_rad=0.1, pitch_rad=-0.1, yaw_rad=0.5, offset_w_m=(0.0, 2.0, -0.1),
+        status=CorrectionStatus.ACTIVE,
     )
     drv.run(lambda: bool(drv.last().output.flags & CorrectionFlags.ACTIVE))
     out = drv.last().output
-    assert out.roll_rad == pytest.approx(math.radians(10.0))
-    assert out.pitch_rad == pytest.approx(-math.radians(10.0))
-    assert out.yaw_rad == pytest.approx(math.radians(20.0))
+    # The tilt magnitude (roll and pitch together) is limited to 5 deg, the direction kept.
+    assert math.hypot(out.roll_rad, out.pitch_rad) == pytest.approx(math.radians(5.0))
+    assert out.roll_rad == pytest.approx(-out.pitch_rad)
+    assert out.yaw_rad == pytest.approx(math.radians(10.0))
+    assert out.offset_w_m == pytest.approx((0.0, 0.5, -0.1))
+    assert drv.loop.stats().clamped >= 1
     step.command = Correction(roll_rad=math.nan, status=CorrectionStatus.ACTIVE)
     n = len(drv.cycles)
     drv.run(lambda: len(drv.cycles) > n + 1)

@@ -7,18 +7,37 @@ it, and the outcome asserted. ``make test`` runs them in their short form; ``mak
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 import os
 import subprocess
 import sys
+from dataclasses import replace
 from pathlib import Path
 
 import pytest
 
+from uavarm.host.correct import CorrectionConfig, make_corrector
 from uavarm.host.correct.shaping import RateLimiter, clamp, clamp_tilt
+from uavarm.host.cycle import (
+    AttitudeSetpoint,
+    Correction,
+    CorrectionFlags,
+    CorrectionStatus,
+    CorrectionStep,
+    Snapshot,
+    UavStateEstimate,
+)
+from uavarm.host.daemon.config import DaemonConfig
+from uavarm.host.daemon.loop import CycleResult, DaemonLoop
+from uavarm.host.flightstack import SimFlightStack
 from uavarm.host.ident import ModelFileError, load_model, save_model
 from uavarm.host.ident.synthetic import truth_model
+from uavarm.host.link.session import Link, LinkDownError, PollResult, Received
+from uavarm.host.link.transport import TransportError
+from uavarm.protocol import messages
+from uavarm.protocol.messages import Wrench
 
 pytestmark = pytest.mark.faults
 
@@ -131,3 +150,342 @@ def test_the_daemon_and_the_simulator_refuse_an_unstable_model_in_one_line_exit_
     assert len(lines) == 1 and "Traceback" not in proc.stderr
     assert lines[0].startswith(f"uavarm {command}: ") and "axes.y" in lines[0]
     assert "unstable" in lines[0]
+
+
+# ------------------------------------------------------------------ finding 1: the daemon shell
+#
+# The real DaemonLoop over a stand-in link (no port: the test hands it the frames) and the
+# in-process flight stack, on a simulated clock: every published correction is counted.
+
+CLAMP_RAD = math.radians(5.0)
+TICK_US = 10_000
+
+
+class StandInLink:
+    """Up, with no port: delivers the frames the test queues (the shell cannot tell)."""
+
+    def __init__(self) -> None:
+        self.is_up = True
+        self.queue: list[Received] = []
+        self.firmware = None
+
+        def no_port():  # type: ignore[no-untyped-def]
+            raise TransportError("no port")
+
+        self._stats = Link(no_port)
+
+    def poll(self, now_us: int) -> PollResult:
+        out = PollResult(tuple(self.queue), (), ())
+        self.queue.clear()
+        return out
+
+    def stats(self, now_us: int | None = None):  # type: ignore[no-untyped-def]
+        return self._stats.stats(now_us)
+
+    def send_command(self, message, now_us: int) -> int:  # type: ignore[no-untyped-def]
+        raise LinkDownError("stand-in")
+
+    def wait_readable(self, timeout_s: float) -> bool:
+        return False
+
+    def close(self) -> None:
+        pass
+
+
+def wrench_frame(t_us: int, fx: float, mz: float = 0.0, **bad: float) -> Wrench:
+    """A WRENCH at firmware time ``t_us`` (force fx, torque mz).
+
+    ``bad`` puts a value into the first element of one field, named as the flat layout names
+    it (``measured_force_b_n``); the nested layout (``measured.force_b_n``) gets it the same.
+    """
+    state = {
+        "force_b_n": (fx, 0.0, -6.7), "torque_b_nm": (0.0, 0.0, mz),
+        "arm_com_b_m": (0.1, 0.0, -0.15), "combined_com_b_m": (0.0, 0.0, -0.02),
+        "arm_inertia_kgm2": (1e-3,) * 6,
+        "combined_inertia_kgm2": (0.04, 0.04, 0.06, 0.0, 0.0, 0.0),
+    }  # fmt: skip
+    sides = {"planned": dict(state), "measured": dict(state)}
+    for name, value in bad.items():
+        side, field = name.split("_", 1)
+        old = sides[side][field]
+        sides[side][field] = (value, *old[1:])
+    names = {f.name for f in dataclasses.fields(Wrench)}
+    if "measured" in names:  # the nested layout: one group of fields per side
+        group = next(f for f in dataclasses.fields(Wrench) if f.name == "measured").type
+        cls = getattr(messages, str(group))
+        return Wrench(t_us=t_us, planned=cls(**sides["planned"]),  # type: ignore[call-arg]
+                      measured=cls(**sides["measured"]), model=0)  # fmt: skip
+    flat = {f"{side}_{k}": v for side, fields in sides.items() for k, v in fields.items()}
+    return Wrench(t_us=t_us, model=0, **flat)  # type: ignore[arg-type]
+
+
+def field_name(flat: str) -> str:
+    """The name the store gives a field: ``measured_force_b_n`` or ``measured.force_b_n``."""
+    if "measured" in {f.name for f in dataclasses.fields(Wrench)}:
+        return flat.replace("_", ".", 1)
+    return flat
+
+
+class Flight:
+    """The shell, a step and a scripted firmware and flight stack, cycle by cycle."""
+
+    def __init__(self, step: CorrectionStep, config: DaemonConfig | None = None,
+                 mass_band_kg: tuple[float, float] | None = None) -> None:
+        self.link = StandInLink()
+        self.stack = SimFlightStack()
+        self.events: list[str] = []
+        cfg = config or DaemonConfig(port="stand-in", flight_stack="sim")
+        more = {} if mass_band_kg is None else {"mass_band_kg": mass_band_kg}
+        self.loop = DaemonLoop(self.link, self.stack, step, None, cfg,  # type: ignore[arg-type]
+                               on_event=lambda ev: self.events.append(f"{ev.kind}:{ev.text}"),
+                               **more)
+        self.cycles: list[CycleResult] = []
+        self.t_us = 0
+
+    def fly(self, n: int, fx=lambda k: 1.5 * math.sin(k / 30.0), wrench_bad=None,
+            state_bad=None, setpoint_bad=None) -> list[CycleResult]:  # type: ignore[no-untyped-def]
+        out = []
+        for k in range(n):
+            self.t_us += TICK_US
+            t = self.t_us
+            bad = wrench_bad(k) if wrench_bad else {}
+            frame = wrench_frame(t, fx(k), 0.02 * math.sin(k / 20.0), **bad)
+            self.link.queue.append(Received(t, k & 0xFFFF, frame, t, float(t)))
+            state = UavStateEstimate(t, (0.0, 0.0, 2.0), (0.0, 0.0, 0.0), 0.0, 0.0, 0.0,
+                                     (0.0, 0.0, 2.0), 0.0, (0.0, 0.0, 0.0), k)
+            if state_bad and state_bad(k):
+                state = replace(state, vel_w_mps=(NAN, 0.0, 0.0))
+            sp = AttitudeSetpoint(t, 0.0, 0.0, 0.0, 3.2 * 9.81, k)
+            if setpoint_bad and setpoint_bad(k):
+                sp = replace(sp, thrust_n=INF)
+            self.stack.submit_state(state, t)
+            self.stack.submit_setpoint(sp, t)
+            self.loop.poll_link(t)
+            out.append(self.loop.cycle(t))
+        self.cycles += out
+        return out
+
+
+def tilt_rad(c: CycleResult) -> float:
+    return math.hypot(c.output.roll_rad, c.output.pitch_rad)
+
+
+def above_clamp(cycles: list[CycleResult]) -> int:
+    """Published corrections beyond the documented limits (tilt 5 deg, yaw 10 deg, 0.5 m)."""
+    eps = 1e-12
+    return sum(
+        1 for c in cycles
+        if tilt_rad(c) > CLAMP_RAD + eps or abs(c.output.yaw_rad) > math.radians(10.0) + eps
+        or max(abs(v) for v in c.output.offset_w_m) > 0.5 + eps
+        or not all(math.isfinite(v) for v in (c.output.roll_rad, c.output.pitch_rad,
+                                              c.output.yaw_rad, *c.output.offset_w_m))
+    )  # fmt: skip
+
+
+def zero(c: CycleResult) -> bool:
+    o = c.output
+    return (o.roll_rad, o.pitch_rad, o.yaw_rad, o.offset_w_m) == (0.0, 0.0, 0.0, (0.0, 0.0, 0.0))
+
+
+FEEDFORWARD = CorrectionConfig(uav_mass_kg=2.5, residual_switch=False)
+
+
+@pytest.mark.parametrize(
+    ("field", "value"),
+    [("measured_force_b_n", NAN), ("measured_torque_b_nm", INF),
+     ("measured_combined_inertia_kgm2", NAN), ("planned_force_b_n", -INF)],
+)  # fmt: skip
+def test_a_nan_in_the_measured_wrench_switches_off_with_zero_and_an_event(
+    field: str, value: float
+) -> None:
+    f = Flight(make_corrector("feedforward", FEEDFORWARD, truth_model()))
+    f.fly(100)
+    assert not zero(f.cycles[-1])  # correcting before the fault
+    hit = f.fly(50, wrench_bad=lambda k: {field: value})
+    after = f.fly(200)
+    assert above_clamp(f.cycles) == 0
+    for c in hit:
+        assert zero(c) and c.output.flags & CorrectionFlags.SWITCHED_OFF
+        assert c.correction.status is CorrectionStatus.OFF
+        assert f"WRENCH.{field_name(field)}" in c.correction.reason
+    named = f"WRENCH.{field_name(field)}"
+    assert sum(e.startswith("switch_off:") and named in e for e in f.events) == 1
+    assert any(e.startswith("fault:non-finite input") for e in f.events)
+    # Latched: it stays off for recover_s (1 s) of clean telemetry, then resumes.
+    assert all(zero(c) for c in after[:99])
+    assert not zero(after[-1]) and after[-1].output.flags & CorrectionFlags.ACTIVE
+    assert any(e.startswith("switch_on:") for e in f.events)
+    assert f.loop.stats().nonfinite_inputs == 50
+
+
+@pytest.mark.parametrize("which", ["state", "setpoint"])
+def test_a_nan_from_the_flight_stack_switches_off_with_zero(which: str) -> None:
+    f = Flight(make_corrector("feedforward", FEEDFORWARD, truth_model()))
+    f.fly(100)
+    bad = {f"{which}_bad": lambda k: True}
+    hit = f.fly(30, **bad)
+    assert above_clamp(f.cycles) == 0
+    assert all(zero(c) and c.output.flags & CorrectionFlags.SWITCHED_OFF for c in hit)
+    assert which in hit[-1].correction.reason
+    assert math.isfinite(hit[-1].output.mass_kg)  # the mass parameter is not a transient
+
+
+class Scripted:
+    """A plug-in step that answers what the test says."""
+
+    def __init__(self, c: Correction) -> None:
+        self.c = c
+
+    def __call__(self, snapshot: Snapshot) -> Correction:
+        return self.c
+
+
+@pytest.mark.parametrize(
+    ("roll", "pitch", "yaw"),
+    [(1e155, 0.0, 0.0), (INF, 0.0, 0.0), (0.0, NAN, 0.0), (0.0, 0.0, -1e10)],
+)
+def test_a_step_answering_huge_or_non_finite_numbers_is_switched_off(
+    roll: float, pitch: float, yaw: float
+) -> None:
+    step = Scripted(Correction(roll, pitch, yaw, status=CorrectionStatus.ACTIVE, method="x"))
+    f = Flight(step)
+    cycles = f.fly(50)
+    assert above_clamp(cycles) == 0
+    assert all(zero(c) and c.output.flags & CorrectionFlags.SWITCHED_OFF for c in cycles)
+    assert cycles[-1].correction.status_text == "off:step_error"
+    assert sum(e.startswith("fault:step returned") for e in f.events) == 1
+
+
+def test_the_final_clamp_is_the_tilt_magnitude_yaw_and_offset_on_every_output() -> None:
+    four_deg = math.radians(4.0)
+    step = Scripted(Correction(four_deg, -four_deg, 0.5, (0.0, -0.9, 0.2),
+                               status=CorrectionStatus.ACTIVE))  # fmt: skip
+    c = Flight(step).fly(3)[-1]
+    assert tilt_rad(c) == pytest.approx(CLAMP_RAD)  # 5.66 deg asked: 5 deg, direction kept
+    assert c.output.roll_rad == pytest.approx(-c.output.pitch_rad)
+    assert c.output.yaw_rad == pytest.approx(math.radians(10.0))
+    assert c.output.offset_w_m == pytest.approx((0.0, -0.5, 0.2))
+    assert c.output.flags & CorrectionFlags.ACTIVE
+
+
+@pytest.mark.parametrize("mass", [1000.0, 0.3, -2.0, INF])
+def test_a_mass_parameter_outside_the_configured_band_is_not_published(mass: float) -> None:
+    step = Scripted(Correction(0.01, mass_kg=mass, status=CorrectionStatus.ACTIVE))
+    cfg = DaemonConfig(port="stand-in", flight_stack="sim", correction={"uav_mass_kg": 2.5})
+    f = Flight(step, cfg)
+    cycles = f.fly(20)
+    assert all(math.isnan(c.output.mass_kg) for c in cycles)
+    if math.isfinite(mass):  # (an infinite one is a failing step, switched off)
+        assert sum(e.startswith("fault:mass parameter") for e in f.events) == 1
+    step.c = Correction(0.01, mass_kg=3.0, status=CorrectionStatus.ACTIVE)
+    assert f.fly(200)[-1].output.mass_kg == 3.0
+
+
+def _bad_model(kind: str):  # type: ignore[no-untyped-def]
+    """An in-memory model the loader would refuse (it has to get past nothing here)."""
+    m = truth_model()
+    shared = list(m.thesis.shared_xy or ())
+    if kind == "huge":
+        shared[2] = 1e155  # the force gain
+    elif kind == "unstable":
+        shared[0] = 1.5  # a pole at 1.5
+    return replace(m, thesis=replace(m.thesis, shared_xy=tuple(shared)))
+
+
+@pytest.mark.parametrize("kind", ["huge", "unstable"])
+def test_no_correction_above_the_clamp_from_a_huge_or_unstable_model(kind: str) -> None:
+    cfg = CorrectionConfig(uav_mass_kg=2.5, residual_switch=False)
+    f = Flight(make_corrector("thesis", cfg, _bad_model(kind)))
+    cycles = f.fly(1000, fx=lambda k: 1.5 if (k // 150) % 2 else -1.5)
+    assert above_clamp(cycles) == 0
+    # Not left sitting at the clamp: the non-finite predictions switch the method off.
+    at_clamp = sum(1 for c in cycles if tilt_rad(c) > 0.99 * CLAMP_RAD)
+    assert at_clamp < 100, at_clamp
+
+
+# ------------------------------------------------------------------ finding 11: heartbeat rate
+
+
+def test_a_heartbeat_too_slow_for_the_firmware_timeout_is_refused_at_config_load(
+    tmp_path: Path,
+) -> None:
+    config = tmp_path / "daemon.toml"
+    config.write_text("[link]\nheartbeat_hz = 2.0\nfirmware_heartbeat_timeout_ms = 300\n")
+    proc = subprocess.run(
+        [sys.executable, "-m", "uavarm", "daemon", "--config", str(config), "--port",
+         str(tmp_path / "no-port"), "--log-dir", str(tmp_path / "logs")],
+        capture_output=True, text=True, timeout=60, cwd=tmp_path,
+    )  # fmt: skip
+    assert proc.returncode == 2, proc.stderr
+    line = proc.stderr.strip()
+    assert "\n" not in line and line.startswith("uavarm daemon: [link] heartbeat_hz = 2 ")
+    assert "500 ms" in line and "heartbeat_timeout_ms = 300" in line
+
+
+def test_the_default_heartbeat_fits_the_firmware_default_timeout() -> None:
+    cfg = DaemonConfig()
+    assert 3 * 1000.0 / cfg.heartbeat_hz <= cfg.firmware_heartbeat_timeout_ms == 250.0
+
+
+# ------------------------------------------------------------------ finding 8: one port, one user
+
+HOLDER = """
+import sys, time
+from uavarm.host.link.transport import SerialTransport
+port = SerialTransport(sys.argv[1])
+print("holding", flush=True)
+time.sleep(60)
+"""
+
+
+@pytest.fixture
+def held_port(tmp_path: Path):  # type: ignore[no-untyped-def]
+    """A fake firmware's pty, held by another process (as a running daemon holds it)."""
+    from uavarm.host.link.fakepeer import FakeFirmware
+
+    with FakeFirmware(tmp_path) as fw:
+        holder = subprocess.Popen([sys.executable, "-c", HOLDER, str(fw.port_path)],
+                                  stdout=subprocess.PIPE, text=True)  # fmt: skip
+        try:
+            assert holder.stdout is not None and holder.stdout.readline().strip() == "holding"
+            yield fw, holder.pid
+        finally:
+            holder.kill()
+            holder.wait()
+
+
+def test_a_second_opener_of_the_port_is_refused_naming_the_holder(  # type: ignore[no-untyped-def]
+    held_port,
+) -> None:
+    from uavarm.host.link.transport import PortBusyError, SerialTransport
+
+    fw, pid = held_port
+    with pytest.raises(PortBusyError) as info:
+        SerialTransport(str(fw.port_path))
+    assert f"pid {pid} (" in str(info.value) and "in use" in str(info.value)
+
+
+@pytest.mark.parametrize("command", ["monitor", "loopback"])
+def test_monitor_and_loopback_on_a_held_port_stop_with_one_line(
+    held_port, tmp_path: Path, command: str  # type: ignore[no-untyped-def]
+) -> None:
+    fw, pid = held_port
+    args = (["monitor", "--port", str(fw.port_path), "--once", "--wait", "3"]
+            if command == "monitor" else
+            ["loopback", "--port", str(fw.port_path), "--count", "5", "-q"])  # fmt: skip
+    proc = subprocess.run([sys.executable, "-m", "uavarm", *args], capture_output=True,
+                          text=True, timeout=60, cwd=tmp_path)  # fmt: skip
+    assert proc.returncode == 1, proc.stderr
+    assert f"in use by pid {pid}" in proc.stderr and "Traceback" not in proc.stderr
+    # The firmware never saw a session from the refused opener (the holder sent no HELLO).
+    assert fw.hellos_seen == 0
+
+
+def test_the_port_is_free_again_when_its_holder_closes_it(tmp_path: Path) -> None:
+    from uavarm.host.link.fakepeer import FakeFirmware
+    from uavarm.host.link.transport import SerialTransport
+
+    with FakeFirmware(tmp_path) as fw:
+        first = SerialTransport(str(fw.port_path))
+        first.close()
+        SerialTransport(str(fw.port_path)).close()

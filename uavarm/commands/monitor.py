@@ -124,6 +124,7 @@ def _run_port(args: argparse.Namespace) -> int:
     from uavarm.host.daemon.telemetry import TelemetryStore
     from uavarm.host.link.ports import serial_opener
     from uavarm.host.link.session import Link, LinkEvent, SchemaMismatchError
+    from uavarm.host.link.transport import PortBusyError
 
     link = Link(serial_opener(args.port))
     store = TelemetryStore()
@@ -132,6 +133,8 @@ def _run_port(args: argparse.Namespace) -> int:
     def pump(until_us: int) -> None:
         while _now_us() < until_us:
             result = link.poll(_now_us())
+            if isinstance(link.open_error, PortBusyError):
+                raise link.open_error  # another program (the daemon) holds the port
             events.extend(result.events)
             for r in result.received:
                 store.add(r)
@@ -160,6 +163,9 @@ def _run_port(args: argparse.Namespace) -> int:
     except SchemaMismatchError as exc:
         print(f"uavarm monitor: refusing to operate: {exc}", file=sys.stderr)
         return EXIT_REFUSED  # as the daemon: the firmware speaks another protocol
+    except PortBusyError as exc:
+        print(f"uavarm monitor: {exc}", file=sys.stderr)
+        return 1
     finally:
         link.close()
 
