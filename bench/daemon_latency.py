@@ -193,9 +193,8 @@ def serve_stand_in(record_path: str, daemon_port: int) -> None:
                 due["wrench"] += periods["wrench"]
                 f, tq = _swing(t_s)
                 t_us = now_us() % U32
-                body = dict(t_us=t_us, planned_force_b_n=f, planned_torque_b_nm=tq,
-                            measured_force_b_n=f, measured_torque_b_nm=tq)  # fmt: skip
-                send(m.Wrench(**body))  # type: ignore[arg-type]
+                half = m.WrenchState(force_b_n=f, torque_b_nm=tq)
+                send(m.Wrench(t_us=t_us, planned=half, measured=half))
                 written.append((t_us, time.monotonic_ns()))
             if now >= due["preview"]:
                 due["preview"] += periods["preview"]

@@ -75,16 +75,30 @@ def _overrides(schema: Schema, m: Message) -> dict[str, Any]:
     return table.get(m.name, {})
 
 
+def _leaf_values(values: dict[str, Any], path: str) -> tuple[dict[str, Any], str]:
+    """Return the dict a dotted ``path`` lives in (created on the way) and its last name."""
+    *outer, name = path.split(".")
+    for part in outer:
+        values = values.setdefault(part, {})
+    return values, name
+
+
 def golden_values(schema: Schema, m: Message) -> dict[str, Any]:
-    """Field values of the golden message ``m`` (arrays as lists, text as ``str``)."""
+    """Field values of the golden message ``m`` (arrays as lists, text as ``str``).
+
+    Structs are nested dicts; the recipe runs over the leaves, so grouping fields into a
+    struct keeps the bytes.
+    """
     values: dict[str, Any] = {}
-    for k, f in enumerate(m.fields):
+    for k, leaf in enumerate(m.leaves):
+        f = leaf.field
+        where, name = _leaf_values(values, leaf.path)
         if f.text:
-            values[f.name] = f"golden {m.name.lower()} frame, id 0x{m.id:02X}"[: f.count]
+            where[name] = f"golden {m.name.lower()} frame, id 0x{m.id:02X}"[: f.count]
         elif f.count:
-            values[f.name] = [_value(schema, m, k, f, j) for j in range(f.count)]
+            where[name] = [_value(schema, m, k, f, j) for j in range(f.count)]
         else:
-            values[f.name] = _value(schema, m, k, f, 0)
+            where[name] = _value(schema, m, k, f, 0)
     values.update(_overrides(schema, m))
     text_fields = [f for f in m.fields if f.text]
     if text_fields and "text_len" in values:
@@ -94,8 +108,10 @@ def golden_values(schema: Schema, m: Message) -> dict[str, Any]:
 
 def _flat(m: Message, values: dict[str, Any]) -> list[Any]:
     flat: list[Any] = []
-    for f in m.fields:
-        v = values[f.name]
+    for leaf in m.leaves:
+        f = leaf.field
+        where, name = _leaf_values(values, leaf.path)
+        v = where[name]
         if f.text:
             flat.append(v.encode("ascii"))
         elif f.count:
@@ -172,17 +188,19 @@ def cpp_include(schema: Schema, vectors: list[GoldenVector]) -> str:
         n = m.class_name
         out.append(f"inline {n} {m.name.lower()}_message() {{")
         out.append(f"    {n} m{{}};")
-        for f in m.fields:
-            value = v.values[f.name]
+        for leaf in m.leaves:
+            f = leaf.field
+            where, name = _leaf_values(v.values, leaf.path)
+            value = where[name]
             if f.text:
                 raw = value.encode("ascii")
                 for i, b in enumerate(raw):
-                    out.append(f"    m.{f.name}[{i}] = 0x{b:02X}u;")
+                    out.append(f"    m.{leaf.path}[{i}] = 0x{b:02X}u;")
             elif f.count:
                 for i, item in enumerate(value):
-                    out.append(f"    m.{f.name}[{i}] = {_cpp_value(f, item)};")
+                    out.append(f"    m.{leaf.path}[{i}] = {_cpp_value(f, item)};")
             else:
-                out.append(f"    m.{f.name} = {_cpp_value(f, value)};")
+                out.append(f"    m.{leaf.path} = {_cpp_value(f, value)};")
         out.append("    return m;")
         out.append("}")
         out.append(f"inline constexpr uint16_t k{n}Seq = 0x{v.seq:04X}u;")

@@ -8,12 +8,13 @@ COBS-encoded and terminated by 0x00; see docs/protocol.md and uavarm.protocol.fr
 
 from __future__ import annotations
 
+import dataclasses
 import enum
 import struct
 from dataclasses import dataclass
 from typing import Any, ClassVar, Final, Self
 
-# The runtime this file was generated against: prelude.py sha256 bff08d0f2025.
+# The runtime this file was generated against: prelude.py sha256 98fa24ea4a25.
 from .runtime.prelude import DecodeError as DecodeError
 from .runtime.prelude import Direction as Direction
 from .runtime.prelude import EncodeError as EncodeError
@@ -21,10 +22,11 @@ from .runtime.prelude import FieldSpec as FieldSpec
 from .runtime.prelude import Message as Message
 from .runtime.prelude import OpenEnum as OpenEnum
 from .runtime.prelude import ParamSpec as ParamSpec
+from .runtime.prelude import Struct as Struct
 from .runtime.prelude import check_array, check_text
 
 PROTOCOL_VERSION: Final = 1
-SCHEMA_HASH: Final = 0x52477544
+SCHEMA_HASH: Final = 0x6A58154F
 HEADER_BYTES: Final = 4
 CRC_BYTES: Final = 4
 MAX_BODY_BYTES: Final = 496
@@ -202,6 +204,42 @@ class MsgId(enum.IntEnum):
     PARAM_VALUE = 0x88  # One parameter's current value (after SET_PARAM or GET_PARAM)
     LOG = 0x89  # One short text line (rate-limited to log_max_per_s)
     TIME_SYNC = 0x8A  # Answer to HEARTBEAT with the four NTP timestamps' firmware half
+
+
+@dataclass(frozen=True)
+class WrenchState(Struct):
+    """The arm's wrench on the UAV, centres of mass and inertia at one joint state (struct, 96 bytes wherever a message uses it)."""
+
+    NAME: ClassVar[str] = 'WrenchState'
+    SIZE: ClassVar[int] = 96
+    FIELDS: ClassVar[tuple[FieldSpec, ...]] = (
+        FieldSpec('force_b_n', 'f32', 3, 'N', 'force on the UAV, frame B', None, None, False, 0),
+        FieldSpec('torque_b_nm', 'f32', 3, 'N m', "torque on the UAV about B's origin, frame B", None, None, False, 12),
+        FieldSpec('arm_com_b_m', 'f32', 3, 'm', 'arm centre of mass in B', None, None, False, 24),
+        FieldSpec('combined_com_b_m', 'f32', 3, 'm', 'UAV + arm centre of mass r_c in B', None, None, False, 36),
+        FieldSpec('arm_inertia_kgm2', 'f32', 6, 'kg m^2', 'arm inertia about r_c, B axes (xx yy zz xy xz yz)', None, None, False, 48),
+        FieldSpec('combined_inertia_kgm2', 'f32', 6, 'kg m^2', 'UAV + arm inertia about r_c, B axes', None, None, False, 72),
+    )
+
+    force_b_n: tuple[float, ...] = (0.0, 0.0, 0.0)  # force on the UAV, frame B [N]
+    torque_b_nm: tuple[float, ...] = (0.0, 0.0, 0.0)  # torque on the UAV about B's origin, frame B [N m]
+    arm_com_b_m: tuple[float, ...] = (0.0, 0.0, 0.0)  # arm centre of mass in B [m]
+    combined_com_b_m: tuple[float, ...] = (0.0, 0.0, 0.0)  # UAV + arm centre of mass r_c in B [m]
+    arm_inertia_kgm2: tuple[float, ...] = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0)  # arm inertia about r_c, B axes (xx yy zz xy xz yz) [kg m^2]
+    combined_inertia_kgm2: tuple[float, ...] = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0)  # UAV + arm inertia about r_c, B axes [kg m^2]
+
+    def _flat(self) -> tuple[Any, ...]:
+        check_array(self.NAME, 'force_b_n', self.force_b_n, 3)
+        check_array(self.NAME, 'torque_b_nm', self.torque_b_nm, 3)
+        check_array(self.NAME, 'arm_com_b_m', self.arm_com_b_m, 3)
+        check_array(self.NAME, 'combined_com_b_m', self.combined_com_b_m, 3)
+        check_array(self.NAME, 'arm_inertia_kgm2', self.arm_inertia_kgm2, 6)
+        check_array(self.NAME, 'combined_inertia_kgm2', self.combined_inertia_kgm2, 6)
+        return (*self.force_b_n, *self.torque_b_nm, *self.arm_com_b_m, *self.combined_com_b_m, *self.arm_inertia_kgm2, *self.combined_inertia_kgm2)
+
+    @classmethod
+    def _from_values(cls, v: tuple[Any, ...], i: int) -> Self:
+        return cls(force_b_n=tuple(v[i + 0:i + 3]), torque_b_nm=tuple(v[i + 3:i + 6]), arm_com_b_m=tuple(v[i + 6:i + 9]), combined_com_b_m=tuple(v[i + 9:i + 12]), arm_inertia_kgm2=tuple(v[i + 12:i + 18]), combined_inertia_kgm2=tuple(v[i + 18:i + 24]))
 
 
 @dataclass(frozen=True)
@@ -712,57 +750,25 @@ class Wrench(Message):
     _STRUCT: ClassVar[struct.Struct] = struct.Struct('<I3f3f3f3f6f6f3f3f3f3f6f6fB')
     FIELDS: ClassVar[tuple[FieldSpec, ...]] = (
         FieldSpec('t_us', 'u32', 0, 'us', 'firmware time of the joint state used, modulo 2^32', None, None, False, 0),
-        FieldSpec('planned_force_b_n', 'f32', 3, 'N', 'force on the UAV, frame B, from the planned state', None, None, False, 4),
-        FieldSpec('planned_torque_b_nm', 'f32', 3, 'N m', "torque on the UAV about B's origin, frame B, planned", None, None, False, 16),
-        FieldSpec('planned_arm_com_b_m', 'f32', 3, 'm', 'arm centre of mass in B, planned', None, None, False, 28),
-        FieldSpec('planned_combined_com_b_m', 'f32', 3, 'm', 'UAV + arm centre of mass r_c in B, planned', None, None, False, 40),
-        FieldSpec('planned_arm_inertia_kgm2', 'f32', 6, 'kg m^2', 'arm inertia about r_c, B axes (xx yy zz xy xz yz), planned', None, None, False, 52),
-        FieldSpec('planned_combined_inertia_kgm2', 'f32', 6, 'kg m^2', 'UAV + arm inertia about r_c, B axes, planned', None, None, False, 76),
-        FieldSpec('measured_force_b_n', 'f32', 3, 'N', 'force on the UAV, frame B, from the measured state', None, None, False, 100),
-        FieldSpec('measured_torque_b_nm', 'f32', 3, 'N m', "torque on the UAV about B's origin, frame B, measured", None, None, False, 112),
-        FieldSpec('measured_arm_com_b_m', 'f32', 3, 'm', 'arm centre of mass in B, measured', None, None, False, 124),
-        FieldSpec('measured_combined_com_b_m', 'f32', 3, 'm', 'UAV + arm centre of mass r_c in B, measured', None, None, False, 136),
-        FieldSpec('measured_arm_inertia_kgm2', 'f32', 6, 'kg m^2', 'arm inertia about r_c, B axes (xx yy zz xy xz yz), measured', None, None, False, 148),
-        FieldSpec('measured_combined_inertia_kgm2', 'f32', 6, 'kg m^2', 'UAV + arm inertia about r_c, B axes, measured', None, None, False, 172),
+        FieldSpec('planned', '', 0, '', 'from the planned state at t_us', None, None, False, 4, 'WrenchState'),
+        FieldSpec('measured', '', 0, '', 'from the measured state (zeros until both servos have answered)', None, None, False, 100, 'WrenchState'),
         FieldSpec('model', 'u8', 0, '', 'wrench model used', 'WrenchModel', None, False, 196),
     )
 
     t_us: int = 0  # firmware time of the joint state used, modulo 2^32 [us]
-    planned_force_b_n: tuple[float, ...] = (0.0, 0.0, 0.0)  # force on the UAV, frame B, from the planned state [N]
-    planned_torque_b_nm: tuple[float, ...] = (0.0, 0.0, 0.0)  # torque on the UAV about B's origin, frame B, planned [N m]
-    planned_arm_com_b_m: tuple[float, ...] = (0.0, 0.0, 0.0)  # arm centre of mass in B, planned [m]
-    planned_combined_com_b_m: tuple[float, ...] = (0.0, 0.0, 0.0)  # UAV + arm centre of mass r_c in B, planned [m]
-    planned_arm_inertia_kgm2: tuple[float, ...] = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0)  # arm inertia about r_c, B axes (xx yy zz xy xz yz), planned [kg m^2]
-    planned_combined_inertia_kgm2: tuple[float, ...] = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0)  # UAV + arm inertia about r_c, B axes, planned [kg m^2]
-    measured_force_b_n: tuple[float, ...] = (0.0, 0.0, 0.0)  # force on the UAV, frame B, from the measured state [N]
-    measured_torque_b_nm: tuple[float, ...] = (0.0, 0.0, 0.0)  # torque on the UAV about B's origin, frame B, measured [N m]
-    measured_arm_com_b_m: tuple[float, ...] = (0.0, 0.0, 0.0)  # arm centre of mass in B, measured [m]
-    measured_combined_com_b_m: tuple[float, ...] = (0.0, 0.0, 0.0)  # UAV + arm centre of mass r_c in B, measured [m]
-    measured_arm_inertia_kgm2: tuple[float, ...] = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0)  # arm inertia about r_c, B axes (xx yy zz xy xz yz), measured [kg m^2]
-    measured_combined_inertia_kgm2: tuple[float, ...] = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0)  # UAV + arm inertia about r_c, B axes, measured [kg m^2]
+    planned: WrenchState = dataclasses.field(default_factory=WrenchState)  # from the planned state at t_us
+    measured: WrenchState = dataclasses.field(default_factory=WrenchState)  # from the measured state (zeros until both servos have answered)
     model: WrenchModel = WrenchModel.EXACT  # wrench model used (WrenchModel)
 
     def __post_init__(self) -> None:
         object.__setattr__(self, 'model', WrenchModel(self.model))
 
     def _flat(self) -> tuple[Any, ...]:
-        check_array(self.NAME, 'planned_force_b_n', self.planned_force_b_n, 3)
-        check_array(self.NAME, 'planned_torque_b_nm', self.planned_torque_b_nm, 3)
-        check_array(self.NAME, 'planned_arm_com_b_m', self.planned_arm_com_b_m, 3)
-        check_array(self.NAME, 'planned_combined_com_b_m', self.planned_combined_com_b_m, 3)
-        check_array(self.NAME, 'planned_arm_inertia_kgm2', self.planned_arm_inertia_kgm2, 6)
-        check_array(self.NAME, 'planned_combined_inertia_kgm2', self.planned_combined_inertia_kgm2, 6)
-        check_array(self.NAME, 'measured_force_b_n', self.measured_force_b_n, 3)
-        check_array(self.NAME, 'measured_torque_b_nm', self.measured_torque_b_nm, 3)
-        check_array(self.NAME, 'measured_arm_com_b_m', self.measured_arm_com_b_m, 3)
-        check_array(self.NAME, 'measured_combined_com_b_m', self.measured_combined_com_b_m, 3)
-        check_array(self.NAME, 'measured_arm_inertia_kgm2', self.measured_arm_inertia_kgm2, 6)
-        check_array(self.NAME, 'measured_combined_inertia_kgm2', self.measured_combined_inertia_kgm2, 6)
-        return (self.t_us, *self.planned_force_b_n, *self.planned_torque_b_nm, *self.planned_arm_com_b_m, *self.planned_combined_com_b_m, *self.planned_arm_inertia_kgm2, *self.planned_combined_inertia_kgm2, *self.measured_force_b_n, *self.measured_torque_b_nm, *self.measured_arm_com_b_m, *self.measured_combined_com_b_m, *self.measured_arm_inertia_kgm2, *self.measured_combined_inertia_kgm2, self.model)
+        return (self.t_us, *self.planned._flat(), *self.measured._flat(), self.model)
 
     @classmethod
     def _from_values(cls, v: tuple[Any, ...]) -> Self:
-        return cls(t_us=v[0], planned_force_b_n=tuple(v[1:4]), planned_torque_b_nm=tuple(v[4:7]), planned_arm_com_b_m=tuple(v[7:10]), planned_combined_com_b_m=tuple(v[10:13]), planned_arm_inertia_kgm2=tuple(v[13:19]), planned_combined_inertia_kgm2=tuple(v[19:25]), measured_force_b_n=tuple(v[25:28]), measured_torque_b_nm=tuple(v[28:31]), measured_arm_com_b_m=tuple(v[31:34]), measured_combined_com_b_m=tuple(v[34:37]), measured_arm_inertia_kgm2=tuple(v[37:43]), measured_combined_inertia_kgm2=tuple(v[43:49]), model=v[49])
+        return cls(t_us=v[0], planned=WrenchState._from_values(v, 1), measured=WrenchState._from_values(v, 25), model=v[49])
 
 
 @dataclass(frozen=True)
@@ -989,6 +995,9 @@ MESSAGES: Final[dict[int, type[Message]]] = {
 }
 MESSAGES_BY_NAME: Final[dict[str, type[Message]]] = {
     cls.NAME: cls for cls in MESSAGES.values()
+}
+STRUCTS: Final[dict[str, type[Struct]]] = {
+    'WrenchState': WrenchState,
 }
 
 

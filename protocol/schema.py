@@ -74,26 +74,59 @@ class Enum:
 
 @dataclass(frozen=True)
 class Field:
-    """One field of a message body."""
+    """One field of a message body or of a struct: a scalar, a fixed array or a struct."""
 
     name: str
-    scalar: str  # u8 ... f32
+    scalar: str  # u8 ... f32; "" for a struct field
     count: int  # 0: a scalar; N: a fixed array of N
     unit: str
     doc: str
     enum: str | None
     flags: str | None
     text: bool
+    struct: Struct | None = None  # a nested struct: on the wire, its fields in place
 
     @property
     def type_text(self) -> str:
-        """The type as written in the schema (``f32[3]``)."""
+        """The type as written in the schema (``f32[3]``, or the struct's name)."""
+        if self.struct is not None:
+            return self.struct.name
         return f"{self.scalar}[{self.count}]" if self.count else self.scalar
 
     @property
     def size(self) -> int:
         """Bytes on the wire."""
+        if self.struct is not None:
+            return self.struct.size
         return SCALARS[self.scalar][0] * max(self.count, 1)
+
+
+@dataclass(frozen=True)
+class Leaf:
+    """A scalar or array field reached through the structs that contain it."""
+
+    path: str  # dotted: "planned.force_b_n"
+    field: Field
+    offset: int  # in the enclosing message body (or outermost struct)
+
+
+@dataclass(frozen=True)
+class Struct:
+    """A group of fields a message may use (more than once): a layout grouping only."""
+
+    name: str
+    doc: str
+    fields: tuple[Field, ...]
+
+    @property
+    def size(self) -> int:
+        """Bytes on the wire."""
+        return sum(f.size for f in self.fields)
+
+    @property
+    def offsets(self) -> tuple[int, ...]:
+        """Byte offset of each field from the start of the struct."""
+        return field_offsets(self.fields)
 
 
 @dataclass(frozen=True)
@@ -116,6 +149,11 @@ class Message:
     def offsets(self) -> tuple[int, ...]:
         """Byte offset of each field in the body (packed, in field order)."""
         return field_offsets(self.fields)
+
+    @property
+    def leaves(self) -> tuple[Leaf, ...]:
+        """Every scalar and array field, structs flattened, in wire order."""
+        return leaves(self.fields)
 
     @property
     def class_name(self) -> str:
@@ -146,6 +184,7 @@ class Schema:
     max_body_bytes: int
     constants: tuple[Constant, ...]
     enums: tuple[Enum, ...]
+    structs: tuple[Struct, ...]
     messages: tuple[Message, ...]
     params: tuple[Param, ...]
 
@@ -172,11 +211,12 @@ class Schema:
         for e in self.enums:
             lines.append(f"enum {e.name} {e.type} {'flags' if e.flags else 'values'}")
             lines.extend(f" {v.name} {v.value}" for v in e.values)
+        for st in self.structs:
+            lines.append(f"struct {st.name}")
+            lines.extend(_canonical_field(f) for f in st.fields)
         for m in self.messages:
             lines.append(f"msg {m.id} {m.name} {m.direction}")
-            for f in m.fields:
-                kind = f" enum={f.enum}" if f.enum else (f" flags={f.flags}" if f.flags else "")
-                lines.append(f" {f.name} {f.type_text}{kind}")
+            lines.extend(_canonical_field(f) for f in m.fields)
         for p in self.params:
             lines.append(f"param {p.id} {p.name} {p.type}")
         return "\n".join(lines) + "\n"
@@ -193,6 +233,33 @@ class Schema:
             if e.name == name:
                 return e
         raise KeyError(name)
+
+
+def _canonical_field(f: Field) -> str:
+    if f.struct is not None:
+        return f" {f.name} struct={f.struct.name}"
+    kind = f" enum={f.enum}" if f.enum else (f" flags={f.flags}" if f.flags else "")
+    return f" {f.name} {f.type_text}{kind}"
+
+
+def leaves(fields: tuple[Field, ...], prefix: str = "", base: int = 0) -> tuple[Leaf, ...]:
+    """Flatten ``fields`` (structs recursively) into their scalar and array leaves."""
+    out: list[Leaf] = []
+    for f, at in zip(fields, field_offsets(fields), strict=True):
+        if f.struct is not None:
+            out.extend(leaves(f.struct.fields, f"{prefix}{f.name}.", base + at))
+        else:
+            out.append(Leaf(f"{prefix}{f.name}", f, base + at))
+    return tuple(out)
+
+
+def _struct_names(fields: tuple[Field, ...]) -> set[str]:
+    """Names of the structs ``fields`` use, directly or through other structs."""
+    out: set[str] = set()
+    for f in fields:
+        if f.struct is not None:
+            out |= {f.struct.name} | _struct_names(f.struct.fields)
+    return out
 
 
 def field_offsets(fields: tuple[Field, ...]) -> tuple[int, ...]:
@@ -271,7 +338,19 @@ def _parse_enum(raw: dict[str, Any], where: str) -> Enum:
     return Enum(name, typ, flags, _req(raw, "doc", str, where), tuple(values))
 
 
-def _parse_field(raw: dict[str, Any], enums: dict[str, Enum], where: str) -> Field:
+def _parse_field(
+    raw: dict[str, Any], enums: dict[str, Enum], structs: dict[str, Struct], where: str
+) -> Field:
+    if "struct" in raw:
+        _check_keys(raw, {"name", "struct", "doc"}, where)
+        name = _req(raw, "name", str, where)
+        if not _FIELD_RE.match(name):
+            raise SchemaError(f"{where}: field name '{name}' must be snake_case")
+        ref = _req(raw, "struct", str, where)
+        if ref not in structs:
+            raise SchemaError(f"{where}: unknown struct '{ref}' (structs are declared first)")
+        return Field(name, "", 0, "", _req(raw, "doc", str, where), None, None, False,
+                     structs[ref])
     _check_keys(raw, {"name", "type", "unit", "doc", "enum", "flags", "text"}, where)
     name = _req(raw, "name", str, where)
     if not _FIELD_RE.match(name):
@@ -311,7 +390,36 @@ def _parse_field(raw: dict[str, Any], enums: dict[str, Enum], where: str) -> Fie
     )
 
 
-def _parse_message(raw: dict[str, Any], enums: dict[str, Enum], where: str) -> Message:
+def _parse_fields(
+    raw: dict[str, Any], enums: dict[str, Enum], structs: dict[str, Struct], where: str
+) -> tuple[Field, ...]:
+    fields = tuple(
+        _parse_field(rf, enums, structs, f"{where}.fields[{i}]")
+        for i, rf in enumerate(_req(raw, "fields", list, where))
+    )
+    if len({f.name for f in fields}) != len(fields):
+        raise SchemaError(f"{where}: duplicate field names")
+    return fields
+
+
+def _parse_struct(
+    raw: dict[str, Any], enums: dict[str, Enum], structs: dict[str, Struct], where: str
+) -> Struct:
+    _check_keys(raw, {"name", "doc", "fields"}, where)
+    name = _req(raw, "name", str, where)
+    if not re.match(r"^[A-Z][A-Za-z0-9]*$", name):
+        raise SchemaError(f"{where}: struct name '{name}' must be CamelCase")
+    if name in structs or name in enums:
+        raise SchemaError(f"{where}: '{name}' is already an enum or a struct")
+    fields = _parse_fields(raw, enums, structs, where)
+    if not fields:
+        raise SchemaError(f"{where}: a struct needs fields")
+    return Struct(name, _req(raw, "doc", str, where), fields)
+
+
+def _parse_message(
+    raw: dict[str, Any], enums: dict[str, Enum], structs: dict[str, Struct], where: str
+) -> Message:
     _check_keys(raw, {"id", "name", "direction", "reply", "doc", "fields"}, where)
     mid = _req(raw, "id", int, where)
     if not 1 <= mid <= 0xFF:
@@ -328,12 +436,7 @@ def _parse_message(raw: dict[str, Any], enums: dict[str, Enum], where: str) -> M
     reply = raw.get("reply")
     if direction == "host_to_fw" and reply is None:
         raise SchemaError(f"{where}: a host_to_fw message needs reply =")
-    fields = tuple(
-        _parse_field(rf, enums, f"{where}.fields[{i}]")
-        for i, rf in enumerate(_req(raw, "fields", list, where))
-    )
-    if len({f.name for f in fields}) != len(fields):
-        raise SchemaError(f"{where}: duplicate field names")
+    fields = _parse_fields(raw, enums, structs, where)
     return Message(mid, name, direction, reply, _req(raw, "doc", str, where), fields)
 
 
@@ -384,7 +487,7 @@ def _parse_param(raw: dict[str, Any], enums: dict[str, Enum], where: str) -> Par
 
 def parse_schema(data: dict[str, Any]) -> Schema:
     """Validate a parsed schema table and build a :class:`Schema`."""
-    _check_keys(data, {"protocol", "constants", "enum", "message", "param"}, "schema")
+    _check_keys(data, {"protocol", "constants", "enum", "struct", "message", "param"}, "schema")
     proto = _req(data, "protocol", dict, "schema")
     _check_keys(proto, {"version", "max_body_bytes"}, "protocol")
     version = _req(proto, "version", int, "protocol")
@@ -407,8 +510,12 @@ def parse_schema(data: dict[str, Any]) -> Schema:
     enums = {e.name: e for e in enums_list}
     if len(enums) != len(enums_list):
         raise SchemaError("duplicate enum names")
+    structs: dict[str, Struct] = {}
+    for i, r in enumerate(data.get("struct", [])):
+        st = _parse_struct(r, enums, structs, f"struct[{i}]")
+        structs[st.name] = st
     messages = sorted(
-        (_parse_message(r, enums, f"message[{i}]") for i, r in enumerate(data["message"])),
+        (_parse_message(r, enums, structs, f"message[{i}]") for i, r in enumerate(data["message"])),
         key=lambda m: m.id,
     )
     for kind, items in (("message ids", [m.id for m in messages]), ("message names", [
@@ -422,6 +529,10 @@ def parse_schema(data: dict[str, Any]) -> Schema:
             raise SchemaError(f"message {m.name}: reply '{m.reply}' is not a message")
         if m.body_bytes > max_body:
             raise SchemaError(f"message {m.name}: body {m.body_bytes} B > max_body_bytes")
+    used = set().union(*(_struct_names(m.fields) for m in messages))
+    unused = [n for n in structs if n not in used]
+    if unused:
+        raise SchemaError(f"struct {unused[0]}: no message uses it")
     for required in ("HELLO", "HELLO_REPLY", "ACK", "NACK"):
         if required not in names:
             raise SchemaError(f"the protocol needs a {required} message")
@@ -433,8 +544,8 @@ def parse_schema(data: dict[str, Any]) -> Schema:
         params
     ):
         raise SchemaError("duplicate parameter ids or names")
-    return Schema(version, max_body, tuple(constants), tuple(enums_list), tuple(messages),
-                  tuple(params))
+    return Schema(version, max_body, tuple(constants), tuple(enums_list), tuple(structs.values()),
+                  tuple(messages), tuple(params))
 
 
 def load_schema(path: str | Path = SCHEMA_PATH) -> Schema:

@@ -47,6 +47,7 @@ from uavarm.protocol.messages import (
     Torque,
     Wrench,
     WrenchPreview,
+    WrenchState,
 )
 
 U32 = 1 << 32
@@ -345,14 +346,12 @@ class FakeFirmware:
             self._send(
                 Wrench(
                     t_us=t_us,
-                    planned_force_b_n=force,
-                    planned_torque_b_nm=torque,
-                    planned_arm_com_b_m=com,
-                    planned_combined_com_b_m=com,
-                    measured_force_b_n=force,
-                    measured_torque_b_nm=torque,
-                    measured_arm_com_b_m=com,
-                    measured_combined_com_b_m=com,
+                    planned=WrenchState(
+                        force_b_n=force, torque_b_nm=torque, arm_com_b_m=com, combined_com_b_m=com
+                    ),
+                    measured=WrenchState(
+                        force_b_n=force, torque_b_nm=torque, arm_com_b_m=com, combined_com_b_m=com
+                    ),
                 )
             )
         if self._due("preview", now):

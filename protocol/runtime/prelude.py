@@ -65,7 +65,8 @@ class FieldSpec:
     enum: str | None
     flags: str | None
     text: bool
-    offset: int  # byte offset in the body (the C++ codec's k<Field>Offset)
+    offset: int  # byte offset in the body or struct (the C++ codec's k<Field>Offset)
+    struct: str | None = None  # a nested struct's name (STRUCTS); scalar "" and count 0
 
 
 @dataclass(frozen=True)
@@ -93,6 +94,26 @@ def check_text(msg: str, name: str, value: bytes, count: int) -> None:
     """Raise :class:`EncodeError` unless ``value`` is at most ``count`` bytes."""
     if not isinstance(value, bytes | bytearray) or len(value) > count:
         raise EncodeError(f"{msg}.{name}: needs at most {count} bytes, got {value!r}")
+
+
+class Struct:
+    """Base of the schema's structs: a group of fields a message holds as one value.
+
+    On the wire a struct is its fields in place; the enclosing message packs and unpacks
+    them with its own ``_STRUCT``, through ``_flat`` and ``_from_values``.
+    """
+
+    NAME: ClassVar[str]
+    SIZE: ClassVar[int]
+    FIELDS: ClassVar[tuple[FieldSpec, ...]]
+
+    def _flat(self) -> tuple[Any, ...]:
+        raise NotImplementedError
+
+    @classmethod
+    def _from_values(cls, v: tuple[Any, ...], i: int) -> Self:
+        """Build the struct from the unpacked values ``v[i:]``."""
+        raise NotImplementedError
 
 
 class Message:

@@ -88,7 +88,7 @@ TEST_CASE("app: a Cartesian target is reached through Protocol 2.0 within 1 mm")
     CHECK(rig.view.previews > 0);
     // Holding still: the measured wrench is the arm's weight, straight down.
     const float total_kg = p.m1_kg + p.m2_kg + p.m3_kg;
-    CHECK_NEAR(rig.view.last_wrench.planned_force_b_n[2], -total_kg * arm::kGravity, 0.05);
+    CHECK_NEAR(rig.view.last_wrench.planned.force_b_n[2], -total_kg * arm::kGravity, 0.05);
 }
 
 TEST_CASE("app: bad commands are NACKed with a reason and move nothing") {

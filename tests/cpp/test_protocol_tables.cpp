@@ -69,14 +69,16 @@ TEST_CASE("tables: first_nonfinite_field finds NaN and infinity") {
 
 TEST_CASE("tables: the codec writes and reads each field at its offset constant") {
     static_assert(Wrench::kTUsOffset == 0 && Wrench::kModelOffset + 1 == Wrench::kBodyBytes, "");
+    static_assert(Wrench::kMeasuredOffset == Wrench::kPlannedOffset + WrenchState::kBytes, "");
     static_assert(SetCartesianTarget::kIkBranchOffset == 12, "after point_m_m (3 x f32)");
     Wrench w{};
     w.model = WrenchModel::kThesis;
-    w.measured_force_b_n[1] = 1.0f;  // 0x3F800000
+    w.measured.force_b_n[1] = 1.0f;  // 0x3F800000
     uint8_t body[Wrench::kBodyBytes] = {};
     REQUIRE(encode_body(w, body, sizeof body) == Wrench::kBodyBytes);
     CHECK(body[Wrench::kModelOffset] == 1u);
-    const size_t f1 = Wrench::kMeasuredForceBNOffset + 4;
+    // A struct field is its fields in place: the struct's offsets add to the message's.
+    const size_t f1 = Wrench::kMeasuredOffset + WrenchState::kForceBNOffset + 4;
     CHECK(body[f1] == 0x00u && body[f1 + 2] == 0x80u && body[f1 + 3] == 0x3Fu);
     size_t nonzero = 0;
     for (uint8_t b : body) nonzero += b != 0u ? 1u : 0u;
@@ -91,4 +93,23 @@ TEST_CASE("tables: the codec writes and reads each field at its offset constant"
     REQUIRE(decode_body(sb, sizeof sb, s));
     CHECK(s.mode == Mode::kMoving);
     CHECK(s.heartbeat_age_ms == 256u);
+}
+
+TEST_CASE("tables: a struct used twice is one type; its halves compare and check apart") {
+    Wrench a{};
+    Wrench b{};
+    a.planned.combined_inertia_kgm2[5] = 2.0f;
+    b.planned = a.planned;
+    CHECK(a == b);
+    CHECK(a.planned == b.planned && a.planned != a.measured);
+    CHECK(!has_nonfinite(a.planned));
+    a.measured.torque_b_nm[0] = std::numeric_limits<float>::infinity();
+    CHECK(has_nonfinite(a.measured) && !has_nonfinite(a.planned));
+    CHECK(first_nonfinite_field(a) == 2);  // the top-level field: measured
+    uint8_t body[Wrench::kBodyBytes] = {};
+    b.measured.arm_com_b_m[2] = -0.25f;
+    REQUIRE(encode_body(b, body, sizeof body) == Wrench::kBodyBytes);
+    WrenchState half{};
+    get_fields(body + Wrench::kMeasuredOffset, half);
+    CHECK(half == b.measured);
 }

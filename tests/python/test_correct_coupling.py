@@ -213,16 +213,17 @@ def test_the_snapshot_carries_the_wrench_telemetrys_vehicle_inertia() -> None:
     from uavarm.host.daemon.telemetry import TelemetryStore
     from uavarm.host.flightstack import FlightStackInput
     from uavarm.host.link.session import Received
-    from uavarm.protocol.messages import Wrench
+    from uavarm.protocol.messages import Wrench, WrenchState
 
     six = (0.07, 0.08, 0.06, 0.001, 0.016, -0.004)
     store = TelemetryStore()
-    store.add(Received(1_000, 1, Wrench(measured_combined_inertia_kgm2=six), 0, 900.0))
+    store.add(Received(1_000, 1, Wrench(measured=WrenchState(combined_inertia_kgm2=six)), 0, 900.0))
     got = store.snapshot(2_000, True, FlightStackInput()).inertia
     assert got is not None
     j = got.combined_c_kgm2
     assert j[0, 2] == pytest.approx(0.016) and j[2, 0] == pytest.approx(0.016)
     assert j[1, 2] == pytest.approx(-0.004) and j[2, 2] == pytest.approx(0.06)
     bad = TelemetryStore()
-    bad.add(Received(1_000, 1, Wrench(measured_combined_inertia_kgm2=(math.nan,) * 6), 0, 900.0))
+    nan6 = WrenchState(combined_inertia_kgm2=(math.nan,) * 6)
+    bad.add(Received(1_000, 1, Wrench(measured=nan6), 0, 900.0))
     assert bad.snapshot(2_000, True, FlightStackInput()).inertia is None

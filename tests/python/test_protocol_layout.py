@@ -1,6 +1,6 @@
 """What the generators emit beyond the codec itself: explicit byte offsets in both languages
 agree with the packed layout the struct format (and the wire) has; enum fields hold their
-enum."""
+enum; a nested struct is only a grouping of the same bytes."""
 
 import re
 import struct
@@ -20,8 +20,19 @@ CLASSES = sorted(M.MESSAGES.values(), key=lambda c: c.MSG_ID)
 
 
 def _letters(spec: M.FieldSpec) -> str:
+    if spec.struct is not None:  # a struct is its fields in place
+        return "".join(_letters(s) for s in M.STRUCTS[spec.struct].FIELDS)
     letter = "s" if spec.text else SCALARS[spec.scalar][1]
     return f"{spec.count}{letter}" if spec.count else letter
+
+
+def _nonzero(spec: M.FieldSpec) -> object:
+    if spec.struct is not None:
+        cls = M.STRUCTS[spec.struct]
+        return cls(**{s.name: _nonzero(s) for s in cls.FIELDS})
+    if spec.text:
+        return b"\x7f"
+    return tuple([1] * spec.count) if spec.count else 1
 
 
 @pytest.mark.parametrize("cls", CLASSES, ids=lambda c: c.NAME)
@@ -41,28 +52,49 @@ def test_a_field_lands_at_its_offset(cls):
     zero = cls().encode_body()
     for spec in cls.FIELDS:
         size = struct.calcsize("<" + _letters(spec))
-        if spec.text:
-            value: object = b"\x7f"
-        elif spec.count:
-            value = tuple([1] * spec.count)
-        else:
-            value = 1
-        body = cls(**{spec.name: value}).encode_body()
+        body = cls(**{spec.name: _nonzero(spec)}).encode_body()
         changed = [i for i, (a, b) in enumerate(zip(zero, body, strict=True)) if a != b]
         assert changed and spec.offset <= changed[0] and changed[-1] < spec.offset + size
 
 
 def test_cpp_offsets_are_the_python_ones():
     header = (ROOT / codegen.CPP_OUT).read_text()
-    for m in SCHEMA.messages:
-        block = header.split(f"struct {m.class_name} {{", 1)[1].split("};", 1)[0]
+    records = [(m.class_name, m.fields, M.MESSAGES[m.id]) for m in SCHEMA.messages]
+    records += [(st.name, st.fields, M.STRUCTS[st.name]) for st in SCHEMA.structs]
+    for name, fields, cls in records:
+        block = header.split(f"struct {name} {{", 1)[1].split("};", 1)[0]
         found = dict(re.findall(r"static constexpr size_t (k\w+Offset) = (\d+);", block))
-        cls = M.MESSAGES[m.id]
         assert len(found) == len(cls.FIELDS)
-        for f, spec in zip(m.fields, cls.FIELDS, strict=True):
+        for f, spec in zip(fields, cls.FIELDS, strict=True):
             camel = "".join(p[:1].upper() + p[1:] for p in f.name.split("_"))
             assert int(found[f"k{camel}Offset"]) == spec.offset
-        assert struct_format(m) == cls._STRUCT.format
+    for m in SCHEMA.messages:
+        assert struct_format(m) == M.MESSAGES[m.id]._STRUCT.format
+
+
+def test_a_struct_used_twice_is_one_type_with_the_flat_layout():
+    # WRENCH's halves: one WrenchState each, the bytes exactly the flat fields' bytes.
+    names = [s.name for s in M.Wrench.FIELDS]
+    assert names == ["t_us", "planned", "measured", "model"]
+    assert {s.struct for s in M.Wrench.FIELDS if s.struct} == {"WrenchState"}
+    half = M.STRUCTS["WrenchState"]
+    assert half.SIZE == 96 and M.Wrench.BODY_BYTES == 4 + 2 * half.SIZE + 1
+    assert [s.offset for s in M.Wrench.FIELDS] == [0, 4, 100, 196]
+    w = M.Wrench(
+        t_us=7,
+        planned=M.WrenchState(force_b_n=(1.0, 2.0, 3.0), combined_inertia_kgm2=(0.5,) * 6),
+        measured=M.WrenchState(torque_b_nm=(-1.0, 0.0, 4.0)),
+        model=M.WrenchModel.THESIS,
+    )
+    body = w.encode_body()
+    flat = struct.pack("<I3f3f3f3f6f6f3f3f3f3f6f6fB", 7, 1.0, 2.0, 3.0, *[0.0] * 15,
+                       *[0.5] * 6, 0.0, 0.0, 0.0, -1.0, 0.0, 4.0, *[0.0] * 18, 1)
+    assert body == flat
+    back = M.Wrench.decode_body(body)
+    assert back == w and isinstance(back.planned, M.WrenchState)
+    assert back.measured.torque_b_nm == (-1.0, 0.0, 4.0)
+    with pytest.raises(M.EncodeError, match="WrenchState.force_b_n"):
+        M.Wrench(planned=M.WrenchState(force_b_n=(1.0,))).encode_body()
 
 
 def _enum_fields() -> list[tuple[type[M.Message], M.FieldSpec]]:

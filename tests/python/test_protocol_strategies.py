@@ -25,6 +25,8 @@ def scalar(spec: M.FieldSpec) -> st.SearchStrategy[object]:
 
 
 def field_values(spec: M.FieldSpec) -> st.SearchStrategy[object]:
+    if spec.struct is not None:
+        return struct_of(M.STRUCTS[spec.struct])
     if spec.text:
         # ASCII without trailing NULs (decode strips the padding).
         return st.text(st.characters(min_codepoint=1, max_codepoint=127), max_size=spec.count).map(
@@ -33,6 +35,12 @@ def field_values(spec: M.FieldSpec) -> st.SearchStrategy[object]:
     if spec.count:
         return st.lists(scalar(spec), min_size=spec.count, max_size=spec.count).map(tuple)
     return scalar(spec)
+
+
+def struct_of(cls: type[M.Struct]) -> st.SearchStrategy[M.Struct]:
+    return st.fixed_dictionaries({s.name: field_values(s) for s in cls.FIELDS}).map(
+        lambda kw: cls(**kw)
+    )
 
 
 def message_of(cls: type[M.Message]) -> st.SearchStrategy[M.Message]:

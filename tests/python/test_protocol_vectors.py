@@ -34,11 +34,18 @@ def parse_vector(path: Path) -> tuple[str, int, dict[str, object], bytes, bytes]
 
 
 def build_message(name: str, fields: dict[str, object]) -> M.Message:
-    cls = M.MESSAGES_BY_NAME[name]
+    return build(M.MESSAGES_BY_NAME[name], fields)
+
+
+def build(cls, fields: dict[str, object]):  # type: ignore[no-untyped-def]
+    """A message or struct from the vector's field values (a struct: a nested dict)."""
     kwargs: dict[str, object] = {}
     for spec in cls.FIELDS:
         value = fields[spec.name]
-        if spec.text:
+        if spec.struct is not None:
+            assert isinstance(value, dict)
+            kwargs[spec.name] = build(M.STRUCTS[spec.struct], value)
+        elif spec.text:
             assert isinstance(value, str)
             kwargs[spec.name] = value.encode("ascii")
         elif spec.count:

@@ -156,8 +156,8 @@ private:
     void send_param_value(uint16_t seq, size_t index);
 
     // ---- telemetry (app_telemetry.cpp)
-    void fill_wrench(const arm::JointState& s, float* force, float* torque, float* arm_com,
-                     float* combined_com, float* arm_inertia, float* combined_inertia);
+    // The wrench, centres of mass and inertia at one joint state (one half of WRENCH).
+    void fill_wrench(const arm::JointState& s, proto::WrenchState& out);
     void send_preview(uint64_t now_us);  // both frames of a whole window, when due
 
     hal::Board& board_;

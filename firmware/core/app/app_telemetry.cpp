@@ -52,24 +52,23 @@ void App::task_joint_state(uint64_t now_us) {
     session_.send(js);
 }
 
-void App::fill_wrench(const arm::JointState& s, float* force, float* torque, float* arm_com,
-                      float* combined_com, float* arm_inertia, float* combined_inertia) {
+void App::fill_wrench(const arm::JointState& s, proto::WrenchState& out) {
     // One pass of the model per state (wrench and tensor share the sin/cos: ~7k instructions
     // on the M3), then r_c and both tensors about it (~2k).
     const arm::ArmDynamics d = arm::arm_dynamics(traj_.model(), s);
     if (hot_.wrench_model == proto::WrenchModel::kThesis) {
         const arm::ThesisWrench t = arm::thesis_wrench(traj_.params(), s, hot_.uav_mass_kg);
-        put3(force, t.force_b_n);
-        put3(torque, t.torque_c_nm);  // the thesis's torque is about r_c
+        put3(out.force_b_n, t.force_b_n);
+        put3(out.torque_b_nm, t.torque_c_nm);  // the thesis's torque is about r_c
     } else {
-        put3(force, d.wrench.force_b_n);
-        put3(torque, d.wrench.torque_b_nm);
+        put3(out.force_b_n, d.wrench.force_b_n);
+        put3(out.torque_b_nm, d.wrench.torque_b_nm);
     }
-    put3(arm_com, d.wrench.com_b_m);
+    put3(out.arm_com_b_m, d.wrench.com_b_m);
     const arm::ArmAndUav c = arm::combine_with_uav(d, hot_.uav_mass_kg, hot_.uav_inertia_b);
-    put3(combined_com, c.combined_com_b_m);
-    put6(arm_inertia, c.arm_inertia_c_kgm2);
-    put6(combined_inertia, c.combined_inertia_c_kgm2);
+    put3(out.combined_com_b_m, c.combined_com_b_m);
+    put6(out.arm_inertia_kgm2, c.arm_inertia_c_kgm2);
+    put6(out.combined_inertia_kgm2, c.combined_inertia_c_kgm2);
 }
 
 void App::task_wrench(uint64_t now_us) {
@@ -78,14 +77,8 @@ void App::task_wrench(uint64_t now_us) {
     proto::Wrench w;
     w.t_us = static_cast<uint32_t>(t);
     w.model = hot_.wrench_model;
-    fill_wrench(traj_.sample(t), w.planned_force_b_n, w.planned_torque_b_nm,
-                w.planned_arm_com_b_m, w.planned_combined_com_b_m, w.planned_arm_inertia_kgm2,
-                w.planned_combined_inertia_kgm2);
-    if (est_[0].valid() && est_[1].valid()) {
-        fill_wrench(measured_state(), w.measured_force_b_n, w.measured_torque_b_nm,
-                    w.measured_arm_com_b_m, w.measured_combined_com_b_m,
-                    w.measured_arm_inertia_kgm2, w.measured_combined_inertia_kgm2);
-    }
+    fill_wrench(traj_.sample(t), w.planned);
+    if (est_[0].valid() && est_[1].valid()) fill_wrench(measured_state(), w.measured);
     session_.send(w);
 }
 

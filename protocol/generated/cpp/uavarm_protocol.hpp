@@ -15,7 +15,7 @@
 namespace uavarm::proto {
 
 constexpr uint8_t kProtocolVersion = 1;
-constexpr uint32_t kSchemaHash = 0x52477544u;
+constexpr uint32_t kSchemaHash = 0x6A58154Fu;
 constexpr size_t kHeaderBytes = 4;  // version, id, sequence
 constexpr size_t kCrcBytes = 4;     // CRC-32C
 constexpr size_t kMaxBodyBytes = 496;
@@ -430,6 +430,79 @@ enum class MsgId : uint8_t {
     kTimeSync = 0x8A,
 };
 
+// The arm's wrench on the UAV, centres of mass and inertia at one joint state (a struct: its fields in place wherever a message uses it).
+struct WrenchState {
+    static constexpr size_t kBytes = 96;
+    static constexpr size_t kForceBNOffset = 0;
+    static constexpr size_t kTorqueBNmOffset = 12;
+    static constexpr size_t kArmComBMOffset = 24;
+    static constexpr size_t kCombinedComBMOffset = 36;
+    static constexpr size_t kArmInertiaKgm2Offset = 48;
+    static constexpr size_t kCombinedInertiaKgm2Offset = 72;
+    float force_b_n[3]{};  // force on the UAV, frame B [N]
+    float torque_b_nm[3]{};  // torque on the UAV about B's origin, frame B [N m]
+    float arm_com_b_m[3]{};  // arm centre of mass in B [m]
+    float combined_com_b_m[3]{};  // UAV + arm centre of mass r_c in B [m]
+    float arm_inertia_kgm2[6]{};  // arm inertia about r_c, B axes (xx yy zz xy xz yz) [kg m^2]
+    float combined_inertia_kgm2[6]{};  // UAV + arm inertia about r_c, B axes [kg m^2]
+};
+static_assert(WrenchState::kCombinedInertiaKgm2Offset + 24 == WrenchState::kBytes,
+              "fields packed up to the size");
+
+// Writes the fields at their offsets from out (kBytes bytes).
+inline void put_fields(const WrenchState& m, uint8_t* out) {
+    wire::put_f32s(out + WrenchState::kForceBNOffset, m.force_b_n, 3);
+    wire::put_f32s(out + WrenchState::kTorqueBNmOffset, m.torque_b_nm, 3);
+    wire::put_f32s(out + WrenchState::kArmComBMOffset, m.arm_com_b_m, 3);
+    wire::put_f32s(out + WrenchState::kCombinedComBMOffset, m.combined_com_b_m, 3);
+    wire::put_f32s(out + WrenchState::kArmInertiaKgm2Offset, m.arm_inertia_kgm2, 6);
+    wire::put_f32s(out + WrenchState::kCombinedInertiaKgm2Offset, m.combined_inertia_kgm2, 6);
+}
+
+// Reads the fields from their offsets in in (kBytes bytes).
+inline void get_fields(const uint8_t* in, WrenchState& m) {
+    wire::get_f32s(in + WrenchState::kForceBNOffset, m.force_b_n, 3);
+    wire::get_f32s(in + WrenchState::kTorqueBNmOffset, m.torque_b_nm, 3);
+    wire::get_f32s(in + WrenchState::kArmComBMOffset, m.arm_com_b_m, 3);
+    wire::get_f32s(in + WrenchState::kCombinedComBMOffset, m.combined_com_b_m, 3);
+    wire::get_f32s(in + WrenchState::kArmInertiaKgm2Offset, m.arm_inertia_kgm2, 6);
+    wire::get_f32s(in + WrenchState::kCombinedInertiaKgm2Offset, m.combined_inertia_kgm2, 6);
+}
+
+// True when a float field holds NaN or infinity.
+inline bool has_nonfinite(const WrenchState& m) {
+    for (size_t k = 0; k < 3; ++k)
+        if (!std::isfinite(m.force_b_n[k])) return true;
+    for (size_t k = 0; k < 3; ++k)
+        if (!std::isfinite(m.torque_b_nm[k])) return true;
+    for (size_t k = 0; k < 3; ++k)
+        if (!std::isfinite(m.arm_com_b_m[k])) return true;
+    for (size_t k = 0; k < 3; ++k)
+        if (!std::isfinite(m.combined_com_b_m[k])) return true;
+    for (size_t k = 0; k < 6; ++k)
+        if (!std::isfinite(m.arm_inertia_kgm2[k])) return true;
+    for (size_t k = 0; k < 6; ++k)
+        if (!std::isfinite(m.combined_inertia_kgm2[k])) return true;
+    return false;
+}
+
+inline bool operator==(const WrenchState& a, const WrenchState& b) {
+    for (size_t i = 0; i < 3; ++i)
+        if (!(a.force_b_n[i] == b.force_b_n[i])) return false;
+    for (size_t i = 0; i < 3; ++i)
+        if (!(a.torque_b_nm[i] == b.torque_b_nm[i])) return false;
+    for (size_t i = 0; i < 3; ++i)
+        if (!(a.arm_com_b_m[i] == b.arm_com_b_m[i])) return false;
+    for (size_t i = 0; i < 3; ++i)
+        if (!(a.combined_com_b_m[i] == b.combined_com_b_m[i])) return false;
+    for (size_t i = 0; i < 6; ++i)
+        if (!(a.arm_inertia_kgm2[i] == b.arm_inertia_kgm2[i])) return false;
+    for (size_t i = 0; i < 6; ++i)
+        if (!(a.combined_inertia_kgm2[i] == b.combined_inertia_kgm2[i])) return false;
+    return true;
+}
+inline bool operator!=(const WrenchState& a, const WrenchState& b) { return !(a == b); }
+
 // Opens a session; the firmware compares the schema hashes (layout frozen forever).
 struct Hello {
     static constexpr MsgId kId = MsgId::kHello;
@@ -442,7 +515,7 @@ struct Hello {
     uint32_t host_time_us{};  // host monotonic clock, modulo 2^32 [us]
 };
 static_assert(Hello::kHostTimeUsOffset + 4 == Hello::kBodyBytes,
-              "fields packed up to the body length");
+              "fields packed up to the size");
 
 // Writes the fields at their offsets from out (kBodyBytes bytes).
 inline void put_fields(const Hello& m, uint8_t* out) {
@@ -493,7 +566,7 @@ struct Heartbeat {
     uint32_t host_time_us{};  // host monotonic clock when sent, modulo 2^32 [us]
 };
 static_assert(Heartbeat::kHostTimeUsOffset + 4 == Heartbeat::kBodyBytes,
-              "fields packed up to the body length");
+              "fields packed up to the size");
 
 // Writes the fields at their offsets from out (kBodyBytes bytes).
 inline void put_fields(const Heartbeat& m, uint8_t* out) {
@@ -545,7 +618,7 @@ struct SetJointTarget {
     float max_speed_rad_s{};  // speed limit (<= joint max); 0: the joint limits [rad/s]
 };
 static_assert(SetJointTarget::kMaxSpeedRadSOffset + 4 == SetJointTarget::kBodyBytes,
-              "fields packed up to the body length");
+              "fields packed up to the size");
 
 // Writes the fields at their offsets from out (kBodyBytes bytes).
 inline void put_fields(const SetJointTarget& m, uint8_t* out) {
@@ -609,7 +682,7 @@ struct SetCartesianTarget {
     float max_speed_rad_s{};  // joint speed limit (<= joint max); 0: the joint limits [rad/s]
 };
 static_assert(SetCartesianTarget::kMaxSpeedRadSOffset + 4 == SetCartesianTarget::kBodyBytes,
-              "fields packed up to the body length");
+              "fields packed up to the size");
 
 // Writes the fields at their offsets from out (kBodyBytes bytes).
 inline void put_fields(const SetCartesianTarget& m, uint8_t* out) {
@@ -670,7 +743,7 @@ struct Stop {
     StopKind kind{};  // decelerate or freeze
 };
 static_assert(Stop::kKindOffset + 1 == Stop::kBodyBytes,
-              "fields packed up to the body length");
+              "fields packed up to the size");
 
 // Writes the fields at their offsets from out (kBodyBytes bytes).
 inline void put_fields(const Stop& m, uint8_t* out) {
@@ -718,7 +791,7 @@ struct Torque {
     uint8_t enable{};  // 1: torque on, 0: torque off
 };
 static_assert(Torque::kEnableOffset + 1 == Torque::kBodyBytes,
-              "fields packed up to the body length");
+              "fields packed up to the size");
 
 // Writes the fields at their offsets from out (kBodyBytes bytes).
 inline void put_fields(const Torque& m, uint8_t* out) {
@@ -768,7 +841,7 @@ struct SetParam {
     float value{};  // new value in the parameter's unit
 };
 static_assert(SetParam::kValueOffset + 4 == SetParam::kBodyBytes,
-              "fields packed up to the body length");
+              "fields packed up to the size");
 
 // Writes the fields at their offsets from out (kBodyBytes bytes).
 inline void put_fields(const SetParam& m, uint8_t* out) {
@@ -819,7 +892,7 @@ struct GetParam {
     uint16_t param_id{};  // parameter id, or PARAM_ID_ALL
 };
 static_assert(GetParam::kParamIdOffset + 2 == GetParam::kBodyBytes,
-              "fields packed up to the body length");
+              "fields packed up to the size");
 
 // Writes the fields at their offsets from out (kBodyBytes bytes).
 inline void put_fields(const GetParam& m, uint8_t* out) {
@@ -867,7 +940,7 @@ struct ParamsStore {
     ParamStoreAction action{};  // save, load or defaults
 };
 static_assert(ParamsStore::kActionOffset + 1 == ParamsStore::kBodyBytes,
-              "fields packed up to the body length");
+              "fields packed up to the size");
 
 // Writes the fields at their offsets from out (kBodyBytes bytes).
 inline void put_fields(const ParamsStore& m, uint8_t* out) {
@@ -915,7 +988,7 @@ struct ClearFaults {
     uint32_t mask{};  // fault bits to clear
 };
 static_assert(ClearFaults::kMaskOffset + 4 == ClearFaults::kBodyBytes,
-              "fields packed up to the body length");
+              "fields packed up to the size");
 
 // Writes the fields at their offsets from out (kBodyBytes bytes).
 inline void put_fields(const ClearFaults& m, uint8_t* out) {
@@ -963,7 +1036,7 @@ struct EnterBootloader {
     uint32_t magic{};  // must be BOOTLOADER_MAGIC
 };
 static_assert(EnterBootloader::kMagicOffset + 4 == EnterBootloader::kBodyBytes,
-              "fields packed up to the body length");
+              "fields packed up to the size");
 
 // Writes the fields at their offsets from out (kBodyBytes bytes).
 inline void put_fields(const EnterBootloader& m, uint8_t* out) {
@@ -1033,7 +1106,7 @@ struct HelloReply {
     uint32_t fw_time_us{};  // firmware clock when sent, modulo 2^32 [us]
 };
 static_assert(HelloReply::kFwTimeUsOffset + 4 == HelloReply::kBodyBytes,
-              "fields packed up to the body length");
+              "fields packed up to the size");
 
 // Writes the fields at their offsets from out (kBodyBytes bytes).
 inline void put_fields(const HelloReply& m, uint8_t* out) {
@@ -1181,7 +1254,7 @@ struct Status {
     uint16_t heartbeat_age_ms{};  // time since the last HEARTBEAT (saturates) [ms]
 };
 static_assert(Status::kHeartbeatAgeMsOffset + 2 == Status::kBodyBytes,
-              "fields packed up to the body length");
+              "fields packed up to the size");
 
 // Writes the fields at their offsets from out (kBodyBytes bytes).
 inline void put_fields(const Status& m, uint8_t* out) {
@@ -1353,7 +1426,7 @@ struct JointState {
     Mode mode{};  // current mode
 };
 static_assert(JointState::kModeOffset + 1 == JointState::kBodyBytes,
-              "fields packed up to the body length");
+              "fields packed up to the size");
 
 // Writes the fields at their offsets from out (kBodyBytes bytes).
 inline void put_fields(const JointState& m, uint8_t* out) {
@@ -1445,70 +1518,30 @@ struct Wrench {
     static constexpr size_t kBodyBytes = 197;
     static constexpr const char* kName = "WRENCH";
     static constexpr size_t kTUsOffset = 0;
-    static constexpr size_t kPlannedForceBNOffset = 4;
-    static constexpr size_t kPlannedTorqueBNmOffset = 16;
-    static constexpr size_t kPlannedArmComBMOffset = 28;
-    static constexpr size_t kPlannedCombinedComBMOffset = 40;
-    static constexpr size_t kPlannedArmInertiaKgm2Offset = 52;
-    static constexpr size_t kPlannedCombinedInertiaKgm2Offset = 76;
-    static constexpr size_t kMeasuredForceBNOffset = 100;
-    static constexpr size_t kMeasuredTorqueBNmOffset = 112;
-    static constexpr size_t kMeasuredArmComBMOffset = 124;
-    static constexpr size_t kMeasuredCombinedComBMOffset = 136;
-    static constexpr size_t kMeasuredArmInertiaKgm2Offset = 148;
-    static constexpr size_t kMeasuredCombinedInertiaKgm2Offset = 172;
+    static constexpr size_t kPlannedOffset = 4;
+    static constexpr size_t kMeasuredOffset = 100;
     static constexpr size_t kModelOffset = 196;
     uint32_t t_us{};  // firmware time of the joint state used, modulo 2^32 [us]
-    float planned_force_b_n[3]{};  // force on the UAV, frame B, from the planned state [N]
-    float planned_torque_b_nm[3]{};  // torque on the UAV about B's origin, frame B, planned [N m]
-    float planned_arm_com_b_m[3]{};  // arm centre of mass in B, planned [m]
-    float planned_combined_com_b_m[3]{};  // UAV + arm centre of mass r_c in B, planned [m]
-    float planned_arm_inertia_kgm2[6]{};  // arm inertia about r_c, B axes (xx yy zz xy xz yz), planned [kg m^2]
-    float planned_combined_inertia_kgm2[6]{};  // UAV + arm inertia about r_c, B axes, planned [kg m^2]
-    float measured_force_b_n[3]{};  // force on the UAV, frame B, from the measured state [N]
-    float measured_torque_b_nm[3]{};  // torque on the UAV about B's origin, frame B, measured [N m]
-    float measured_arm_com_b_m[3]{};  // arm centre of mass in B, measured [m]
-    float measured_combined_com_b_m[3]{};  // UAV + arm centre of mass r_c in B, measured [m]
-    float measured_arm_inertia_kgm2[6]{};  // arm inertia about r_c, B axes (xx yy zz xy xz yz), measured [kg m^2]
-    float measured_combined_inertia_kgm2[6]{};  // UAV + arm inertia about r_c, B axes, measured [kg m^2]
+    WrenchState planned{};  // from the planned state at t_us
+    WrenchState measured{};  // from the measured state (zeros until both servos have answered)
     WrenchModel model{};  // wrench model used
 };
 static_assert(Wrench::kModelOffset + 1 == Wrench::kBodyBytes,
-              "fields packed up to the body length");
+              "fields packed up to the size");
 
 // Writes the fields at their offsets from out (kBodyBytes bytes).
 inline void put_fields(const Wrench& m, uint8_t* out) {
     wire::put_u32(out + Wrench::kTUsOffset, m.t_us);
-    wire::put_f32s(out + Wrench::kPlannedForceBNOffset, m.planned_force_b_n, 3);
-    wire::put_f32s(out + Wrench::kPlannedTorqueBNmOffset, m.planned_torque_b_nm, 3);
-    wire::put_f32s(out + Wrench::kPlannedArmComBMOffset, m.planned_arm_com_b_m, 3);
-    wire::put_f32s(out + Wrench::kPlannedCombinedComBMOffset, m.planned_combined_com_b_m, 3);
-    wire::put_f32s(out + Wrench::kPlannedArmInertiaKgm2Offset, m.planned_arm_inertia_kgm2, 6);
-    wire::put_f32s(out + Wrench::kPlannedCombinedInertiaKgm2Offset, m.planned_combined_inertia_kgm2, 6);
-    wire::put_f32s(out + Wrench::kMeasuredForceBNOffset, m.measured_force_b_n, 3);
-    wire::put_f32s(out + Wrench::kMeasuredTorqueBNmOffset, m.measured_torque_b_nm, 3);
-    wire::put_f32s(out + Wrench::kMeasuredArmComBMOffset, m.measured_arm_com_b_m, 3);
-    wire::put_f32s(out + Wrench::kMeasuredCombinedComBMOffset, m.measured_combined_com_b_m, 3);
-    wire::put_f32s(out + Wrench::kMeasuredArmInertiaKgm2Offset, m.measured_arm_inertia_kgm2, 6);
-    wire::put_f32s(out + Wrench::kMeasuredCombinedInertiaKgm2Offset, m.measured_combined_inertia_kgm2, 6);
+    put_fields(m.planned, out + Wrench::kPlannedOffset);
+    put_fields(m.measured, out + Wrench::kMeasuredOffset);
     wire::put_u8(out + Wrench::kModelOffset, static_cast<uint8_t>(m.model));
 }
 
 // Reads the fields from their offsets in in (kBodyBytes bytes).
 inline void get_fields(const uint8_t* in, Wrench& m) {
     m.t_us = wire::get_u32(in + Wrench::kTUsOffset);
-    wire::get_f32s(in + Wrench::kPlannedForceBNOffset, m.planned_force_b_n, 3);
-    wire::get_f32s(in + Wrench::kPlannedTorqueBNmOffset, m.planned_torque_b_nm, 3);
-    wire::get_f32s(in + Wrench::kPlannedArmComBMOffset, m.planned_arm_com_b_m, 3);
-    wire::get_f32s(in + Wrench::kPlannedCombinedComBMOffset, m.planned_combined_com_b_m, 3);
-    wire::get_f32s(in + Wrench::kPlannedArmInertiaKgm2Offset, m.planned_arm_inertia_kgm2, 6);
-    wire::get_f32s(in + Wrench::kPlannedCombinedInertiaKgm2Offset, m.planned_combined_inertia_kgm2, 6);
-    wire::get_f32s(in + Wrench::kMeasuredForceBNOffset, m.measured_force_b_n, 3);
-    wire::get_f32s(in + Wrench::kMeasuredTorqueBNmOffset, m.measured_torque_b_nm, 3);
-    wire::get_f32s(in + Wrench::kMeasuredArmComBMOffset, m.measured_arm_com_b_m, 3);
-    wire::get_f32s(in + Wrench::kMeasuredCombinedComBMOffset, m.measured_combined_com_b_m, 3);
-    wire::get_f32s(in + Wrench::kMeasuredArmInertiaKgm2Offset, m.measured_arm_inertia_kgm2, 6);
-    wire::get_f32s(in + Wrench::kMeasuredCombinedInertiaKgm2Offset, m.measured_combined_inertia_kgm2, 6);
+    get_fields(in + Wrench::kPlannedOffset, m.planned);
+    get_fields(in + Wrench::kMeasuredOffset, m.measured);
     m.model = static_cast<WrenchModel>(wire::get_u8(in + Wrench::kModelOffset));
 }
 
@@ -1528,59 +1561,15 @@ inline bool decode_body(const uint8_t* in, size_t len, Wrench& m) {
 
 // Index of the first field holding NaN or infinity, or -1 when all are finite.
 inline int first_nonfinite_field(const Wrench& m) {
-    for (size_t k = 0; k < 3; ++k)
-        if (!std::isfinite(m.planned_force_b_n[k])) return 1;
-    for (size_t k = 0; k < 3; ++k)
-        if (!std::isfinite(m.planned_torque_b_nm[k])) return 2;
-    for (size_t k = 0; k < 3; ++k)
-        if (!std::isfinite(m.planned_arm_com_b_m[k])) return 3;
-    for (size_t k = 0; k < 3; ++k)
-        if (!std::isfinite(m.planned_combined_com_b_m[k])) return 4;
-    for (size_t k = 0; k < 6; ++k)
-        if (!std::isfinite(m.planned_arm_inertia_kgm2[k])) return 5;
-    for (size_t k = 0; k < 6; ++k)
-        if (!std::isfinite(m.planned_combined_inertia_kgm2[k])) return 6;
-    for (size_t k = 0; k < 3; ++k)
-        if (!std::isfinite(m.measured_force_b_n[k])) return 7;
-    for (size_t k = 0; k < 3; ++k)
-        if (!std::isfinite(m.measured_torque_b_nm[k])) return 8;
-    for (size_t k = 0; k < 3; ++k)
-        if (!std::isfinite(m.measured_arm_com_b_m[k])) return 9;
-    for (size_t k = 0; k < 3; ++k)
-        if (!std::isfinite(m.measured_combined_com_b_m[k])) return 10;
-    for (size_t k = 0; k < 6; ++k)
-        if (!std::isfinite(m.measured_arm_inertia_kgm2[k])) return 11;
-    for (size_t k = 0; k < 6; ++k)
-        if (!std::isfinite(m.measured_combined_inertia_kgm2[k])) return 12;
+    if (has_nonfinite(m.planned)) return 1;
+    if (has_nonfinite(m.measured)) return 2;
     return -1;
 }
 
 inline bool operator==(const Wrench& a, const Wrench& b) {
     if (!(a.t_us == b.t_us)) return false;
-    for (size_t i = 0; i < 3; ++i)
-        if (!(a.planned_force_b_n[i] == b.planned_force_b_n[i])) return false;
-    for (size_t i = 0; i < 3; ++i)
-        if (!(a.planned_torque_b_nm[i] == b.planned_torque_b_nm[i])) return false;
-    for (size_t i = 0; i < 3; ++i)
-        if (!(a.planned_arm_com_b_m[i] == b.planned_arm_com_b_m[i])) return false;
-    for (size_t i = 0; i < 3; ++i)
-        if (!(a.planned_combined_com_b_m[i] == b.planned_combined_com_b_m[i])) return false;
-    for (size_t i = 0; i < 6; ++i)
-        if (!(a.planned_arm_inertia_kgm2[i] == b.planned_arm_inertia_kgm2[i])) return false;
-    for (size_t i = 0; i < 6; ++i)
-        if (!(a.planned_combined_inertia_kgm2[i] == b.planned_combined_inertia_kgm2[i])) return false;
-    for (size_t i = 0; i < 3; ++i)
-        if (!(a.measured_force_b_n[i] == b.measured_force_b_n[i])) return false;
-    for (size_t i = 0; i < 3; ++i)
-        if (!(a.measured_torque_b_nm[i] == b.measured_torque_b_nm[i])) return false;
-    for (size_t i = 0; i < 3; ++i)
-        if (!(a.measured_arm_com_b_m[i] == b.measured_arm_com_b_m[i])) return false;
-    for (size_t i = 0; i < 3; ++i)
-        if (!(a.measured_combined_com_b_m[i] == b.measured_combined_com_b_m[i])) return false;
-    for (size_t i = 0; i < 6; ++i)
-        if (!(a.measured_arm_inertia_kgm2[i] == b.measured_arm_inertia_kgm2[i])) return false;
-    for (size_t i = 0; i < 6; ++i)
-        if (!(a.measured_combined_inertia_kgm2[i] == b.measured_combined_inertia_kgm2[i])) return false;
+    if (!(a.planned == b.planned)) return false;
+    if (!(a.measured == b.measured)) return false;
     if (!(a.model == b.model)) return false;
     return true;
 }
@@ -1612,7 +1601,7 @@ struct WrenchPreview {
     float torque_b_nm[48]{};  // torque on the UAV in B per sample, x y z sample after sample [N m]
 };
 static_assert(WrenchPreview::kTorqueBNmOffset + 192 == WrenchPreview::kBodyBytes,
-              "fields packed up to the body length");
+              "fields packed up to the size");
 
 // Writes the fields at their offsets from out (kBodyBytes bytes).
 inline void put_fields(const WrenchPreview& m, uint8_t* out) {
@@ -1691,7 +1680,7 @@ struct Ack {
     uint8_t ack_msg_id{};  // message id of the command
 };
 static_assert(Ack::kAckMsgIdOffset + 1 == Ack::kBodyBytes,
-              "fields packed up to the body length");
+              "fields packed up to the size");
 
 // Writes the fields at their offsets from out (kBodyBytes bytes).
 inline void put_fields(const Ack& m, uint8_t* out) {
@@ -1748,7 +1737,7 @@ struct Nack {
     uint16_t detail{};  // joint index, parameter id or field index the code is about (0 if none)
 };
 static_assert(Nack::kDetailOffset + 2 == Nack::kBodyBytes,
-              "fields packed up to the body length");
+              "fields packed up to the size");
 
 // Writes the fields at their offsets from out (kBodyBytes bytes).
 inline void put_fields(const Nack& m, uint8_t* out) {
@@ -1813,7 +1802,7 @@ struct ParamValue {
     uint16_t param_count{};  // number of parameters in the table
 };
 static_assert(ParamValue::kParamCountOffset + 2 == ParamValue::kBodyBytes,
-              "fields packed up to the body length");
+              "fields packed up to the size");
 
 // Writes the fields at their offsets from out (kBodyBytes bytes).
 inline void put_fields(const ParamValue& m, uint8_t* out) {
@@ -1881,7 +1870,7 @@ struct Log {
     uint8_t text[64]{};  // ASCII text, padded with 0x00
 };
 static_assert(Log::kTextOffset + 64 == Log::kBodyBytes,
-              "fields packed up to the body length");
+              "fields packed up to the size");
 
 // Writes the fields at their offsets from out (kBodyBytes bytes).
 inline void put_fields(const Log& m, uint8_t* out) {
@@ -1948,7 +1937,7 @@ struct TimeSync {
     uint32_t fw_tx_us{};  // firmware clock when this frame was queued (t3) [us]
 };
 static_assert(TimeSync::kFwTxUsOffset + 4 == TimeSync::kBodyBytes,
-              "fields packed up to the body length");
+              "fields packed up to the size");
 
 // Writes the fields at their offsets from out (kBodyBytes bytes).
 inline void put_fields(const TimeSync& m, uint8_t* out) {

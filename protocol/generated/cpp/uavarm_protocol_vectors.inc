@@ -9,14 +9,14 @@ namespace uavarm::proto::golden {
 
 inline Hello hello_message() {
     Hello m{};
-    m.host_schema_hash = 1380414788u;
+    m.host_schema_hash = 1784157519u;
     m.host_time_us = 1387841383u;
     return m;
 }
 inline constexpr uint16_t kHelloSeq = 0x9F37u;
 inline constexpr uint8_t kHelloWire[] = {
-    0x11, 0x01, 0x01, 0x37, 0x9F, 0x44, 0x75, 0x47, 0x52, 0x67, 0xC7, 0xB8, 0x52, 0xAE, 0xF3, 0xBA,
-    0x6F, 0x00,
+    0x11, 0x01, 0x01, 0x37, 0x9F, 0x4F, 0x15, 0x58, 0x6A, 0x67, 0xC7, 0xB8, 0x52, 0x43, 0xFF, 0x87,
+    0xC6, 0x00,
 };
 
 inline Heartbeat heartbeat_message() {
@@ -134,7 +134,7 @@ inline HelloReply hello_reply_message() {
     HelloReply m{};
     m.hello_seq = 31782u;
     m.result = static_cast<HelloResult>(1);
-    m.schema_hash = 1380414788u;
+    m.schema_hash = 1784157519u;
     m.protocol_version = 1u;
     m.fw_version[0] = 0u;
     m.fw_version[1] = 1u;
@@ -150,9 +150,9 @@ inline HelloReply hello_reply_message() {
 }
 inline constexpr uint16_t kHelloReplySeq = 0xBAB7u;
 inline constexpr uint8_t kHelloReplyWire[] = {
-    0x0D, 0x01, 0x81, 0xB7, 0xBA, 0x26, 0x7C, 0x01, 0x44, 0x75, 0x47, 0x52, 0x01, 0x07, 0x01, 0xD8,
+    0x0D, 0x01, 0x81, 0xB7, 0xBA, 0x26, 0x7C, 0x01, 0x4F, 0x15, 0x58, 0x6A, 0x01, 0x07, 0x01, 0xD8,
     0xEB, 0xE3, 0x17, 0x8B, 0x04, 0xF8, 0x01, 0x2E, 0x01, 0x01, 0x01, 0x0D, 0xB0, 0x4B, 0x83, 0x13,
-    0x71, 0x60, 0x32, 0x95, 0xD8, 0x86, 0x2E, 0xD3, 0x00,
+    0x71, 0x60, 0x32, 0x95, 0xB4, 0xA1, 0x95, 0x2D, 0x00,
 };
 
 inline Status status_message() {
@@ -252,54 +252,54 @@ inline constexpr uint8_t kJointStateWire[] = {
 inline Wrench wrench_message() {
     Wrench m{};
     m.t_us = 0u;
-    m.planned_force_b_n[0] = -0.25f;
-    m.planned_force_b_n[1] = 0.625f;
-    m.planned_force_b_n[2] = 1.5f;
-    m.planned_torque_b_nm[0] = 1.875f;
-    m.planned_torque_b_nm[1] = 2.75f;
-    m.planned_torque_b_nm[2] = 3.625f;
-    m.planned_arm_com_b_m[0] = 4.0f;
-    m.planned_arm_com_b_m[1] = 4.875f;
-    m.planned_arm_com_b_m[2] = 5.75f;
-    m.planned_combined_com_b_m[0] = -6.0f;
-    m.planned_combined_com_b_m[1] = -5.125f;
-    m.planned_combined_com_b_m[2] = -4.25f;
-    m.planned_arm_inertia_kgm2[0] = -3.875f;
-    m.planned_arm_inertia_kgm2[1] = -3.0f;
-    m.planned_arm_inertia_kgm2[2] = -2.125f;
-    m.planned_arm_inertia_kgm2[3] = -1.25f;
-    m.planned_arm_inertia_kgm2[4] = -0.375f;
-    m.planned_arm_inertia_kgm2[5] = 0.5f;
-    m.planned_combined_inertia_kgm2[0] = -1.75f;
-    m.planned_combined_inertia_kgm2[1] = -0.875f;
-    m.planned_combined_inertia_kgm2[2] = 0.0f;
-    m.planned_combined_inertia_kgm2[3] = 0.875f;
-    m.planned_combined_inertia_kgm2[4] = 1.75f;
-    m.planned_combined_inertia_kgm2[5] = 2.625f;
-    m.measured_force_b_n[0] = 0.375f;
-    m.measured_force_b_n[1] = 1.25f;
-    m.measured_force_b_n[2] = 2.125f;
-    m.measured_torque_b_nm[0] = 2.5f;
-    m.measured_torque_b_nm[1] = 3.375f;
-    m.measured_torque_b_nm[2] = 4.25f;
-    m.measured_arm_com_b_m[0] = 4.625f;
-    m.measured_arm_com_b_m[1] = 5.5f;
-    m.measured_arm_com_b_m[2] = -5.75f;
-    m.measured_combined_com_b_m[0] = -5.375f;
-    m.measured_combined_com_b_m[1] = -4.5f;
-    m.measured_combined_com_b_m[2] = -3.625f;
-    m.measured_arm_inertia_kgm2[0] = -3.25f;
-    m.measured_arm_inertia_kgm2[1] = -2.375f;
-    m.measured_arm_inertia_kgm2[2] = -1.5f;
-    m.measured_arm_inertia_kgm2[3] = -0.625f;
-    m.measured_arm_inertia_kgm2[4] = 0.25f;
-    m.measured_arm_inertia_kgm2[5] = 1.125f;
-    m.measured_combined_inertia_kgm2[0] = -1.125f;
-    m.measured_combined_inertia_kgm2[1] = -0.25f;
-    m.measured_combined_inertia_kgm2[2] = 0.625f;
-    m.measured_combined_inertia_kgm2[3] = 1.5f;
-    m.measured_combined_inertia_kgm2[4] = 2.375f;
-    m.measured_combined_inertia_kgm2[5] = 3.25f;
+    m.planned.force_b_n[0] = -0.25f;
+    m.planned.force_b_n[1] = 0.625f;
+    m.planned.force_b_n[2] = 1.5f;
+    m.planned.torque_b_nm[0] = 1.875f;
+    m.planned.torque_b_nm[1] = 2.75f;
+    m.planned.torque_b_nm[2] = 3.625f;
+    m.planned.arm_com_b_m[0] = 4.0f;
+    m.planned.arm_com_b_m[1] = 4.875f;
+    m.planned.arm_com_b_m[2] = 5.75f;
+    m.planned.combined_com_b_m[0] = -6.0f;
+    m.planned.combined_com_b_m[1] = -5.125f;
+    m.planned.combined_com_b_m[2] = -4.25f;
+    m.planned.arm_inertia_kgm2[0] = -3.875f;
+    m.planned.arm_inertia_kgm2[1] = -3.0f;
+    m.planned.arm_inertia_kgm2[2] = -2.125f;
+    m.planned.arm_inertia_kgm2[3] = -1.25f;
+    m.planned.arm_inertia_kgm2[4] = -0.375f;
+    m.planned.arm_inertia_kgm2[5] = 0.5f;
+    m.planned.combined_inertia_kgm2[0] = -1.75f;
+    m.planned.combined_inertia_kgm2[1] = -0.875f;
+    m.planned.combined_inertia_kgm2[2] = 0.0f;
+    m.planned.combined_inertia_kgm2[3] = 0.875f;
+    m.planned.combined_inertia_kgm2[4] = 1.75f;
+    m.planned.combined_inertia_kgm2[5] = 2.625f;
+    m.measured.force_b_n[0] = 0.375f;
+    m.measured.force_b_n[1] = 1.25f;
+    m.measured.force_b_n[2] = 2.125f;
+    m.measured.torque_b_nm[0] = 2.5f;
+    m.measured.torque_b_nm[1] = 3.375f;
+    m.measured.torque_b_nm[2] = 4.25f;
+    m.measured.arm_com_b_m[0] = 4.625f;
+    m.measured.arm_com_b_m[1] = 5.5f;
+    m.measured.arm_com_b_m[2] = -5.75f;
+    m.measured.combined_com_b_m[0] = -5.375f;
+    m.measured.combined_com_b_m[1] = -4.5f;
+    m.measured.combined_com_b_m[2] = -3.625f;
+    m.measured.arm_inertia_kgm2[0] = -3.25f;
+    m.measured.arm_inertia_kgm2[1] = -2.375f;
+    m.measured.arm_inertia_kgm2[2] = -1.5f;
+    m.measured.arm_inertia_kgm2[3] = -0.625f;
+    m.measured.arm_inertia_kgm2[4] = 0.25f;
+    m.measured.arm_inertia_kgm2[5] = 1.125f;
+    m.measured.combined_inertia_kgm2[0] = -1.125f;
+    m.measured.combined_inertia_kgm2[1] = -0.25f;
+    m.measured.combined_inertia_kgm2[2] = 0.625f;
+    m.measured.combined_inertia_kgm2[3] = 1.5f;
+    m.measured.combined_inertia_kgm2[4] = 2.375f;
+    m.measured.combined_inertia_kgm2[5] = 3.25f;
     m.model = static_cast<WrenchModel>(0);
     return m;
 }
