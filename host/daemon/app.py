@@ -94,7 +94,11 @@ def build_loop(
         arm = arm_params_from_table(dict(config.arm)) if config.arm else None
         chosen_step = build_step(config.correction, config.model, arm)
     try:
-        stack = flight_stack if flight_stack is not None else open_flight_stack(config.flight_stack)
+        stack = (
+            flight_stack
+            if flight_stack is not None
+            else open_flight_stack(config.flight_stack, allow_remote=config.allow_remote)
+        )
     except FlightStackSpecError as exc:
         raise ConfigError(f"--flight-stack {config.flight_stack}: {exc}") from exc
     link = Link(opener or serial_opener(config.port, config.baudrate), link_config(config))

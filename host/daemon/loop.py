@@ -203,6 +203,8 @@ class DaemonLoop:
         """Run one cycle at host time ``now_us`` and publish its correction."""
         t_start = time.perf_counter_ns()
         flight = self.flight_stack.poll(now_us)
+        for text in self.flight_stack.stats.take_notices():
+            self.event(now_us, "flight_stack", text)
         if flight.state is not None and flight.state_rx_us != self._last_state_rx_us:
             self._last_state_rx_us = flight.state_rx_us
             row = records.uav_state_row(flight.state_rx_us or now_us, flight.state)

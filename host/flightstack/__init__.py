@@ -12,16 +12,20 @@ from uavarm.host.flightstack.types import CorrectionOutput, FlightStackInput, ap
 from uavarm.host.flightstack.udp import FlightStackSpecError, UdpFlightStack, parse_udp_spec
 
 
-def open_flight_stack(spec: str, sim: SimFlightStack | None = None) -> FlightStackAdapter:
+def open_flight_stack(
+    spec: str, sim: SimFlightStack | None = None, allow_remote: bool = False
+) -> FlightStackAdapter:
     """Open the adapter named by a ``--flight-stack`` value: ``sim`` or ``udp://HOST:PORT``.
 
     ``sim`` is the simulator's in-process object, which it passes in; without one nothing
-    would ever feed the adapter, so ``sim`` alone is refused.
+    would ever feed the adapter, so ``sim`` alone is refused. ``allow_remote`` lets the UDP
+    adapter bind an address other than the loopback.
 
     Raises
     ------
     FlightStackSpecError
-        For an unknown value, or ``sim`` without the simulator's object.
+        For an unknown value, ``sim`` without the simulator's object, or a UDP address or
+        key the adapter refuses.
     """
     if spec == "sim":
         if sim is None:
@@ -31,7 +35,7 @@ def open_flight_stack(spec: str, sim: SimFlightStack | None = None) -> FlightSta
             )
         return sim
     if spec.startswith("udp://"):
-        return UdpFlightStack(parse_udp_spec(spec))
+        return UdpFlightStack(parse_udp_spec(spec), allow_remote=allow_remote)
     raise FlightStackSpecError(f"unknown flight stack {spec!r}: expected udp://HOST:PORT")
 
 

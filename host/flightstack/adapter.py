@@ -16,10 +16,23 @@ class AdapterStats:
     outputs: int = 0
     send_errors: int = 0
     rejects: dict[str, int] = field(default_factory=dict)
+    # What the daemon should log once (a foreign sender, a new peer); it takes them each cycle.
+    notices: list[str] = field(default_factory=list)
 
     def reject(self, reason: str) -> None:
         """Count one dropped input."""
         self.rejects[reason] = self.rejects.get(reason, 0) + 1
+
+    def notice(self, text: str) -> None:
+        """Leave a line for the daemon's event log (bounded: the oldest go first)."""
+        self.notices.append(text)
+        del self.notices[:-32]
+
+    def take_notices(self) -> list[str]:
+        """Return the notices and forget them."""
+        out = list(self.notices)
+        self.notices.clear()
+        return out
 
 
 class FlightStackAdapter(Protocol):

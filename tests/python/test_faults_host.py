@@ -11,8 +11,10 @@ import dataclasses
 import json
 import math
 import os
+import socket
 import subprocess
 import sys
+import time
 from dataclasses import replace
 from pathlib import Path
 
@@ -31,7 +33,15 @@ from uavarm.host.cycle import (
 )
 from uavarm.host.daemon.config import DaemonConfig
 from uavarm.host.daemon.loop import CycleResult, DaemonLoop
-from uavarm.host.flightstack import SimFlightStack
+from uavarm.host.flightstack import (
+    CorrectionOutput,
+    FlightStackSpecError,
+    SimFlightStack,
+    UdpFlightStack,
+    apply_correction,
+    open_flight_stack,
+    wire,
+)
 from uavarm.host.ident import ModelFileError, load_model, save_model
 from uavarm.host.ident.synthetic import truth_model
 from uavarm.host.link.session import Link, LinkDownError, PollResult, Received
@@ -489,3 +499,238 @@ def test_the_port_is_free_again_when_its_holder_closes_it(tmp_path: Path) -> Non
         first = SerialTransport(str(fw.port_path))
         first.close()
         SerialTransport(str(fw.port_path)).close()
+
+
+# ------------------------------------------------------------------ finding 9: the UDP seam
+
+KEY = bytes(range(32))
+
+
+def udp_socket() -> socket.socket:
+    s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    s.bind(("127.0.0.1", 0))
+    s.setblocking(False)
+    return s
+
+
+def drain(sock: socket.socket) -> list[bytes]:
+    out = []
+    while True:
+        try:
+            out.append(sock.recv(4096))
+        except BlockingIOError:
+            return out
+
+
+def correction(t_us: int) -> CorrectionOutput:
+    return CorrectionOutput(t_us, 0.01, 0.0, 0.0, (0.0, 0.0, 0.0), math.nan,
+                            CorrectionFlags.ACTIVE)  # fmt: skip
+
+
+def run_seam(stack: UdpFlightStack, shim: socket.socket, spoofer: socket.socket | None,
+             spoof_per_cycle: int, cycles: int = 100, key: bytes | None = None,
+             spoof_key: bytes | None = None) -> list[bytes]:  # fmt: skip
+    """The shim sends one setpoint per 10 ms cycle; the spoofer floods; the daemon answers."""
+    got: list[bytes] = []
+    for k in range(cycles):
+        sp = AttitudeSetpoint(k * TICK_US, 0.01, 0.0, 0.0, 30.0, seq=k + 1)
+        shim.sendto(wire.encode_setpoint(sp, key) if key else wire.encode_setpoint(sp),
+                    stack.address)  # fmt: skip
+        if spoofer is not None:
+            for j in range(spoof_per_cycle):
+                bad = AttitudeSetpoint(k, 0.5, 0.5, 0.0, 99.0, seq=1000 * k + j)
+                data = (wire.encode_setpoint(bad, spoof_key) if spoof_key
+                        else wire.encode_setpoint(bad))  # fmt: skip
+                spoofer.sendto(data, stack.address)
+        time.sleep(0.001)
+        inp = stack.poll(k * TICK_US)
+        out = correction(k * TICK_US)
+        if inp.setpoint is not None:
+            out = replace(out, corrected=apply_correction(inp.setpoint, out))
+        stack.publish(out)
+        got += drain(shim)
+    return got
+
+
+def test_a_flooding_sender_takes_no_correction_from_the_shim() -> None:
+    stack = open_flight_stack("udp://127.0.0.1:0")
+    assert isinstance(stack, UdpFlightStack)
+    shim, spoofer = udp_socket(), udp_socket()
+    try:
+        got = run_seam(stack, shim, spoofer, spoof_per_cycle=10)  # 1 kHz of spoofed setpoints
+        assert len(got) >= 95  # (the first cycle may answer before the first datagram)
+        assert drain(spoofer) == []
+        for data in got:
+            back = wire.decode(data)
+            assert isinstance(back, CorrectionOutput)
+            assert back.corrected is None or back.corrected.thrust_n == 30.0  # never spoofed
+        assert stack.stats.rejects.get("foreign_peer", 0) >= 900
+        notices = stack.stats.take_notices()
+        assert sum("dropped" in n for n in notices) == 1
+    finally:
+        stack.close()
+        shim.close()
+        spoofer.close()
+
+
+def test_with_a_fixed_reply_spoofed_setpoints_never_come_back_corrected() -> None:
+    shim, spoofer = udp_socket(), udp_socket()
+    port = shim.getsockname()[1]
+    stack = open_flight_stack(f"udp://127.0.0.1:0?reply=127.0.0.1:{port}")
+    assert isinstance(stack, UdpFlightStack)
+    try:
+        got = run_seam(stack, shim, spoofer, spoof_per_cycle=5)
+        corrected = [wire.decode(d) for d in got]
+        assert all(isinstance(c, CorrectionOutput) for c in corrected)
+        assert all(c.corrected is None or c.corrected.thrust_n == 30.0
+                   for c in corrected if isinstance(c, CorrectionOutput))  # fmt: skip
+    finally:
+        stack.close()
+        shim.close()
+        spoofer.close()
+
+
+def test_a_configured_peer_is_the_only_one_heard() -> None:
+    shim, spoofer = udp_socket(), udp_socket()
+    port = shim.getsockname()[1]
+    stack = open_flight_stack(f"udp://127.0.0.1:0?peer=127.0.0.1:{port}")
+    assert isinstance(stack, UdpFlightStack)
+    try:
+        # The spoofer speaks first: with peer= it is not taken for the flight stack.
+        spoofer.sendto(wire.encode_setpoint(AttitudeSetpoint(0, 0.5, 0, 0, 99.0, 1)),
+                       stack.address)  # fmt: skip
+        time.sleep(0.01)
+        assert stack.poll(0).setpoint is None
+        got = run_seam(stack, shim, spoofer, spoof_per_cycle=2, cycles=20)
+        assert len(got) >= 19 and stack.peer == ("127.0.0.1", port)
+    finally:
+        stack.close()
+        shim.close()
+        spoofer.close()
+
+
+@pytest.mark.parametrize("host", ["0.0.0.0", "192.0.2.7", "::"])
+def test_binding_a_non_loopback_address_needs_allow_remote(host: str) -> None:
+    spec = f"udp://[{host}]:0" if ":" in host else f"udp://{host}:0"
+    with pytest.raises(FlightStackSpecError, match=r"not a loopback address.*--allow-remote"):
+        open_flight_stack(spec)
+
+
+def test_allow_remote_binds_with_a_warning_the_daemon_logs() -> None:
+    stack = open_flight_stack("udp://0.0.0.0:0", allow_remote=True)
+    try:
+        notices = stack.stats.take_notices()
+        assert len(notices) == 1 and "not the loopback" in notices[0]
+    finally:
+        stack.close()
+
+
+def test_the_daemon_refuses_a_remote_bind_without_the_flag(tmp_path: Path) -> None:
+    proc = subprocess.run(
+        [sys.executable, "-m", "uavarm", "daemon", "--flight-stack", "udp://0.0.0.0:14650",
+         "--port", str(tmp_path / "no-port"), "--log-dir", str(tmp_path / "logs")],
+        capture_output=True, text=True, timeout=60, cwd=tmp_path,
+    )  # fmt: skip
+    assert proc.returncode == 2, proc.stderr
+    line = proc.stderr.strip()
+    assert "\n" not in line and "0.0.0.0 is not a loopback address" in line
+
+
+def test_the_daemon_binds_a_remote_address_with_allow_remote_and_says_so(tmp_path: Path) -> None:
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "uavarm", "daemon", "--flight-stack", "udp://0.0.0.0:0",
+         "--allow-remote", "--port", str(tmp_path / "no-port"),
+         "--log-dir", str(tmp_path / "logs")],
+        stderr=subprocess.PIPE, text=True, cwd=tmp_path,
+    )  # fmt: skip
+    try:
+        assert proc.stderr is not None
+        lines = []
+        deadline = time.monotonic() + 30
+        while time.monotonic() < deadline:
+            line = proc.stderr.readline()
+            lines.append(line)
+            if "[flight_stack]" in line or not line:
+                break
+        assert any("[flight_stack] listening on 0.0.0.0, not the loopback" in x for x in lines)
+    finally:
+        proc.terminate()
+        proc.wait(timeout=30)
+
+
+def _key_file(tmp_path: Path) -> Path:
+    path = tmp_path / "flight-stack.key"
+    path.write_text(KEY.hex() + "\n")
+    path.chmod(0o600)
+    return path
+
+
+def test_authenticated_datagrams_only_with_a_key_and_no_replays(tmp_path: Path) -> None:
+    key_file = _key_file(tmp_path)
+    stack = open_flight_stack(f"udp://127.0.0.1:0?key={key_file}")
+    assert isinstance(stack, UdpFlightStack)
+    shim, spoofer = udp_socket(), udp_socket()
+    try:
+        # An unauthenticated spoofer (format 1) and one with the wrong key are refused; the
+        # shim's format-2 datagrams are heard and answered in format 2.
+        got = run_seam(stack, shim, spoofer, spoof_per_cycle=3, cycles=50, key=KEY)
+        got += run_seam(stack, shim, spoofer, spoof_per_cycle=3, cycles=1, key=KEY,
+                        spoof_key=b"x" * 32)  # fmt: skip
+        assert stack.stats.rejects.get("unauthenticated", 0) >= 150
+        assert stack.stats.rejects.get("mac", 0) == 3
+        assert len(got) >= 45
+        for data in got:
+            assert data[4] == wire.VERSION_AUTH
+            back = wire.decode(data, KEY)
+            assert isinstance(back, CorrectionOutput)
+            assert back.corrected is None or back.corrected.thrust_n == 30.0
+        # The second run started its datagrams over: copies of ones taken, all dropped.
+        assert stack.stats.rejects["replay"] == 1
+        # A recorded setpoint sent again is dropped too.
+        before = stack.stats.inputs
+        replayed = wire.encode_setpoint(AttitudeSetpoint(9 * TICK_US, 0.01, 0.0, 0.0, 30.0,
+                                                         seq=10), KEY)  # fmt: skip
+        shim.sendto(replayed, stack.address)
+        time.sleep(0.01)
+        stack.poll(10**9)
+        assert stack.stats.inputs == before and stack.stats.rejects["replay"] == 2
+    finally:
+        stack.close()
+        shim.close()
+        spoofer.close()
+
+
+def test_a_key_file_others_can_read_is_refused(tmp_path: Path) -> None:
+    key_file = _key_file(tmp_path)
+    key_file.chmod(0o644)
+    with pytest.raises(FlightStackSpecError, match="readable or writable by others"):
+        open_flight_stack(f"udp://127.0.0.1:0?key={key_file}")
+
+
+def test_the_documented_shim_with_a_key_talks_to_the_daemon(tmp_path: Path) -> None:
+    text = (ROOT / "docs" / "flight-stack.md").read_text()
+    blocks = text.split("```python\n")[1:]
+    code = next(b.split("```")[0] for b in blocks if "hmac" in b)
+    key_file = _key_file(tmp_path)
+    stack = open_flight_stack(f"udp://127.0.0.1:0?key={key_file}")
+    assert isinstance(stack, UdpFlightStack)
+    code = code.replace('"/etc/uavarm/flight-stack.key"', repr(str(key_file)))
+    code = code.replace('("127.0.0.1", 14650)', repr(stack.address))
+    shim: dict[str, object] = {}
+    try:
+        exec(compile(code, "flight-stack.md", "exec"), shim)
+        shim["send_setpoint"](0.01, 0.02, 0.3, 29.0)  # type: ignore[operator]
+        deadline = time.monotonic() + 2.0
+        while stack.poll(1).setpoint is None and time.monotonic() < deadline:
+            time.sleep(0.005)
+        sp = stack.poll(2).setpoint
+        assert sp is not None and sp.thrust_n == 29.0 and stack.stats.rejects == {}
+        stack.publish(replace(correction(3), corrected=apply_correction(sp, correction(3))))
+        shim["sock"].settimeout(2.0)  # type: ignore[attr-defined]
+        flags, additions, _offset, mass = shim["read_correction"]()  # type: ignore[operator,misc]
+        assert flags & CorrectionFlags.ACTIVE and additions[0] == 0.01 and math.isnan(mass)
+    finally:
+        stack.close()
+        shim_sock = shim.get("sock")
+        if isinstance(shim_sock, socket.socket):
+            shim_sock.close()

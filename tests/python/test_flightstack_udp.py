@@ -109,7 +109,7 @@ def test_bad_datagrams_are_counted_not_acted_on(stack: UdpFlightStack, shim: soc
     shim.sendto(good, stack.address)
     _poll_until(stack, 1, lambda i: i.setpoint is not None)
     assert stack.stats.rejects == {
-        "short": 1, "magic": 1, "version": 1, "type": 1, "length": 1, "direction": 1,
+        "short": 1, "magic": 1, "no_key": 1, "type": 1, "length": 1, "direction": 1,
     }  # fmt: skip
     assert stack.stats.inputs == 1
 
@@ -143,3 +143,40 @@ def test_port_in_use_is_a_clear_error(stack: UdpFlightStack) -> None:
     host, port = stack.address
     with pytest.raises(FlightStackSpecError, match="cannot bind UDP"):
         open_flight_stack(f"udp://{host}:{port}")
+
+
+def test_replay_window_takes_each_datagram_once_and_nothing_from_long_ago() -> None:
+    from uavarm.host.flightstack.guard import ReplayWindow
+
+    w = ReplayWindow(span_us=1_000_000)
+    assert w.accept(5_000_000, 1) and w.accept(5_010_000, 2)
+    assert not w.accept(5_000_000, 1)  # the same datagram again
+    assert w.accept(4_500_000, 9)  # reordered, within the span, new
+    assert not w.accept(4_500_000, 9)
+    assert not w.accept(3_000_000, 3)  # older than the span: cannot be told from a replay
+    assert w.accept(5_010_000, 3)  # same microsecond, another sequence number
+
+
+def test_peer_filter_hears_one_peer_and_a_new_one_after_silence() -> None:
+    from uavarm.host.flightstack.guard import PeerFilter
+
+    f = PeerFilter(idle_us=1_000_000)
+    a, b = ("127.0.0.1", 1000), ("127.0.0.1", 2000)
+    assert f.accept(a, 0) and f.taken == a
+    f.taken = None
+    assert not f.accept(b, 500_000) and f.accept(a, 900_000)
+    assert f.accept(b, 2_000_000) and f.peer == b  # a was silent for over 1 s
+    pinned = PeerFilter(peer=a)
+    assert not pinned.accept(b, 0) and not pinned.accept(b, 10**9) and pinned.accept(a, 10**9)
+
+
+def test_a_key_shorter_than_16_bytes_is_refused(tmp_path) -> None:  # type: ignore[no-untyped-def]
+    from uavarm.host.flightstack.guard import GuardError, load_key
+
+    p = tmp_path / "k"
+    p.write_text("00" * 8)
+    p.chmod(0o600)
+    with pytest.raises(GuardError, match="at least 16"):
+        load_key(p)
+    p.write_text("ab" * 32)
+    assert load_key(p) == b"\xab" * 32

@@ -21,7 +21,16 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--flight-stack",
         dest="flight_stack",
         default=None,
-        help="udp://HOST:PORT[?reply=HOST:PORT] (sim: only inside uavarm sim)",
+        help="udp://HOST:PORT[?reply=HOST:PORT&peer=HOST:PORT&key=FILE] "
+        "(sim: only inside uavarm sim)",
+    )
+    parser.add_argument(
+        "--allow-remote",
+        dest="allow_remote",
+        action="store_const",
+        const=True,
+        default=None,
+        help="let --flight-stack bind an address other than the loopback (see docs)",
     )
     parser.add_argument("--log-dir", dest="log_dir", default=None, help="where flight logs go")
     parser.add_argument("--rate-hz", dest="rate_hz", type=float, default=None, help="loop rate")
@@ -52,6 +61,7 @@ def run(args: argparse.Namespace) -> int:
             log_dir=args.log_dir,
             rate_hz=args.rate_hz,
             on_stop=args.on_stop,
+            allow_remote=args.allow_remote,
         )
     except ConfigError as exc:
         print(f"uavarm daemon: {exc}", file=sys.stderr)
