@@ -200,6 +200,43 @@ def _struct(m: Message) -> list[str]:
     return out
 
 
+def handler_name(m: Message) -> str:
+    """Name the handler method dispatch() calls for a message (``on_set_joint_target``)."""
+    return f"on_{m.name.lower()}"
+
+
+def _dispatch(schema: Schema) -> list[str]:
+    """is_command() and dispatch(): one typed handler call per host -> firmware message."""
+    inbound = [m for m in schema.messages if m.direction == "host_to_fw"]
+    commands = [m for m in inbound if m.reply == "ACK"]
+    out = ["// Host -> firmware messages answered by ACK or NACK (commands: retried by the host,",
+           "// de-duplicated by the firmware); the others answer with their own reply.",
+           "constexpr bool is_command(uint8_t id) {",
+           "    switch (id) {"]
+    out += [f"        case 0x{m.id:02X}:  // {m.name}" for m in commands]
+    out += ["            return true;", "        default:", "            return false;", "    }",
+            "}", "",
+            "// Decodes a host -> firmware body by id and calls the handler's method for it,",
+            "// returning what that returned (every handler returns R):"]
+    out += [f"//   {m.name:<22} h.{handler_name(m)}(const {m.class_name}&, args...)"
+            for m in inbound]
+    out += ["// An id that is not a host -> firmware message returns unknown_id, a body of the",
+            "// wrong length bad_length; nothing is called then. A message added to the schema",
+            "// is a handler the firmware must implement (it does not compile until it does).",
+            "template <class R, class Handler, class... Args>",
+            "R dispatch(uint8_t id, const uint8_t* body, size_t len, Handler& h, R unknown_id,",
+            "           R bad_length, Args&&... args) {",
+            "    switch (id) {"]
+    for m in inbound:
+        out += [f"        case 0x{m.id:02X}: {{",
+                f"            {m.class_name} m{{}};",
+                "            if (!decode_body(body, len, m)) return bad_length;",
+                f"            return h.{handler_name(m)}(m, static_cast<Args&&>(args)...);",
+                "        }"]
+    out += ["        default:", "            return unknown_id;", "    }", "}", ""]
+    return out
+
+
 def _enums(schema: Schema) -> list[str]:
     out: list[str] = []
     for e in schema.enums:
@@ -308,6 +345,7 @@ def generate_cpp(schema: Schema) -> str:
     out.append("    }")
     out.append("}")
     out.append("")
+    out += _dispatch(schema)
     out.append("// Message table: id, direction, body length, name.")
     out.append("struct MessageInfo {")
     out.append("    uint8_t id;")

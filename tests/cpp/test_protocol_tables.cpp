@@ -1,10 +1,13 @@
-// Generated tables of uavarm_protocol.hpp: ids, lengths, parameters, enums, finiteness.
+// Generated tables of uavarm_protocol.hpp: ids, lengths, parameters, enums, finiteness,
+// offsets, structs and the command dispatch.
 #include <cmath>
 #include <cstring>
 #include <limits>
+#include <type_traits>
 
 #include "testing.hpp"
 #include "uavarm_protocol.hpp"
+#include "uavarm_protocol_vectors.inc"
 
 using namespace uavarm::proto;
 
@@ -112,4 +115,71 @@ TEST_CASE("tables: a struct used twice is one type; its halves compare and check
     WrenchState half{};
     get_fields(body + Wrench::kMeasuredOffset, half);
     CHECK(half == b.measured);
+}
+
+namespace {
+
+// Records which handler dispatch() called; implements one per host -> firmware message (a
+// message added to the schema does not compile here until it has one).
+struct Recorder {
+    uint8_t called = 0;
+    int calls = 0;
+    uint16_t seq_seen = 0;
+    template <class M>
+    int take(const M& m, uint16_t seq) {
+        called = static_cast<uint8_t>(M::kId);
+        ++calls;
+        seq_seen = seq;
+        bool same = false;
+        golden::for_each_vector([&](const char*, uint16_t, const auto& g, const uint8_t*, size_t) {
+            if constexpr (std::is_same_v<std::decay_t<decltype(g)>, M>) same = g == m;
+        });
+        return same ? 1 : 2;
+    }
+    int on_hello(const Hello& m, uint16_t s) { return take(m, s); }
+    int on_heartbeat(const Heartbeat& m, uint16_t s) { return take(m, s); }
+    int on_set_joint_target(const SetJointTarget& m, uint16_t s) { return take(m, s); }
+    int on_set_cartesian_target(const SetCartesianTarget& m, uint16_t s) { return take(m, s); }
+    int on_stop(const Stop& m, uint16_t s) { return take(m, s); }
+    int on_torque(const Torque& m, uint16_t s) { return take(m, s); }
+    int on_set_param(const SetParam& m, uint16_t s) { return take(m, s); }
+    int on_get_param(const GetParam& m, uint16_t s) { return take(m, s); }
+    int on_params_store(const ParamsStore& m, uint16_t s) { return take(m, s); }
+    int on_clear_faults(const ClearFaults& m, uint16_t s) { return take(m, s); }
+    int on_enter_bootloader(const EnterBootloader& m, uint16_t s) { return take(m, s); }
+};
+
+}  // namespace
+
+TEST_CASE("tables: dispatch calls one typed handler per host -> firmware message") {
+    int host_to_fw = 0;
+    int commands = 0;
+    golden::for_each_vector([&](const char*, uint16_t seq, const auto& m, const uint8_t*, size_t) {
+        using M = std::decay_t<decltype(m)>;
+        uint8_t body[M::kBodyBytes + 1] = {};
+        REQUIRE(encode_body(m, body, sizeof body) == M::kBodyBytes);
+        Recorder r;
+        const uint8_t id = static_cast<uint8_t>(M::kId);
+        const int got = dispatch(id, body, M::kBodyBytes, r, -1, -2, seq);
+        if (M::kDirection == Direction::kHostToFw) {
+            ++host_to_fw;
+            commands += is_command(id) ? 1 : 0;
+            CHECK(got == 1);  // the right handler, with the decoded golden message
+            CHECK(r.calls == 1 && r.called == id && r.seq_seen == seq);
+            CHECK(dispatch(id, body, M::kBodyBytes + 1, r, -1, -2, seq) == -2);  // bad length
+            CHECK(r.calls == 1);
+        } else {
+            CHECK(!is_command(id));
+            CHECK(got == -1);  // not ours to handle: nothing called
+            CHECK(r.calls == 0);
+        }
+    });
+    size_t expected = 0;
+    for (size_t i = 0; i < kMessageCount; ++i)
+        expected += kMessages[i].direction == Direction::kHostToFw ? 1u : 0u;
+    CHECK(static_cast<size_t>(host_to_fw) == expected);
+    CHECK(commands == host_to_fw - 2);  // all but HELLO and HEARTBEAT
+    CHECK(is_command(static_cast<uint8_t>(MsgId::kSetParam)));
+    CHECK(!is_command(static_cast<uint8_t>(MsgId::kHello)));
+    CHECK(!is_command(static_cast<uint8_t>(MsgId::kHeartbeat)));
 }

@@ -93,7 +93,7 @@ def test_a_struct_used_twice_is_one_type_with_the_flat_layout():
     back = M.Wrench.decode_body(body)
     assert back == w and isinstance(back.planned, M.WrenchState)
     assert back.measured.torque_b_nm == (-1.0, 0.0, 4.0)
-    with pytest.raises(M.EncodeError, match="WrenchState.force_b_n"):
+    with pytest.raises(M.EncodeError, match=r"WrenchState\.force_b_n"):
         M.Wrench(planned=M.WrenchState(force_b_n=(1.0,))).encode_body()
 
 
@@ -132,3 +132,23 @@ def test_enum_values_the_schema_does_not_name_stay_representable():
     assert M.Status.decode_body(s.encode_body()).fault_bits == s.fault_bits
     with pytest.raises(ValueError, match="not a valid"):
         M.StopKind(1.5)  # type: ignore[arg-type]
+
+
+def test_dispatch_covers_every_host_to_firmware_message():
+    # The generated dispatch calls one handler per host -> firmware message and none for the
+    # other direction; the firmware's App declares each (the C++ test calls each one).
+    header = (ROOT / codegen.CPP_OUT).read_text()
+    body = header.split("R dispatch(", 1)[1].split("\n}\n", 1)[0]
+    app = (ROOT / "firmware/core/app/app.hpp").read_text()
+    inbound = [m for m in SCHEMA.messages if m.direction == "host_to_fw"]
+    assert body.count("return h.on_") == len(inbound)
+    for m in SCHEMA.messages:
+        call = f"return h.on_{m.name.lower()}(m,"
+        if m.direction == "host_to_fw":
+            assert call in body, m.name
+            assert f"on_{m.name.lower()}(const proto::{m.class_name}& m, Incoming& in)" in app
+        else:
+            assert call not in body, m.name
+    commands = header.split("constexpr bool is_command(", 1)[1].split("\n}\n", 1)[0]
+    assert {int(x, 16) for x in re.findall(r"case 0x([0-9A-F]{2}):", commands)} == {
+        m.id for m in inbound if m.reply == "ACK"}

@@ -159,7 +159,7 @@ void App::apply_params(uint64_t now_us) {
     set_rates();
     const dxl::ServoManagerConfig cfg = servo_config(params_);
     if (!servo_params_equal(cfg, servos_.config())) {
-        // Only reached with torque off (cmd_set_param refuses servo changes otherwise).
+        // Only reached with torque off (on_set_param refuses servo changes otherwise).
         servos_.reconfigure(cfg);
         servos_.begin(now_us);
         mode_ = Mode::kBoot;

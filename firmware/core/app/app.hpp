@@ -135,24 +135,33 @@ private:
     void raise_fault(uint32_t bits, uint64_t now_us);
 
     // ---- commands (app_commands.cpp)
+    // What a handler knows about the frame it runs for, and the NACK detail it may set.
+    struct Incoming {
+        const proto::FrameView& frame;
+        uint64_t now_us;
+        uint16_t detail;  // the joint, parameter or field a NACK is about
+    };
     void on_frame(const proto::FrameView& f, uint64_t now_us);
     void on_reject(const proto::RejectInfo& r);
-    // Executes a command (never called for a duplicate); returns kAccepted or the NACK code,
-    // with detail set for the NACK.
-    proto::NackCode execute(const proto::FrameView& f, uint64_t now_us, uint16_t& detail);
-    proto::NackCode cmd_joint_target(const proto::SetJointTarget& m, uint64_t now_us,
-                                     uint16_t& detail);
-    proto::NackCode cmd_cartesian_target(const proto::SetCartesianTarget& m, uint64_t now_us,
-                                         uint16_t& detail);
-    proto::NackCode cmd_stop(const proto::Stop& m, uint64_t now_us);
-    proto::NackCode cmd_torque(const proto::Torque& m, uint64_t now_us);
-    proto::NackCode cmd_set_param(const proto::SetParam& m, uint16_t seq, uint16_t& detail);
-    proto::NackCode cmd_get_param(const proto::GetParam& m, uint16_t seq, uint16_t& detail);
-    proto::NackCode cmd_params_store(const proto::ParamsStore& m, uint64_t now_us);
-    proto::NackCode cmd_clear_faults(const proto::ClearFaults& m, uint64_t now_us);
-    proto::NackCode cmd_enter_bootloader(const proto::EnterBootloader& m);
-    void handle_hello(const proto::FrameView& f, uint64_t now_us);
-    void handle_heartbeat(const proto::FrameView& f, uint64_t now_us);
+    // Decodes the frame and runs its handler (proto::dispatch); returns kAccepted or the
+    // NACK code, with in.detail set for the NACK. Never called for a duplicate.
+    proto::NackCode dispatch(Incoming& in);
+    // The handlers proto::dispatch calls, one per host -> firmware message of the schema.
+    // HELLO and HEARTBEAT answer themselves (HELLO_REPLY, TIME_SYNC); the commands return
+    // kAccepted (ACK) or why not (NACK).
+    template <class R, class H, class... A>
+    friend R proto::dispatch(uint8_t, const uint8_t*, size_t, H&, R, R, A&&...);
+    proto::NackCode on_hello(const proto::Hello& m, Incoming& in);
+    proto::NackCode on_heartbeat(const proto::Heartbeat& m, Incoming& in);
+    proto::NackCode on_set_joint_target(const proto::SetJointTarget& m, Incoming& in);
+    proto::NackCode on_set_cartesian_target(const proto::SetCartesianTarget& m, Incoming& in);
+    proto::NackCode on_stop(const proto::Stop& m, Incoming& in);
+    proto::NackCode on_torque(const proto::Torque& m, Incoming& in);
+    proto::NackCode on_set_param(const proto::SetParam& m, Incoming& in);
+    proto::NackCode on_get_param(const proto::GetParam& m, Incoming& in);
+    proto::NackCode on_params_store(const proto::ParamsStore& m, Incoming& in);
+    proto::NackCode on_clear_faults(const proto::ClearFaults& m, Incoming& in);
+    proto::NackCode on_enter_bootloader(const proto::EnterBootloader& m, Incoming& in);
     void send_param_value(uint16_t seq, size_t index);
 
     // ---- telemetry (app_telemetry.cpp)

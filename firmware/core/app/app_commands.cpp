@@ -51,10 +51,11 @@ void App::on_reject(const proto::RejectInfo& r) {
 
 void App::on_frame(const proto::FrameView& f, uint64_t now_us) {
     const uint64_t t0 = clock_.now_us();
-    if (f.msg_id == static_cast<uint8_t>(MsgId::kHello)) {
-        handle_hello(f, now_us);
-    } else if (f.msg_id == static_cast<uint8_t>(MsgId::kHeartbeat)) {
-        handle_heartbeat(f, now_us);
+    Incoming in{f, now_us, 0};
+    if (!proto::is_command(f.msg_id)) {
+        // HELLO and HEARTBEAT (the decoder passes no other id of this direction): answered
+        // by their own replies, never de-duplicated.
+        dispatch(in);
     } else if (!session_.open()) {
         session_.nack(f.seq, f.msg_id, NackCode::kNoSession, 0);
     } else if (const proto::CommandOutcome* seen = session_.dedupe().find(f.seq, f.msg_id, f.crc)) {
@@ -63,12 +64,11 @@ void App::on_frame(const proto::FrameView& f, uint64_t now_us) {
         if (seen->nack_code == 0) session_.ack(f.seq, f.msg_id);
         else session_.nack(f.seq, f.msg_id, static_cast<NackCode>(seen->nack_code), seen->detail);
     } else {
-        uint16_t detail = 0;
-        const NackCode code = execute(f, now_us, detail);
+        const NackCode code = dispatch(in);
         session_.dedupe().record(f.seq, f.msg_id, f.crc,
-                                 proto::CommandOutcome{static_cast<uint8_t>(code), detail});
+                                 proto::CommandOutcome{static_cast<uint8_t>(code), in.detail});
         if (code == kAccepted) session_.ack(f.seq, f.msg_id);
-        else session_.nack(f.seq, f.msg_id, code, detail);
+        else session_.nack(f.seq, f.msg_id, code, in.detail);
         if (f.msg_id == static_cast<uint8_t>(MsgId::kEnterBootloader) && code == kAccepted) {
             board_.enter_bootloader();
         }
@@ -76,12 +76,18 @@ void App::on_frame(const proto::FrameView& f, uint64_t now_us) {
     note_task_time(proto::Task::kDispatch, static_cast<uint32_t>(clock_.now_us() - t0));
 }
 
-void App::handle_hello(const proto::FrameView& f, uint64_t now_us) {
-    proto::Hello h;
-    if (!proto::decode_body(f.body, f.body_len, h)) return;  // the decoder checked the length
+NackCode App::dispatch(Incoming& in) {
+    const proto::FrameView& f = in.frame;
+    // The decoder checked the id and the length: the two refusals cannot happen here.
+    return proto::dispatch(f.msg_id, f.body, f.body_len, *this, NackCode::kUnknownMessage,
+                           NackCode::kBadLength, in);
+}
+
+NackCode App::on_hello(const proto::Hello& h, Incoming& in) {
+    const uint64_t now_us = in.now_us;
     const bool match = h.host_schema_hash == proto::kSchemaHash;
     proto::HelloReply r;
-    r.hello_seq = f.seq;
+    r.hello_seq = in.frame.seq;
     r.result = match ? proto::HelloResult::kOk : proto::HelloResult::kSchemaMismatch;
     r.schema_hash = proto::kSchemaHash;
     r.protocol_version = proto::kProtocolVersion;
@@ -110,81 +116,30 @@ void App::handle_hello(const proto::FrameView& f, uint64_t now_us) {
     }
     session_.send(r);
     if (!match) log(proto::LogLevel::kError, "HELLO refused: schema hash differs", now_us);
+    return kAccepted;
 }
 
-void App::handle_heartbeat(const proto::FrameView& f, uint64_t now_us) {
-    proto::Heartbeat h;
-    if (!proto::decode_body(f.body, f.body_len, h)) return;
+NackCode App::on_heartbeat(const proto::Heartbeat& h, Incoming& in) {
+    const proto::FrameView& f = in.frame;
     if (!session_.open()) {
         session_.nack(f.seq, f.msg_id, NackCode::kNoSession, 0);
-        return;
+        return NackCode::kNoSession;
     }
-    last_heartbeat_us_ = now_us;
+    last_heartbeat_us_ = in.now_us;
     proto::TimeSync ts;
     ts.heartbeat_seq = f.seq;
     ts.host_time_us = h.host_time_us;
-    ts.fw_rx_us = static_cast<uint32_t>(now_us);
+    ts.fw_rx_us = static_cast<uint32_t>(in.now_us);
     ts.fw_tx_us = static_cast<uint32_t>(clock_.now_us());
     session_.send(ts);
+    return kAccepted;
 }
 
-NackCode App::execute(const proto::FrameView& f, uint64_t now_us, uint16_t& detail) {
-    switch (static_cast<MsgId>(f.msg_id)) {
-        case MsgId::kSetJointTarget: {
-            proto::SetJointTarget m;
-            if (!proto::decode_body(f.body, f.body_len, m)) return NackCode::kBadLength;
-            return cmd_joint_target(m, now_us, detail);
-        }
-        case MsgId::kSetCartesianTarget: {
-            proto::SetCartesianTarget m;
-            if (!proto::decode_body(f.body, f.body_len, m)) return NackCode::kBadLength;
-            return cmd_cartesian_target(m, now_us, detail);
-        }
-        case MsgId::kStop: {
-            proto::Stop m;
-            if (!proto::decode_body(f.body, f.body_len, m)) return NackCode::kBadLength;
-            return cmd_stop(m, now_us);
-        }
-        case MsgId::kTorque: {
-            proto::Torque m;
-            if (!proto::decode_body(f.body, f.body_len, m)) return NackCode::kBadLength;
-            return cmd_torque(m, now_us);
-        }
-        case MsgId::kSetParam: {
-            proto::SetParam m;
-            if (!proto::decode_body(f.body, f.body_len, m)) return NackCode::kBadLength;
-            return cmd_set_param(m, f.seq, detail);
-        }
-        case MsgId::kGetParam: {
-            proto::GetParam m;
-            if (!proto::decode_body(f.body, f.body_len, m)) return NackCode::kBadLength;
-            return cmd_get_param(m, f.seq, detail);
-        }
-        case MsgId::kParamsStore: {
-            proto::ParamsStore m;
-            if (!proto::decode_body(f.body, f.body_len, m)) return NackCode::kBadLength;
-            return cmd_params_store(m, now_us);
-        }
-        case MsgId::kClearFaults: {
-            proto::ClearFaults m;
-            if (!proto::decode_body(f.body, f.body_len, m)) return NackCode::kBadLength;
-            return cmd_clear_faults(m, now_us);
-        }
-        case MsgId::kEnterBootloader: {
-            proto::EnterBootloader m;
-            if (!proto::decode_body(f.body, f.body_len, m)) return NackCode::kBadLength;
-            return cmd_enter_bootloader(m);
-        }
-        default:
-            return NackCode::kUnknownMessage;
-    }
-}
-
-NackCode App::cmd_joint_target(const proto::SetJointTarget& m, uint64_t now_us,
-                               uint16_t& detail) {
+NackCode App::on_set_joint_target(const proto::SetJointTarget& m, Incoming& in) {
+    const uint64_t now_us = in.now_us;
     const int bad = proto::first_nonfinite_field(m);
     if (bad >= 0) {
-        detail = static_cast<uint16_t>(bad);
+        in.detail = static_cast<uint16_t>(bad);
         return NackCode::kNotFinite;
     }
     if (m.duration_s < 0.0f || m.max_speed_rad_s < 0.0f) return NackCode::kBadValue;
@@ -193,11 +148,11 @@ NackCode App::cmd_joint_target(const proto::SetJointTarget& m, uint64_t now_us,
     const arm::JointAngles target{m.joint_angle_rad[0], m.joint_angle_rad[1]};
     const arm::ArmParams& p = traj_.params();
     if (target.theta1_rad < p.joint1.min_rad || target.theta1_rad > p.joint1.max_rad) {
-        detail = 0;
+        in.detail = 0;
         return NackCode::kOverLimit;
     }
     if (target.theta2_rad < p.joint2.min_rad || target.theta2_rad > p.joint2.max_rad) {
-        detail = 1;
+        in.detail = 1;
         return NackCode::kOverLimit;
     }
     float min_duration = m.duration_s;
@@ -218,11 +173,11 @@ NackCode App::cmd_joint_target(const proto::SetJointTarget& m, uint64_t now_us,
     return kAccepted;
 }
 
-NackCode App::cmd_cartesian_target(const proto::SetCartesianTarget& m, uint64_t now_us,
-                                   uint16_t& detail) {
+NackCode App::on_set_cartesian_target(const proto::SetCartesianTarget& m, Incoming& in) {
+    const uint64_t now_us = in.now_us;
     const int bad = proto::first_nonfinite_field(m);
     if (bad >= 0) {
-        detail = static_cast<uint16_t>(bad);
+        in.detail = static_cast<uint16_t>(bad);
         return NackCode::kNotFinite;
     }
     if (!proto::is_valid(m.ik_branch) || m.duration_s < 0.0f || m.max_speed_rad_s < 0.0f)
@@ -242,7 +197,8 @@ NackCode App::cmd_cartesian_target(const proto::SetCartesianTarget& m, uint64_t 
     return kAccepted;
 }
 
-NackCode App::cmd_stop(const proto::Stop& m, uint64_t now_us) {
+NackCode App::on_stop(const proto::Stop& m, Incoming& in) {
+    const uint64_t now_us = in.now_us;
     if (!proto::is_valid(m.kind)) return NackCode::kBadValue;
     if (m.kind == proto::StopKind::kFreeze && est_[0].valid() && est_[1].valid()) {
         traj_.reset(arm::JointAngles{est_[0].angle_rad(), est_[1].angle_rad()}, now_us);
@@ -255,7 +211,8 @@ NackCode App::cmd_stop(const proto::Stop& m, uint64_t now_us) {
     return kAccepted;
 }
 
-NackCode App::cmd_torque(const proto::Torque& m, uint64_t now_us) {
+NackCode App::on_torque(const proto::Torque& m, Incoming& in) {
+    const uint64_t now_us = in.now_us;
     if (m.enable > 1) return NackCode::kBadValue;
     // The host decides from now on: no torque comes back by itself.
     restore_torque_ = false;
@@ -273,8 +230,8 @@ NackCode App::cmd_torque(const proto::Torque& m, uint64_t now_us) {
     return kAccepted;
 }
 
-NackCode App::cmd_set_param(const proto::SetParam& m, uint16_t seq, uint16_t& detail) {
-    detail = m.param_id;
+NackCode App::on_set_param(const proto::SetParam& m, Incoming& in) {
+    in.detail = m.param_id;
     const int index = proto::find_param_index(m.param_id);
     if (index < 0) return NackCode::kUnknownParam;
     if (mode_ == Mode::kMoving) return NackCode::kBusy;
@@ -286,7 +243,7 @@ NackCode App::cmd_set_param(const proto::SetParam& m, uint16_t seq, uint16_t& de
     if (servo_param && (torque_wanted_ || servos_.torque_on())) return NackCode::kWrongMode;
     const NackCode code = params_.set(m.param_id, m.value);
     if (code != kAccepted) return code;
-    send_param_value(seq, static_cast<size_t>(index));
+    send_param_value(in.frame.seq, static_cast<size_t>(index));
     return kAccepted;
 }
 
@@ -300,8 +257,9 @@ void App::send_param_value(uint16_t seq, size_t index) {
     session_.send(v);
 }
 
-NackCode App::cmd_get_param(const proto::GetParam& m, uint16_t seq, uint16_t& detail) {
-    detail = m.param_id;
+NackCode App::on_get_param(const proto::GetParam& m, Incoming& in) {
+    const uint16_t seq = in.frame.seq;
+    in.detail = m.param_id;
     if (m.param_id == proto::kParamIdAll) {
         const size_t frame = proto::wire_bytes_max(proto::ParamValue::kBodyBytes) + 1;  // + 0x00
         // Whole answer or none: the ACK/NACK must follow every PARAM_VALUE.
@@ -316,7 +274,8 @@ NackCode App::cmd_get_param(const proto::GetParam& m, uint16_t seq, uint16_t& de
     return kAccepted;
 }
 
-NackCode App::cmd_params_store(const proto::ParamsStore& m, uint64_t now_us) {
+NackCode App::on_params_store(const proto::ParamsStore& m, Incoming& in) {
+    const uint64_t now_us = in.now_us;
     if (!proto::is_valid(m.action)) return NackCode::kBadValue;
     if (mode_ == Mode::kMoving) return NackCode::kBusy;
     if (m.action == proto::ParamStoreAction::kSave) {
@@ -338,7 +297,8 @@ NackCode App::cmd_params_store(const proto::ParamsStore& m, uint64_t now_us) {
     return kAccepted;
 }
 
-NackCode App::cmd_clear_faults(const proto::ClearFaults& m, uint64_t now_us) {
+NackCode App::on_clear_faults(const proto::ClearFaults& m, Incoming& in) {
+    const uint64_t now_us = in.now_us;
     const bool hold = params_.boot_torque() == proto::BootTorque::kHold;
     const bool reboot = (m.mask & faults_latched_ & kServoFaults) != 0;
     if (reboot) {
@@ -367,7 +327,7 @@ NackCode App::cmd_clear_faults(const proto::ClearFaults& m, uint64_t now_us) {
     return kAccepted;
 }
 
-NackCode App::cmd_enter_bootloader(const proto::EnterBootloader& m) {
+NackCode App::on_enter_bootloader(const proto::EnterBootloader& m, Incoming&) {
     if (m.magic != proto::kBootloaderMagic) return NackCode::kBadValue;
     set_torque(false);  // on_frame hands over to the board after the ACK
     return kAccepted;

@@ -2120,6 +2120,105 @@ bool visit_body(uint8_t id, const uint8_t* body, size_t len, Fn&& fn) {
     }
 }
 
+// Host -> firmware messages answered by ACK or NACK (commands: retried by the host,
+// de-duplicated by the firmware); the others answer with their own reply.
+constexpr bool is_command(uint8_t id) {
+    switch (id) {
+        case 0x03:  // SET_JOINT_TARGET
+        case 0x04:  // SET_CARTESIAN_TARGET
+        case 0x05:  // STOP
+        case 0x06:  // TORQUE
+        case 0x07:  // SET_PARAM
+        case 0x08:  // GET_PARAM
+        case 0x09:  // PARAMS_STORE
+        case 0x0A:  // CLEAR_FAULTS
+        case 0x0B:  // ENTER_BOOTLOADER
+            return true;
+        default:
+            return false;
+    }
+}
+
+// Decodes a host -> firmware body by id and calls the handler's method for it,
+// returning what that returned (every handler returns R):
+//   HELLO                  h.on_hello(const Hello&, args...)
+//   HEARTBEAT              h.on_heartbeat(const Heartbeat&, args...)
+//   SET_JOINT_TARGET       h.on_set_joint_target(const SetJointTarget&, args...)
+//   SET_CARTESIAN_TARGET   h.on_set_cartesian_target(const SetCartesianTarget&, args...)
+//   STOP                   h.on_stop(const Stop&, args...)
+//   TORQUE                 h.on_torque(const Torque&, args...)
+//   SET_PARAM              h.on_set_param(const SetParam&, args...)
+//   GET_PARAM              h.on_get_param(const GetParam&, args...)
+//   PARAMS_STORE           h.on_params_store(const ParamsStore&, args...)
+//   CLEAR_FAULTS           h.on_clear_faults(const ClearFaults&, args...)
+//   ENTER_BOOTLOADER       h.on_enter_bootloader(const EnterBootloader&, args...)
+// An id that is not a host -> firmware message returns unknown_id, a body of the
+// wrong length bad_length; nothing is called then. A message added to the schema
+// is a handler the firmware must implement (it does not compile until it does).
+template <class R, class Handler, class... Args>
+R dispatch(uint8_t id, const uint8_t* body, size_t len, Handler& h, R unknown_id,
+           R bad_length, Args&&... args) {
+    switch (id) {
+        case 0x01: {
+            Hello m{};
+            if (!decode_body(body, len, m)) return bad_length;
+            return h.on_hello(m, static_cast<Args&&>(args)...);
+        }
+        case 0x02: {
+            Heartbeat m{};
+            if (!decode_body(body, len, m)) return bad_length;
+            return h.on_heartbeat(m, static_cast<Args&&>(args)...);
+        }
+        case 0x03: {
+            SetJointTarget m{};
+            if (!decode_body(body, len, m)) return bad_length;
+            return h.on_set_joint_target(m, static_cast<Args&&>(args)...);
+        }
+        case 0x04: {
+            SetCartesianTarget m{};
+            if (!decode_body(body, len, m)) return bad_length;
+            return h.on_set_cartesian_target(m, static_cast<Args&&>(args)...);
+        }
+        case 0x05: {
+            Stop m{};
+            if (!decode_body(body, len, m)) return bad_length;
+            return h.on_stop(m, static_cast<Args&&>(args)...);
+        }
+        case 0x06: {
+            Torque m{};
+            if (!decode_body(body, len, m)) return bad_length;
+            return h.on_torque(m, static_cast<Args&&>(args)...);
+        }
+        case 0x07: {
+            SetParam m{};
+            if (!decode_body(body, len, m)) return bad_length;
+            return h.on_set_param(m, static_cast<Args&&>(args)...);
+        }
+        case 0x08: {
+            GetParam m{};
+            if (!decode_body(body, len, m)) return bad_length;
+            return h.on_get_param(m, static_cast<Args&&>(args)...);
+        }
+        case 0x09: {
+            ParamsStore m{};
+            if (!decode_body(body, len, m)) return bad_length;
+            return h.on_params_store(m, static_cast<Args&&>(args)...);
+        }
+        case 0x0A: {
+            ClearFaults m{};
+            if (!decode_body(body, len, m)) return bad_length;
+            return h.on_clear_faults(m, static_cast<Args&&>(args)...);
+        }
+        case 0x0B: {
+            EnterBootloader m{};
+            if (!decode_body(body, len, m)) return bad_length;
+            return h.on_enter_bootloader(m, static_cast<Args&&>(args)...);
+        }
+        default:
+            return unknown_id;
+    }
+}
+
 // Message table: id, direction, body length, name.
 struct MessageInfo {
     uint8_t id;
