@@ -22,7 +22,13 @@ from uavarm.host.daemon.safety import mass_band_kg
 from uavarm.host.daemon.sdnotify import SystemdNotifier
 from uavarm.host.flightstack import FlightStackAdapter, FlightStackSpecError, open_flight_stack
 from uavarm.host.link.ports import serial_opener
-from uavarm.host.link.session import Link, LinkConfig, LinkEvent, SchemaMismatchError
+from uavarm.host.link.session import (
+    Link,
+    LinkConfig,
+    LinkEvent,
+    SchemaMismatchError,
+    printable,
+)
 from uavarm.host.link.transport import TransportOpener
 from uavarm.host.log.writer import FlightLogWriter, new_flight_dir
 from uavarm.protocol.messages import SCHEMA_HASH
@@ -61,7 +67,7 @@ def _mass_band(config: DaemonConfig, step: CorrectionStep) -> tuple[float, float
 
 def print_event(ev: LinkEvent) -> None:
     """Event printer for the command line (stderr, one line each; journald keeps them)."""
-    print(f"uavarm daemon: [{ev.kind}] {ev.text}", file=sys.stderr, flush=True)
+    print(f"uavarm daemon: [{ev.kind}] {printable(ev.text)}", file=sys.stderr, flush=True)
 
 
 def build_loop(

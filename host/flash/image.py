@@ -1,10 +1,17 @@
 """The firmware image check: only an OpenCM 9.04 application image is ever sent.
 
 A ``firmware.bin`` for the board starts with its vector table at 0x08003000 (behind the
-ROBOTIS bootloader): word 0 is the initial stack pointer (inside the 20 KB of RAM), word 1
-the reset vector (a Thumb address inside the image itself). The bootloader writes whole
-words, so the payload is padded to a multiple of 4 with 0xFF (the erased-flash value), and
-its 8-bit checksum is the sum of the payload bytes modulo 256.
+ROBOTIS bootloader; ``firmware/stm32/opencm904.ld`` puts ``.isr_vector`` first, and
+``startup.cpp`` fills all of it): the Cortex-M3's 16 system entries and the STM32F103
+medium-density part's 43 interrupts, 59 words. Word 0 is the initial stack pointer (inside
+the STM32F103CB's 20 KB of SRAM), word 1 the reset vector; every handler is a Thumb address
+inside the image, after the table, and the five reserved system entries are 0. A file that
+gets all 59 words right is an application linked for this board, not a file whose first
+eight bytes happen to look like one. The build embeds no image marker yet; the protocol
+schema hash the firmware answers HELLO with is looked for in the image (a warning when
+missing: the daemon would refuse the firmware). The bootloader writes whole words, so the
+payload is padded to a multiple of 4 with 0xFF (the erased-flash value), and its 8-bit
+checksum is the sum of the payload bytes modulo 256.
 """
 
 from __future__ import annotations
@@ -13,11 +20,19 @@ import struct
 from dataclasses import dataclass
 from pathlib import Path
 
+from uavarm.protocol.messages import SCHEMA_HASH
+
 APP_BASE = 0x0800_3000
 APP_MAX_BYTES = 116_736  # 114 KB: up to the parameter pages at 0x0801F800
 RAM_START = 0x2000_0000
 RAM_END = 0x2000_5000  # 20 KB; the ROBOTIS start-up puts the stack top here
-_VECTOR_TABLE_MIN_BYTES = 8
+# Cortex-M3 system entries (SP, reset, 14 exceptions) + STM32F103 medium-density IRQs (RM0008).
+VECTOR_COUNT = 16 + 43
+VECTOR_TABLE_BYTES = 4 * VECTOR_COUNT
+# System entries the architecture reserves: 0 in every image.
+RESERVED_VECTORS = (7, 8, 9, 10, 13)
+VECTOR_NAMES = {2: "NMI", 3: "HardFault", 4: "MemManage", 5: "BusFault", 6: "UsageFault",
+                11: "SVCall", 12: "DebugMonitor", 14: "PendSV", 15: "SysTick"}  # fmt: skip
 
 
 class ImageError(ValueError):
@@ -40,6 +55,9 @@ class FirmwareImage:
         Vector 1, the reset handler's address (Thumb bit set).
     checksum : int
         Sum of the payload bytes modulo 256, the byte the bootloader expects last.
+    schema_hash_found : bool
+        Whether this host's protocol schema hash is in the image (little-endian): a
+        firmware built from this checkout holds it; one without it would be refused.
     """
 
     payload: bytes
@@ -47,6 +65,7 @@ class FirmwareImage:
     initial_sp: int
     reset_vector: int
     checksum: int
+    schema_hash_found: bool = True
 
 
 def checksum8(data: bytes) -> int:
@@ -84,8 +103,11 @@ def check_image(data: bytes, source: str = "image") -> FirmwareImage:
         raise ImageError(f"{source} is an ELF file; give the raw .bin (objcopy -O binary)")
     if data[:1] == b":" and all(c in b"0123456789ABCDEFabcdef:\r\n" for c in data[:64]):
         raise ImageError(f"{source} looks like Intel HEX; give the raw .bin")
-    if len(data) < _VECTOR_TABLE_MIN_BYTES:
-        raise ImageError(f"{source} has {len(data)} bytes: too small for a vector table")
+    if len(data) < VECTOR_TABLE_BYTES:
+        raise ImageError(
+            f"{source} has {len(data)} bytes: too small for the STM32F103's vector table "
+            f"({VECTOR_TABLE_BYTES} bytes)"
+        )
     if len(data) > APP_MAX_BYTES:
         raise ImageError(
             f"{source} has {len(data)} bytes; the application area holds {APP_MAX_BYTES} "
@@ -102,7 +124,8 @@ def check_image(data: bytes, source: str = "image") -> FirmwareImage:
         raise ImageError(
             f"{source}: reset vector 0x{reset_vector:08X} lacks the Thumb bit; not a Cortex-M image"
         )
-    if not (APP_BASE <= (reset_vector & ~1) < image_end):
+    code_start = APP_BASE + VECTOR_TABLE_BYTES
+    if not (code_start <= (reset_vector & ~1) < image_end):
         hint = (
             " (linked for 0x08000000: it would overwrite the bootloader)"
             if 0x0800_0000 <= reset_vector < APP_BASE
@@ -110,8 +133,9 @@ def check_image(data: bytes, source: str = "image") -> FirmwareImage:
         )
         raise ImageError(
             f"{source}: reset vector 0x{reset_vector:08X} is outside the image "
-            f"(0x{APP_BASE:08X}-0x{image_end:08X}){hint}; not linked for 0x08003000"
+            f"(0x{code_start:08X}-0x{image_end:08X}){hint}; not linked for 0x08003000"
         )
+    _check_vectors(data, source, code_start, image_end)
     payload = pad_to_word(data)
     return FirmwareImage(
         payload=payload,
@@ -119,7 +143,28 @@ def check_image(data: bytes, source: str = "image") -> FirmwareImage:
         initial_sp=initial_sp,
         reset_vector=reset_vector,
         checksum=checksum8(payload),
+        schema_hash_found=struct.pack("<I", SCHEMA_HASH) in data,
     )
+
+
+def _check_vectors(data: bytes, source: str, code_start: int, image_end: int) -> None:
+    """Refuse a table whose handlers are not Thumb addresses in the image (reserved: 0)."""
+    vectors = struct.unpack_from(f"<{VECTOR_COUNT}I", data, 0)
+    for i in range(2, VECTOR_COUNT):
+        v = vectors[i]
+        name = VECTOR_NAMES.get(i, f"IRQ{i - 16}" if i >= 16 else f"entry {i}")
+        if i in RESERVED_VECTORS:
+            if v != 0:
+                raise ImageError(
+                    f"{source}: reserved vector {i} is 0x{v:08X}, not 0: not a Cortex-M3 "
+                    "vector table"
+                )
+            continue
+        if v & 1 == 0 or not (code_start <= (v & ~1) < image_end):
+            raise ImageError(
+                f"{source}: vector {i} ({name}) 0x{v:08X} is not a Thumb address in the image "
+                f"(0x{code_start:08X}-0x{image_end:08X}): not an OpenCM 9.04 application"
+            )
 
 
 def load_image(path: Path) -> FirmwareImage:

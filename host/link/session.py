@@ -181,6 +181,25 @@ def _raw_timestamp(msg: Message) -> int | None:
     return int(t) if isinstance(t, int) else None
 
 
+def printable(text: str) -> str:
+    """Return ``text`` safe for a terminal and a log line: control characters escaped.
+
+    C0 (0x00-0x1F, ESC among them), DEL and C1 (0x80-0x9F: CSI, OSC in 8-bit form) become
+    ``\\xNN``, so no escape sequence, carriage return or new line survives; a backslash is
+    doubled so that an escape in the text cannot be mistaken for one of ours.
+    """
+    out = []
+    for ch in text:
+        code = ord(ch)
+        if code < 0x20 or 0x7F <= code <= 0x9F:
+            out.append(f"\\x{code:02x}")
+        elif ch == "\\":
+            out.append("\\\\")
+        else:
+            out.append(ch)
+    return "".join(out)
+
+
 def _enum_name(cls: type[enum.IntEnum], value: int | None) -> str:
     if value is None:
         return "none"
@@ -599,7 +618,9 @@ class Link:
                 self._on_status(msg, now_us)
             elif isinstance(msg, Log):
                 level = _enum_name(LogLevel, msg.level)
-                text = msg.text[: msg.text_len].decode("ascii", "replace")
+                # The firmware's text goes to a terminal and the log: nothing it holds may
+                # move the cursor, recolour, retitle or fake a line there.
+                text = printable(msg.text[: msg.text_len].decode("ascii", "replace"))
                 more = f" ({msg.suppressed} suppressed)" if msg.suppressed else ""
                 self._event(now_us, "fw_log", f"{level}: {text}{more}")
 

@@ -6,6 +6,10 @@ as someone calls :meth:`FlightLogWriter.maybe_flush` at least that often: every 
 the daemon loop does every cycle, and :meth:`FlightLogWriter.start_flush_thread` does it for
 owners without a loop). Whole rows only reach the file, so a crash never leaves half a row
 unless the operating system itself stops mid-write.
+
+A flight log says where the UAV flew and what its arm did: files are created mode 0640 and
+directories (the flight's and any missing parent) 0750, readable by the daemon's user and
+group only (the umask can only take more away).
 """
 
 from __future__ import annotations
@@ -24,6 +28,8 @@ from uavarm.host.log.format import format_row, header_line
 from uavarm.host.log.schema import LOG_FORMAT_VERSION, STREAMS, StreamSchema
 
 META_FILE = "meta.json"
+FILE_MODE = 0o640
+DIR_MODE = 0o750
 
 
 def new_flight_dir(base: str | Path, wall_time: dt.datetime | None = None) -> Path:
@@ -41,8 +47,23 @@ def new_flight_dir(base: str | Path, wall_time: dt.datetime | None = None) -> Pa
 
 def _write_json_atomic(path: Path, content: Mapping[str, Any]) -> None:
     tmp = path.with_suffix(".json.tmp")
-    tmp.write_text(json.dumps(content, indent=2, sort_keys=True) + "\n")
+    data = (json.dumps(content, indent=2, sort_keys=True) + "\n").encode()
+    fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, FILE_MODE)
+    try:
+        view = memoryview(data)
+        while view:
+            view = view[os.write(fd, view) :]
+    finally:
+        os.close(fd)
     os.replace(tmp, path)
+
+
+def _make_dirs(directory: Path) -> None:
+    """Create ``directory`` (it must not exist) and its missing parents, mode 0750."""
+    missing = [p for p in (directory, *directory.parents) if not p.exists()]
+    for p in reversed(missing[1:]):
+        p.mkdir(DIR_MODE, exist_ok=True)
+    directory.mkdir(DIR_MODE, exist_ok=False)
 
 
 class _StreamFile:
@@ -50,7 +71,7 @@ class _StreamFile:
 
     def __init__(self, schema: StreamSchema, path: Path) -> None:
         self.schema = schema
-        self.fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_EXCL | os.O_APPEND, 0o644)
+        self.fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_EXCL | os.O_APPEND, FILE_MODE)
         self.pending: list[str] = [header_line(schema)]
         self.rows = 0
 
@@ -98,7 +119,7 @@ class FlightLogWriter:
         if flush_interval_s <= 0.0 or flush_rows < 1:
             raise ValueError("flush_interval_s must be > 0 and flush_rows >= 1")
         self.directory = Path(directory)
-        self.directory.mkdir(parents=True, exist_ok=False)
+        _make_dirs(self.directory)
         self._flush_interval_s = flush_interval_s
         self._flush_rows = flush_rows
         self._clock = clock

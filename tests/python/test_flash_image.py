@@ -11,6 +11,9 @@ import pytest
 from uavarm.host.flash.image import (
     APP_BASE,
     APP_MAX_BYTES,
+    RESERVED_VECTORS,
+    VECTOR_COUNT,
+    VECTOR_TABLE_BYTES,
     ImageError,
     check_image,
     checksum8,
@@ -20,12 +23,23 @@ from uavarm.host.flash.image import (
 
 
 def make_image(
-    size_b: int = 3001, sp: int = 0x2000_5000, reset: int = APP_BASE + 0x101, seed: int = 1
+    size_b: int = 3001, sp: int = 0x2000_5000, reset: int = APP_BASE + 0x101, seed: int = 1,
+    vectors: dict[int, int] | None = None,
 ) -> bytes:
-    """A synthetic application image: vector table, then deterministic noise."""
+    """A synthetic application image: a whole vector table, then deterministic noise.
+
+    The handlers are Thumb addresses after the table (0x100 on), the reserved entries 0;
+    ``vectors`` overrides entries by index.
+    """
+    table = [sp, reset] + [
+        0 if i in RESERVED_VECTORS else APP_BASE + 0x100 + 4 * i + 1
+        for i in range(2, VECTOR_COUNT)
+    ]
+    for i, v in (vectors or {}).items():
+        table[i] = v
     rng = random.Random(seed)
-    body = bytes(rng.randrange(256) for _ in range(size_b - 8))
-    return struct.pack("<II", sp, reset) + body
+    body = bytes(rng.randrange(256) for _ in range(size_b - VECTOR_TABLE_BYTES))
+    return struct.pack(f"<{VECTOR_COUNT}I", *table) + body
 
 
 def test_a_valid_image_is_padded_and_checksummed() -> None:

@@ -77,6 +77,15 @@ def run(args: argparse.Namespace) -> int:
             f"{path}: {image.size_b} bytes, stack 0x{image.initial_sp:08X}, "
             f"reset 0x{image.reset_vector:08X}, checksum 0x{image.checksum:02X}"
         )
+    if not image.schema_hash_found:
+        from uavarm.protocol.messages import SCHEMA_HASH
+
+        print(
+            f"uavarm flash: warning: {path} does not hold this host's protocol schema hash "
+            f"0x{SCHEMA_HASH:08X}: built from another protocol/schema.toml, the daemon will "
+            "refuse it (rebuild with `make firmware`)",
+            file=sys.stderr,
+        )
 
     # An empty --port (PlatformIO passes "" when no upload_port is set) means auto.
     opener = serial_opener(args.port or "auto")
