@@ -3,13 +3,19 @@
 The shell around the pure core. :func:`run_loopback` opens the port through a
 :class:`~uavarm.host.loopback.corrupt.CorruptingTransport`, brings the
 :class:`~uavarm.host.link.session.Link` up, reads the firmware's parameters and a STATUS with
-the line still clean (the baseline), then turns the damage on and sends the mix through the
-link's command tracker (retries after a timeout with the same sequence), a few commands in
-flight at a time. In flight at once: at most ``window`` commands, no two that conflict (see
-:mod:`.mix`), and none more than ``DEDUPE_SPAN`` commands after the oldest unanswered one,
-because the firmware remembers the last 16 outcomes only: a retry older than that would be
-executed again. Afterwards it restores the parameters and torque it changed and reads the
-firmware's counters once more.
+the line still clean (the baseline and the set-up), then turns the damage on only for the
+mix, sent through the link's command tracker (retries after a timeout with the same
+sequence), a few commands in flight at a time. The tear-down and the final counters go over
+a clean line again: they are the bookkeeping, and at 20 % damage no STATUS would ever arrive
+whole. Whatever happens after the handshake, the run ends in a report: a phase that cannot
+go on (the link stays down through the damage, an answer never comes) stops the run with
+``aborted`` saying why, and the counters are read as they stand.
+
+In flight at once: at most ``window`` commands, no two that conflict (see :mod:`.mix`), and
+none more than ``DEDUPE_SPAN`` commands after the oldest unanswered one, because the firmware
+remembers the last 16 outcomes only: a retry older than that would be executed again.
+Afterwards it restores the parameters and torque it changed and reads the firmware's
+counters once more.
 """
 
 from __future__ import annotations
@@ -137,13 +143,16 @@ class LoopbackReport:
     mix_s: float  # first to last answer of the mix
     firmware_state: dict[str, dict[str, Any]] = field(default_factory=dict)  # baseline, final
     notes: tuple[str, ...] = ()
+    aborted: str | None = None  # why the run stopped before its end (None: it did not)
 
     @property
     def ok(self) -> bool:
-        """Nothing lost, nothing executed twice, every answer as expected."""
+        """Ran to the end, nothing lost, nothing executed twice, every answer as expected."""
         c = self.commands
         return (
-            c.lost == 0
+            self.aborted is None
+            and c.sent == self.count
+            and c.lost == 0
             and c.duplicated == 0
             and c.duplicated_trajectories is not None
             and c.unexpected_nacks == 0
@@ -166,6 +175,7 @@ class LoopbackReport:
             "rtt_ms_p50": c.rtt_ms_p50,
             "rtt_ms_p99": c.rtt_ms_p99,
             "ok": self.ok,
+            "aborted": self.aborted,
             "expected_nacks": c.expected_nacks,
             "expected_nacks_received": c.expected_nacks_received,
             "unexpected_nacks": c.unexpected_nacks,
@@ -181,6 +191,7 @@ class LoopbackReport:
             "commands_per_s": c.sent / self.mix_s if self.mix_s > 0 else None,
             "port": self.port,
             "seed": self.seed,
+            "count": self.count,
             "garbage_rate": self.garbage_rate,
             "directions": self.directions,
         }
@@ -417,12 +428,30 @@ class LoopbackRun:
             self._mix_first_us = now
 
     def _run_phase(self, specs: Iterator[CommandSpec], phase: str) -> None:
-        """Send every spec in order, as fast as the rules allow; wait for every answer."""
+        """Send every spec in order, as fast as the rules allow; wait for every answer.
+
+        Raises
+        ------
+        LoopbackError
+            When the link stays down longer than ``connect_timeout_s`` (no handshake gets
+            through the damage): nothing more can be sent.
+        """
         held: CommandSpec | None = next(specs, None)
+        down_since: int | None = None
         while held is not None or self._pending:
             if not self._time_left():
                 self._note(f"run timeout in phase {phase}: stopped sending")
                 return
+            now = self._clock()
+            if self.link.is_up:
+                down_since = None
+            elif down_since is None:
+                down_since = now
+            elif now - down_since > round(self.options.connect_timeout_s * 1e6):
+                raise LoopbackError(
+                    f"the link stayed down for {self.options.connect_timeout_s:.0f} s in "
+                    f"phase {phase} (no handshake got through): stopped sending"
+                )
             self._settle_watchdog()
             sent_any = False
             while held is not None and self._can_send(held):
@@ -620,18 +649,39 @@ class LoopbackRun:
         return self._seen.status, joint
 
     def run(self) -> LoopbackReport:
-        """Every phase; the link is closed at the end."""
+        """Every phase; the link is closed at the end.
+
+        Raises
+        ------
+        LoopbackError
+            Only when the link never came up (no handshake, the schema refused, no STATUS):
+            after that, every run ends in a report (``aborted`` says why it stopped early).
+        """
+        aborted: str | None = None
         try:
             self.connect()
             baseline = self._seen.status
             assert baseline is not None and self._seen.joint is not None
             trajectory_before = self._seen.joint.trajectory_id
             host_before = self.link.stats()
-            self.switch.on = True
-            self.setup()
-            self.run_mix()
-            self.teardown()
-            final, joint = self.final_counters()
+            try:
+                self.setup()
+                self.switch.on = True  # the damage is for the mix
+                self.run_mix()
+            except LoopbackError as exc:
+                aborted = str(exc)
+                self._note(f"aborted: {exc}")
+            finally:
+                self.switch.on = False
+            try:
+                if self.mix is not None:
+                    self.teardown()
+                final, joint = self.final_counters()
+            except LoopbackError as exc:
+                aborted = aborted or str(exc)
+                self._note(f"the end of the run: {exc}")
+                final = self._seen.status or baseline
+                joint = None
             host_after = self.link.stats()
         finally:
             self.link.close()
@@ -640,10 +690,15 @@ class LoopbackRun:
             self._note(f"the firmware restarted {reboots} times: counters not comparable")
         after = joint.trajectory_id if joint is not None and not reboots else None
         self.ledger.trajectory_ids(trajectory_before, after)
-        return self._report(baseline, final, host_before, host_after)
+        return self._report(baseline, final, host_before, host_after, aborted)
 
     def _report(
-        self, baseline: Status, final: Status, before: LinkStats, after: LinkStats
+        self,
+        baseline: Status,
+        final: Status,
+        before: LinkStats,
+        after: LinkStats,
+        aborted: str | None = None,
     ) -> LoopbackReport:
         fw = {k: (int(getattr(final, k)) - int(getattr(baseline, k))) % U32
               for k in FIRMWARE_COUNTERS}  # fmt: skip
@@ -683,6 +738,7 @@ class LoopbackRun:
             mix_s=(last - first) / 1e6 if first is not None and last is not None else 0.0,
             firmware_state={"baseline": firmware_state(baseline), "final": firmware_state(final)},
             notes=tuple(self._notes),
+            aborted=aborted,
         )
 
 

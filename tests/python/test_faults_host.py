@@ -7,7 +7,9 @@ it, and the outcome asserted. ``make test`` runs them in their short form; ``mak
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
+import io
 import json
 import math
 import os
@@ -18,6 +20,7 @@ import time
 from dataclasses import replace
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from uavarm.host.correct import CorrectionConfig, make_corrector
@@ -734,3 +737,231 @@ def test_the_documented_shim_with_a_key_talks_to_the_daemon(tmp_path: Path) -> N
         shim_sock = shim.get("sock")
         if isinstance(shim_sock, socket.socket):
             shim_sock.close()
+
+
+# ------------------------------------------------------------------ finding 11: the image check
+
+
+def test_an_image_whose_first_eight_bytes_look_right_is_not_enough() -> None:
+    import random
+    import struct
+
+    from uavarm.host.flash.image import APP_BASE, ImageError, check_image
+
+    rng = random.Random(5)
+    # Initial SP in SRAM, reset vector a Thumb address inside: then 8 KB of anything.
+    data = struct.pack("<II", 0x2000_5000, APP_BASE + 0x401) + rng.randbytes(8192)
+    with pytest.raises(ImageError, match="vector"):
+        check_image(data, "random.bin")
+    # A vector table that fits, but the reset handler inside the table itself.
+    table = struct.pack("<II", 0x2000_5000, APP_BASE + 0x11) + bytes(8192)
+    with pytest.raises(ImageError):
+        check_image(table, "table.bin")
+
+
+def test_the_built_board_image_passes_the_check() -> None:
+    from uavarm.host.flash.image import load_image
+
+    image = ROOT / ".pio" / "build" / "opencm904" / "firmware.bin"
+    if not image.is_file():
+        pytest.skip("the board firmware is not built (make firmware)")
+    assert load_image(image).size_b > 10_000
+
+
+# ------------------------------------------------------------------ finding 11: logs and LOG text
+
+
+def test_flight_logs_are_not_world_readable(tmp_path: Path) -> None:
+    import stat as st
+
+    from uavarm.host.log.writer import FlightLogWriter
+
+    old = os.umask(0o022)  # the usual interactive umask: the writer must not rely on it
+    try:
+        directory = tmp_path / "logs" / "flight-1"
+        with FlightLogWriter(directory, meta={"x": 1}) as log:
+            log.event(1, "start", "hello")
+    finally:
+        os.umask(old)
+    for p in (directory, directory.parent):
+        assert st.S_IMODE(p.stat().st_mode) == 0o750, p
+    files = list(directory.iterdir())
+    assert len(files) >= 8 and {f.name for f in files} >= {"meta.json", "events.csv"}
+    for f in files:
+        assert st.S_IMODE(f.stat().st_mode) == 0o640, f
+
+
+def test_firmware_log_text_cannot_drive_the_terminal(tmp_path: Path) -> None:
+    from uavarm.host.daemon.app import print_event
+    from uavarm.host.link.session import LinkState
+    from uavarm.protocol.framing import Frame
+    from uavarm.protocol.messages import Log, LogLevel
+
+    evil = b"ok\x1b]0;owned\x07\x1b[2J\x1b[31mred\rfake line\n\x9b6n"
+    link = StandInLink()._stats  # a Link with no port
+    link._state = LinkState.UP  # (white box: a session is open)
+    msg = Log(t_us=1, level=LogLevel.WARN, suppressed=0, text_len=len(evil), text=evil)
+    link._handle(Frame(1, msg, 0), 5, [])
+    (event,) = link._drain([]).events
+    assert event.kind == "fw_log"
+    assert not any(ord(c) < 0x20 or 0x7F <= ord(c) <= 0x9F for c in event.text)
+    assert "\\x1b]0;owned" in event.text and "fake line" in event.text
+    err = io.StringIO()
+    with contextlib.redirect_stderr(err):
+        print_event(event)
+    assert "\x1b" not in err.getvalue() and err.getvalue().count("\n") == 1
+
+
+# ------------------------------------------------------------------ finding 10: the loopback tool
+
+
+def test_a_lost_servo_parameter_write_leaves_its_value_known_no_key_error() -> None:
+    from uavarm.host.loopback.mix import SERVO_PARAMS, CommandMix, FirmwareModel, f32
+    from uavarm.protocol.messages import PARAMS
+
+    model = FirmwareModel({p.id: f32(p.default) for p in PARAMS}, torque_on=True)
+    mix = CommandMix(model, np.random.default_rng(3))
+    # Drawn while the torque is on (a write that must be refused), committed after a torque
+    # change (now it must be accepted), then lost on the wire at 20 % damage:
+    for _ in range(4 * len(SERVO_PARAMS)):
+        spec = mix._make_set_param_servo_torque_on()
+        model.torque_on = False
+        mix.observe_lost(mix.commit(spec))
+        model.torque_on = True
+    # Each was written with its own value: known, whether the write ran or not.
+    assert all(pid in model.params for pid in SERVO_PARAMS)
+    for _ in range(500):  # before the fix: KeyError in mix.py once one was forgotten
+        mix._make_set_param_servo_torque_on()
+
+
+# ------------------------------------------------------------------ finding 1 in a whole flight
+#
+# The real daemon code path in a lockstep flight of the whole stack (native firmware, daemon,
+# simulator): the thesis method with a huge or an unstable model (built in memory: the loader
+# refuses them), and a step that answers NaN and 1e155 in bursts. Counted: the corrections the
+# daemon published, from its flight log.
+
+FLIGHT_S = 8.0 if LONG else 3.0
+
+
+class Bursts:
+    """The real corrector, with NaN and 1e155 answers in bursts (a step gone wrong)."""
+
+    def __init__(self, inner: CorrectionStep) -> None:
+        self.inner = inner
+        self.n = 0
+
+    def __call__(self, snapshot: Snapshot) -> Correction:
+        self.n += 1
+        c = self.inner(snapshot)
+        phase = self.n % 100
+        if 20 <= phase < 30:
+            return replace(c, roll_rad=NAN, status=CorrectionStatus.ACTIVE)
+        if 60 <= phase < 70:
+            return replace(c, pitch_rad=1e155, status=CorrectionStatus.ACTIVE)
+        return c
+
+
+def _fly(tmp_path: Path, kind: str):  # type: ignore[no-untyped-def]
+    from uavarm.host.correct.config import correction_config_from_table
+    from uavarm.host.log import read_log
+    from uavarm.sim.config import load_scenario
+    from uavarm.sim.wholestack.compensation import correction_options
+    from uavarm.sim.wholestack.flight import fly
+
+    scenario = load_scenario(SWING)
+
+    def factory(world, scn):  # type: ignore[no-untyped-def]
+        cfg = correction_config_from_table(correction_options(scn))
+        model = truth_model() if kind in ("bursts", "none") else _bad_model(kind)
+        step = make_corrector("none" if kind == "none" else "thesis", cfg, model, scn.arm)
+        return Bursts(step) if kind == "bursts" else step
+
+    log_dir = tmp_path / kind
+    result = fly(scenario, duration_s=FLIGHT_S, seed=2, step_factory=factory, log_dir=log_dir)
+    return result, read_log(log_dir)
+
+
+@pytest.mark.parametrize("kind", ["huge", "unstable", "bursts"])
+def test_no_published_correction_above_the_clamp_in_a_whole_stack_flight(
+    tmp_path: Path, kind: str
+) -> None:
+    pytest.importorskip("pymunk")
+    from uavarm.sim.wholestack.firmware_process import native_program
+
+    try:
+        native_program()
+    except FileNotFoundError:
+        pytest.skip("native firmware not built (make native)")
+    result, log = _fly(tmp_path, kind)
+    c = log["correction"]
+    tilt = np.hypot(c["roll_rad"], c["pitch_rad"])
+    assert len(tilt) > 90 * FLIGHT_S  # a correction every cycle (100 Hz), all published
+    above = int((tilt > CLAMP_RAD + 1e-9).sum())
+    above += int((np.abs(c["yaw_rad"]) > math.radians(10.0) + 1e-9).sum())
+    assert above == 0
+    assert all(math.isfinite(v) for v in tilt)
+    statuses = set(c["status"])
+    if kind == "bursts":
+        assert "off:step_error" in statuses  # latched off through every burst
+    else:
+        assert any(s.startswith("off:model output") for s in statuses), statuses
+    print(f"\n{kind}: {len(tilt)} corrections, {above} above 5 deg, peak tilt "
+          f"{math.degrees(float(tilt.max())):.2f} deg, peak x {result.summary.x_m.peak:.3f} m")
+
+
+def _sil_built() -> None:
+    from uavarm.sim.wholestack.firmware_process import native_program
+
+    try:
+        native_program()
+    except FileNotFoundError:
+        pytest.skip("native firmware not built (make native)")
+
+
+def _loopback_cli(rate: float, count: int, seed: int) -> tuple[int, dict, str]:  # type: ignore[type-arg]
+    proc = subprocess.run(
+        [sys.executable, "-m", "uavarm", "loopback", "--sil", "--count", str(count),
+         "--garbage", str(rate), "--seed", str(seed), "--json", "--connect-timeout", "3"],
+        capture_output=True, text=True, timeout=600,
+    )  # fmt: skip
+    assert "Traceback" not in proc.stderr, proc.stderr
+    assert proc.stdout, proc.stderr  # a report, always (it never aborts without one)
+    return proc.returncode, json.loads(proc.stdout), proc.stderr
+
+
+@pytest.mark.parametrize(("rate", "count"), [(0.05, 150), (0.20, 100)])
+def test_the_loopback_reports_under_heavy_damage_and_executes_nothing_twice(
+    rate: float, count: int
+) -> None:
+    _sil_built()
+    code, data, _ = _loopback_cli(rate, count, seed=1)
+    assert code == (0 if data["ok"] else 1)
+    assert data["duplicated"] == 0, data["notes"]
+    assert data["acked"] + data["nacked"] + data["lost"] == data["sent"] <= count
+    if data["sent"] < count:
+        assert data["aborted"], data["notes"]  # stopped early: says why
+    # The bookkeeping went over a clean line: the final counters were read.
+    assert data["firmware"]["rx_frames_ok"] > 0
+
+
+def test_twenty_loopback_runs_at_5_percent_damage_execute_nothing_twice() -> None:
+    """The long form: 20 runs of 1000 commands (make faults); in make test, 2 of 200."""
+    _sil_built()
+    from uavarm.commands.loopback import sil_target
+    from uavarm.host.link.ports import serial_opener
+    from uavarm.host.loopback.runner import LoopbackOptions, run_loopback
+
+    runs, count = (20, 1000) if LONG else (2, 200)
+    reports = []
+    for seed in range(1, runs + 1):
+        with sil_target() as path:
+            options = LoopbackOptions(count=count, garbage_rate=0.05, seed=100 + seed)
+            reports.append(run_loopback(serial_opener(path), options))
+    dup = [r.commands.duplicated for r in reports]
+    observed = [r.commands.duplicated_trajectories is not None for r in reports]
+    print(f"\n{runs} runs x {count} at 5 %: duplicated {sum(dup)}, lost "
+          f"{sum(r.commands.lost for r in reports)}, aborted "
+          f"{sum(r.aborted is not None for r in reports)}, trajectory counter observed in "
+          f"{sum(observed)}")  # fmt: skip
+    assert sum(dup) == 0 and all(observed)

@@ -164,6 +164,9 @@ def _print_table(data: dict[str, Any]) -> None:
                       f"got {m['got']}")  # fmt: skip
     for note in data["notes"]:
         console.print(f"note: {note}")
+    if data["aborted"]:
+        console.print(f"[red]aborted[/red] after {data['sent']} of {data['count']} commands: "
+                      f"{data['aborted']}")  # fmt: skip
     console.print("[green]OK[/green]" if data["ok"] else "[red]FAILED[/red]")
 
 
