@@ -193,6 +193,12 @@ test: setup
 demo: setup native
 	@bash scripts/demo.sh
 
+# The fault campaign (docs/faults.md): `make test` runs every row in its short form; this is
+# the long form (20 loopback runs of 1000 commands at 5 % damage, longer flights).
+.PHONY: faults
+faults: setup native
+	@UAVARM_FAULTS_LONG=1 $(VENV)/bin/pytest -m faults -s
+
 # The documented commands that take minutes (make test runs the fast ones).
 .PHONY: docs-commands
 docs-commands: setup native
@@ -203,6 +209,6 @@ help:
 	@echo "make demo   simulated flight of the whole stack (does all set-up itself)"
 	@echo "make test   every test (does all set-up itself)"
 	@echo "make lock   refresh requirements/lock.txt (the only way the pinned versions move), then install it"
-	@echo "other steps: setup protocol firmware native test-cpp-host test-cpp-m3 lint test-python fuzz docs-commands"
+	@echo "other steps: setup protocol firmware native test-cpp-host test-cpp-m3 lint test-python fuzz docs-commands faults"
 clean:
 	rm -rf $(BUILD) .pio
