@@ -10,10 +10,13 @@ turns that into :class:`CommandSummary`. Definitions:
   GET_PARAM answers every execution with a PARAM_VALUE carrying the command's sequence (a
   recognised retransmission gets only its ACK again), so a second PARAM_VALUE for one command
   is a second execution. Every accepted SET_JOINT_TARGET, STOP and TORQUE-on increments the
-  firmware's ``trajectory_id`` (in JOINT_STATE), so more increments than such ACKs are
-  executions the host never asked for. Commands with no visible effect (TORQUE off, refused
-  commands) cannot be counted this way; STATUS.rx_duplicates says how many retransmissions
-  the firmware recognised and did not execute.
+  firmware's ``trajectory_id`` (in JOINT_STATE), and so does the firmware's own hold of the
+  present pose (``boot_torque`` HOLD) when a CLEAR_FAULTS ends a fault that took the torque
+  or BOOT ends after one (:meth:`Ledger.firmware_may_hold`: at most one each); more
+  increments than all of these are executions the host never asked for. Commands with no
+  visible effect (TORQUE off, refused commands) cannot be counted this way;
+  STATUS.rx_duplicates says how many retransmissions the firmware recognised and did not
+  execute.
 - an expected NACK (a command built to be refused, answered with its code) is not a loss; a
   NACK where an ACK was due, an ACK where a NACK was due, and a NACK with another code are
   counted apart, except SERVO_FAULT / WRONG_MODE answered within ``fault_window_us`` of a
@@ -81,6 +84,7 @@ class CommandSummary:
     duplicated_trajectories: int | None  # None: the trajectory counter was not observed
     trajectory_id_delta: int | None
     motion_acks: int
+    firmware_holds: int  # CLEAR_FAULTS ACKs and BOOT ends: the firmware may hold (+1 each)
     expected_nacks: int  # commands built to be refused
     expected_nacks_received: int  # ... answered with exactly the expected code
     unexpected_nacks: int  # NACK where an ACK was due
@@ -124,6 +128,7 @@ class Ledger:
     _unmatched_param_values: int = 0
     _fault_times_us: list[int] = field(default_factory=list)
     fault_window_us: int = 250_000
+    _firmware_holds: int = 0
 
     def fault_latched(self, t_us: int) -> None:
         """Note a STATUS received at ``t_us`` showing a new fault (or the end of BOOT)."""
@@ -134,6 +139,15 @@ class Ledger:
         # the model follows it once that STATUS is in.
         w = self.fault_window_us
         return any(f - w <= t_us <= f + w for f in self._fault_times_us)
+
+    def firmware_may_hold(self) -> None:
+        """Note a CLEAR_FAULTS ACK or the end of BOOT: the firmware may hold the present pose.
+
+        With ``boot_torque`` HOLD, a CLEAR_FAULTS that ends a fault which took the torque
+        holds where the arm hangs (a new trajectory), and so does the end of the BOOT a
+        cleared servo fault starts; the counter then moves once without a motion command.
+        """
+        self._firmware_holds += 1
 
     def sent(self, planned: Planned, seq: int, phase: str) -> None:
         """Record a command as sent with sequence ``seq`` (a later reuse of ``seq`` wins)."""
@@ -230,7 +244,7 @@ class Ledger:
         dup_traj: int | None = None
         if self._trajectory_before is not None and self._trajectory_after is not None:
             delta = (self._trajectory_after - self._trajectory_before) % U16
-            dup_traj = max(0, delta - motion_acks - motion_lost)
+            dup_traj = max(0, delta - motion_acks - motion_lost - self._firmware_holds)
         readback = [
             e for e in every
             if e.planned.param_value is not None and e.result is not None
@@ -257,6 +271,7 @@ class Ledger:
             duplicated_trajectories=dup_traj,
             trajectory_id_delta=delta,
             motion_acks=motion_acks,
+            firmware_holds=self._firmware_holds,
             expected_nacks=n["expected_nacks"],
             expected_nacks_received=n["expected_ok"],
             unexpected_nacks=n["unexpected_nacks"],

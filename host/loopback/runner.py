@@ -348,6 +348,7 @@ class LoopbackRun:
             self._note(f"fault latched at {t_s:.2f} s: {', '.join(fault_names(new))}")
         if self.mix.model.booting and msg.mode != Mode.BOOT:
             self.ledger.fault_latched(now_us)  # motion answers change here too
+            self.ledger.firmware_may_hold()  # boot_torque HOLD: a hold of its own
             self._note(f"BOOT ended at {t_s:.2f} s")
         self.mix.observe_faults(msg.fault_latched, msg.mode)
         m = self.mix.model
@@ -376,6 +377,8 @@ class LoopbackRun:
             return
         if p.phase == "mix":
             self._mix_last_us = now_us
+        if isinstance(planned.spec.message, ClearFaults) and c.outcome is Outcome.ACKED:
+            self.ledger.firmware_may_hold()  # the hold that puts a lost torque back
         if isinstance(planned.spec.message, Torque):
             self._torque_answer_poll = self._poll_no
         if self.mix is None:

@@ -965,3 +965,49 @@ def test_twenty_loopback_runs_at_5_percent_damage_execute_nothing_twice() -> Non
           f"{sum(r.aborted is not None for r in reports)}, trajectory counter observed in "
           f"{sum(observed)}")  # fmt: skip
     assert sum(dup) == 0 and all(observed)
+
+
+def test_the_firmware_s_own_hold_after_clear_faults_is_no_duplicated_execution() -> None:
+    """The cause of the 'duplicated executions' (issue 20): none ran twice.
+
+    Servo faults latched before the run (the virtual servos stalled on a loaded machine) are
+    cleared in the set-up; CLEAR_FAULTS reboots the servos and, with boot_torque HOLD, the
+    firmware holds the present pose when BOOT ends: a new trajectory, trajectory_id + 1,
+    without any motion command. The ledger counted that increment as an execution the host
+    never asked for.
+    """
+    _sil_built()
+    import re
+    import signal
+
+    from uavarm.host.link.ports import serial_opener
+    from uavarm.host.loopback.runner import LoopbackOptions, LoopbackRun
+    from uavarm.sim.wholestack.firmware_process import FirmwareProcess
+
+    server = subprocess.Popen(
+        [sys.executable, "-m", "uavarm.sim.servos.serve", "--pty"],
+        stdout=subprocess.PIPE, stdin=subprocess.DEVNULL, text=True,
+    )  # fmt: skip
+    try:
+        assert server.stdout is not None
+        found = re.search(r"/dev/\S+", server.stdout.readline())
+        assert found is not None
+        firmware = FirmwareProcess.start(lockstep=False, servo_port=found.group(0))
+        try:
+            time.sleep(1.0)  # booted, holding
+            os.kill(server.pid, signal.SIGSTOP)  # the servos stop answering: NO_REPLY latches
+            time.sleep(0.3)
+            os.kill(server.pid, signal.SIGCONT)
+            time.sleep(0.3)
+            run = LoopbackRun(serial_opener(firmware.host_link_path),
+                              LoopbackOptions(count=60, garbage_rate=0.0, seed=4))  # fmt: skip
+            report = run.run()
+        finally:
+            firmware.stop()
+    finally:
+        server.terminate()
+        server.wait(timeout=10)
+    c = report.commands
+    assert any("cleared: SERVO1_NO_REPLY" in n for n in report.notes), report.notes
+    assert c.firmware_holds >= 1 and c.duplicated_trajectories == 0 and c.duplicated == 0
+    assert c.trajectory_id_delta == c.motion_acks + 1  # the firmware's hold, counted as such

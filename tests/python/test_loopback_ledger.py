@@ -159,3 +159,15 @@ def test_other_phases_are_summed_apart() -> None:
     ledger.result(answer(p, 2, Outcome.ACKED))
     s = ledger.summary()
     assert s.sent == 0 and s.other_phases.sent == 2 and s.other_phases.lost == 1
+
+
+def test_the_firmware_holding_after_clear_faults_is_not_a_duplicate() -> None:
+    m, ledger = mix(), Ledger()
+    p = m.commit(spec("stop", Stop(0)))
+    ledger.sent(p, 1, "mix")
+    ledger.result(answer(p, 1, Outcome.ACKED))
+    ledger.trajectory_ids(10, 12)  # the STOP, and the hold after a CLEAR_FAULTS
+    assert ledger.summary().duplicated_trajectories == 1
+    ledger.firmware_may_hold()
+    s = ledger.summary()
+    assert s.duplicated_trajectories == 0 and s.firmware_holds == 1
