@@ -182,10 +182,10 @@ def _raw_timestamp(msg: Message) -> int | None:
 
 
 def printable(text: str) -> str:
-    """Return ``text`` safe for a terminal and a log line: control characters escaped.
+    r"""Return ``text`` safe for a terminal and a log line: control characters escaped.
 
     C0 (0x00-0x1F, ESC among them), DEL and C1 (0x80-0x9F: CSI, OSC in 8-bit form) become
-    ``\\xNN``, so no escape sequence, carriage return or new line survives; a backslash is
+    ``\xNN``, so no escape sequence, carriage return or new line survives; a backslash is
     doubled so that an escape in the text cannot be mistaken for one of ours.
     """
     out = []
@@ -605,9 +605,14 @@ class Link:
         elif isinstance(msg, Ack):
             self._on_answer(msg.ack_seq, msg.ack_msg_id, now_us, None, None)
         elif isinstance(msg, Nack):
-            self._on_answer(msg.nack_seq, msg.nack_msg_id, now_us, msg.code, msg.detail)
             if msg.code == NackCode.NO_SESSION:
+                # Not an answer to the command: the firmware's session closed (its heartbeat
+                # timeout) since the command was first sent. An earlier copy may have run with
+                # its ACK lost, so the command ends LINK_LOST ("may have run") with every
+                # other one in flight, never NACKED ("refused").
                 self._down(now_us, "no_session", "firmware answered NO_SESSION", close=False)
+                return
+            self._on_answer(msg.nack_seq, msg.nack_msg_id, now_us, msg.code, msg.detail)
         else:
             raw = _raw_timestamp(msg)
             fw = self._clock.unwrap(raw) if raw is not None else None

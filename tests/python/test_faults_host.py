@@ -1011,3 +1011,22 @@ def test_the_firmware_s_own_hold_after_clear_faults_is_no_duplicated_execution()
     assert any("cleared: SERVO1_NO_REPLY" in n for n in report.notes), report.notes
     assert c.firmware_holds >= 1 and c.duplicated_trajectories == 0 and c.duplicated == 0
     assert c.trajectory_id_delta == c.motion_acks + 1  # the firmware's hold, counted as such
+
+
+def test_a_no_session_answer_to_a_retry_is_no_refusal_the_command_may_have_run() -> None:
+    """A retry answered NO_SESSION: the first copy may have run (its ACK lost) before the
+    firmware's session closed. Reported as refused, a motion command that did run looked
+    like a duplicated execution (and a user was told the arm would not move)."""
+    from uavarm.host.link.commands import Outcome
+    from uavarm.host.link.session import LinkState
+    from uavarm.protocol.framing import Frame
+    from uavarm.protocol.messages import Nack, NackCode, Stop, StopKind
+
+    link = StandInLink()._stats  # a Link with no port: writes go nowhere
+    link._state = LinkState.UP
+    seq = link.send_command(Stop(StopKind.DECELERATE), 0)
+    link.poll(60_000)  # timed out once: resent (attempt 2)
+    nack = Nack(nack_seq=seq, nack_msg_id=Stop.MSG_ID, code=NackCode.NO_SESSION, detail=0)
+    link._handle(Frame(9, nack, 0), 70_000, [])
+    (result,) = link._drain([]).commands
+    assert result.outcome is Outcome.LINK_LOST and result.seq == seq
