@@ -15,7 +15,7 @@ import sys
 from dataclasses import dataclass
 from pathlib import Path
 
-from .gen_cpp import generate_cpp, generate_wire
+from .gen_cpp import generate_cpp, generate_params, generate_wire
 from .gen_docs import generate_tables, splice
 from .gen_python import generate_python
 from .gen_vectors import build_vectors, cpp_include, hex_file
@@ -25,6 +25,7 @@ REPO_ROOT = Path(__file__).resolve().parent.parent
 PY_OUT = "protocol/messages.py"
 CPP_OUT = "protocol/generated/cpp/uavarm_protocol.hpp"
 WIRE_OUT = "protocol/generated/cpp/uavarm_wire.hpp"
+PARAMS_OUT = "protocol/generated/cpp/uavarm_params.hpp"
 # The generators' runtime code: real sources the outputs import (Python) or copy (C++).
 RUNTIME_PY = "protocol/runtime/prelude.py"
 RUNTIME_CPP = "protocol/runtime/wire.hpp"
@@ -69,6 +70,7 @@ def render(root: Path, schema_path: Path) -> Outputs:
         PY_OUT: generate_python(schema, digest(prelude)),
         CPP_OUT: generate_cpp(schema),
         WIRE_OUT: generate_wire(wire),
+        PARAMS_OUT: generate_params(schema),
         INC_OUT: cpp_include(schema, vectors),
     }
     for v in vectors:

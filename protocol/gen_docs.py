@@ -73,13 +73,21 @@ def generate_tables(schema: Schema) -> str:
         out += ["| offset | field | type | unit | meaning |", "|---|---|---|---|---|"]
         out += _field_rows(m.fields, m.offsets, "", 0)
         out.append("")
-    out += ["### Parameters", "", "| id | name | type | unit | default | min | max | meaning |",
-            "|---|---|---|---|---|---|---|---|"]
+    out += ["### Parameters", "",
+            "*goes to*: the field the value is loaded into (`arm`: `arm::ArmParams` and "
+            "`uavarm.config.ArmParams`; `motion`: `arm::MotionLimits`; `uav`, `app`: "
+            "`app::UavParams`, `app::AppParams`). *when*: `any` whenever no move runs, `off` "
+            "only with torque off. Defaults as the firmware holds them (float32).", "",
+            "| id | name | type | unit | default | min | max | goes to | when | meaning |",
+            "|---|---|---|---|---|---|---|---|---|---|"]
     for p in schema.params:
         ref = f" (`{p.enum}`)" if p.enum else ""
+        checks = ("; 0 is refused" if p.nonzero else "") + (
+            f"; below `{p.less_than}`" if p.less_than else "")
         limits = " | ".join(f32_text(v) for v in (p.default, p.min, p.max))
+        when = "off" if p.policy == "torque_off_only" else "any"
         out.append(f"| 0x{p.id:02X} | `{p.name}` | {p.type} | {p.unit or '-'} | {limits} | "
-                   f"{_esc(p.doc)}{ref} |")
+                   f"`{p.struct}.{p.field}` | {when} | {_esc(p.doc)}{ref}{checks} |")
     out += ["", END]
     return "\n".join(out) + "\n"
 

@@ -14,7 +14,7 @@ import struct
 from dataclasses import dataclass
 from typing import Any, ClassVar, Final, Self
 
-# The runtime this file was generated against: prelude.py sha256 98fa24ea4a25.
+# The runtime this file was generated against: prelude.py sha256 49bce55ad62a.
 from .runtime.prelude import DecodeError as DecodeError
 from .runtime.prelude import Direction as Direction
 from .runtime.prelude import EncodeError as EncodeError
@@ -24,6 +24,9 @@ from .runtime.prelude import OpenEnum as OpenEnum
 from .runtime.prelude import ParamSpec as ParamSpec
 from .runtime.prelude import Struct as Struct
 from .runtime.prelude import check_array, check_text
+from .runtime.prelude import field_value as field_value
+from .runtime.prelude import param_defaults as param_defaults
+from .runtime.prelude import param_values as param_values
 
 PROTOCOL_VERSION: Final = 1
 SCHEMA_HASH: Final = 0x6A58154F
@@ -1022,7 +1025,7 @@ class ParamId(enum.IntEnum):
     J1_SERVO_ID = 0x10  # Dynamixel ID of the joint 1 servo
     J1_GEAR_RATIO = 0x11  # joint 1 servo shaft angle per joint angle
     J1_CENTER_RAD = 0x12  # joint 1 angle at servo mid-travel (tick 512)
-    J1_DIRECTION = 0x13  # +1 when joint 1 servo ticks grow with the joint angle, -1 otherwise (0 is refused)
+    J1_DIRECTION = 0x13  # +1 when joint 1 servo ticks grow with the joint angle, -1 otherwise
     J1_MIN_RAD = 0x14  # joint 1 lower limit
     J1_MAX_RAD = 0x15  # joint 1 upper limit
     J1_MAX_VEL_RAD_S = 0x16  # joint 1 speed limit of the trajectory generator (servo no-load speed 11.9 rad/s)
@@ -1030,7 +1033,7 @@ class ParamId(enum.IntEnum):
     J2_SERVO_ID = 0x20  # Dynamixel ID of the joint 2 servo
     J2_GEAR_RATIO = 0x21  # joint 2 servo shaft angle per joint angle (8/3: the thesis's 3:8 belt stage)
     J2_CENTER_RAD = 0x22  # joint 2 angle at servo mid-travel (tick 512); pi: link straight down
-    J2_DIRECTION = 0x23  # +1 when joint 2 servo ticks grow with the joint angle, -1 otherwise (0 is refused)
+    J2_DIRECTION = 0x23  # +1 when joint 2 servo ticks grow with the joint angle, -1 otherwise
     J2_MIN_RAD = 0x24  # joint 2 lower limit (pi - 56.25 deg: 150 deg of servo travel through 8/3)
     J2_MAX_RAD = 0x25  # joint 2 upper limit (pi + 56.25 deg)
     J2_MAX_VEL_RAD_S = 0x26  # joint 2 speed limit of the trajectory generator (servo speed / 8/3 at the joint)
@@ -1048,47 +1051,54 @@ class ParamId(enum.IntEnum):
 
 
 PARAMS: Final[tuple[ParamSpec, ...]] = (
-    ParamSpec(0x01, 'l1_m', ParamType.F32, 'm', 0.05, 0.0, 0.5, "offset from B's origin down to M's origin (first link)", None),
-    ParamSpec(0x02, 'l2_m', ParamType.F32, 'm', 0.25, 0.01, 1.0, 'second link length, joint 2 to end-effector', None),
-    ParamSpec(0x03, 'm1_kg', ParamType.F32, 'kg', 0.125, 0.001, 5.0, 'mass of the base and first link', None),
-    ParamSpec(0x04, 'm2_kg', ParamType.F32, 'kg', 0.06, 0.001, 5.0, 'mass of the second link (a rod, centre of mass at l2/2)', None),
-    ParamSpec(0x05, 'm3_kg', ParamType.F32, 'kg', 0.5, 0.0, 5.0, 'payload mass at the end-effector', None),
-    ParamSpec(0x06, 'payload_radius_m', ParamType.F32, 'm', 0.0, 0.0, 0.2, 'payload radius: 0 a point mass, > 0 a solid sphere', None),
-    ParamSpec(0x07, 'link_radius_m', ParamType.F32, 'm', 0.006, 0.0, 0.05, 'radius of the second link (solid cylinder) for its inertia', None),
-    ParamSpec(0x08, 'base_width_m', ParamType.F32, 'm', 0.05, 0.0, 0.5, 'base box width (x) for its inertia', None),
-    ParamSpec(0x09, 'base_depth_m', ParamType.F32, 'm', 0.04, 0.0, 0.5, 'base box depth (y) for its inertia', None),
-    ParamSpec(0x0A, 'base_height_m', ParamType.F32, 'm', 0.004, 0.0, 0.5, 'base box height (z) for its inertia', None),
-    ParamSpec(0x0B, 'uav_mass_kg', ParamType.F32, 'kg', 2.5, 0.1, 50.0, 'UAV mass without the arm, for the combined centre of mass and inertia', None),
-    ParamSpec(0x0C, 'uav_jxx_kgm2', ParamType.F32, 'kg m^2', 0.03, 0.0001, 10.0, 'UAV inertia about its centre of mass, x axis of B', None),
-    ParamSpec(0x0D, 'uav_jyy_kgm2', ParamType.F32, 'kg m^2', 0.03, 0.0001, 10.0, 'UAV inertia about its centre of mass, y axis of B', None),
-    ParamSpec(0x0E, 'uav_jzz_kgm2', ParamType.F32, 'kg m^2', 0.05, 0.0001, 10.0, 'UAV inertia about its centre of mass, z axis of B', None),
-    ParamSpec(0x0F, 'wrench_model', ParamType.U8, '', 0, 0, 1, 'wrench model: 0 exact, 1 thesis', 'WrenchModel'),
-    ParamSpec(0x10, 'j1_servo_id', ParamType.U8, '', 1, 0, 252, 'Dynamixel ID of the joint 1 servo', None),
-    ParamSpec(0x11, 'j1_gear_ratio', ParamType.F32, '1', 1.0, 0.1, 20.0, 'joint 1 servo shaft angle per joint angle', None),
-    ParamSpec(0x12, 'j1_center_rad', ParamType.F32, 'rad', 0.0, -6.2831855, 6.2831855, 'joint 1 angle at servo mid-travel (tick 512)', None),
-    ParamSpec(0x13, 'j1_direction', ParamType.I8, '', 1, -1, 1, '+1 when joint 1 servo ticks grow with the joint angle, -1 otherwise (0 is refused)', None),
-    ParamSpec(0x14, 'j1_min_rad', ParamType.F32, 'rad', -2.6179938, -6.2831855, 6.2831855, 'joint 1 lower limit', None),
-    ParamSpec(0x15, 'j1_max_rad', ParamType.F32, 'rad', 2.6179938, -6.2831855, 6.2831855, 'joint 1 upper limit', None),
-    ParamSpec(0x16, 'j1_max_vel_rad_s', ParamType.F32, 'rad/s', 2.0, 0.01, 12.0, 'joint 1 speed limit of the trajectory generator (servo no-load speed 11.9 rad/s)', None),
-    ParamSpec(0x17, 'j1_max_accel_rad_s2', ParamType.F32, 'rad/s^2', 8.0, 0.01, 200.0, 'joint 1 acceleration limit of the trajectory generator', None),
-    ParamSpec(0x20, 'j2_servo_id', ParamType.U8, '', 2, 0, 252, 'Dynamixel ID of the joint 2 servo', None),
-    ParamSpec(0x21, 'j2_gear_ratio', ParamType.F32, '1', 2.6666667, 0.1, 20.0, "joint 2 servo shaft angle per joint angle (8/3: the thesis's 3:8 belt stage)", None),
-    ParamSpec(0x22, 'j2_center_rad', ParamType.F32, 'rad', 3.1415927, -6.2831855, 6.2831855, 'joint 2 angle at servo mid-travel (tick 512); pi: link straight down', None),
-    ParamSpec(0x23, 'j2_direction', ParamType.I8, '', 1, -1, 1, '+1 when joint 2 servo ticks grow with the joint angle, -1 otherwise (0 is refused)', None),
-    ParamSpec(0x24, 'j2_min_rad', ParamType.F32, 'rad', 2.1598449, -6.2831855, 6.2831855, 'joint 2 lower limit (pi - 56.25 deg: 150 deg of servo travel through 8/3)', None),
-    ParamSpec(0x25, 'j2_max_rad', ParamType.F32, 'rad', 4.12334, -6.2831855, 6.2831855, 'joint 2 upper limit (pi + 56.25 deg)', None),
-    ParamSpec(0x26, 'j2_max_vel_rad_s', ParamType.F32, 'rad/s', 1.0, 0.01, 12.0, 'joint 2 speed limit of the trajectory generator (servo speed / 8/3 at the joint)', None),
-    ParamSpec(0x27, 'j2_max_accel_rad_s2', ParamType.F32, 'rad/s^2', 4.0, 0.01, 200.0, 'joint 2 acceleration limit of the trajectory generator', None),
-    ParamSpec(0x30, 'joint_state_hz', ParamType.U16, 'Hz', 100, 0, 500, 'JOINT_STATE rate; 0 off', None),
-    ParamSpec(0x31, 'wrench_hz', ParamType.U16, 'Hz', 100, 0, 500, 'WRENCH rate; 0 off', None),
-    ParamSpec(0x32, 'preview_hz', ParamType.U16, 'Hz', 50, 0, 50, 'WRENCH_PREVIEW rate (whole previews per second); 0 off', None),
-    ParamSpec(0x33, 'preview_samples', ParamType.U16, '', 32, 1, 48, 'samples per preview (32 x 10 ms = 320 ms ahead); at most PREVIEW_MAX_SAMPLES', None),
-    ParamSpec(0x34, 'preview_dt_ms', ParamType.U16, 'ms', 10, 1, 100, 'time between preview samples', None),
-    ParamSpec(0x35, 'status_hz', ParamType.U16, 'Hz', 5, 0, 50, 'STATUS rate; 0 off', None),
-    ParamSpec(0x36, 'log_max_per_s', ParamType.U16, '1/s', 10, 0, 100, 'LOG rate limit; excess lines are counted in LOG.suppressed and STATUS.logs_suppressed', None),
-    ParamSpec(0x40, 'heartbeat_timeout_ms', ParamType.U16, 'ms', 250, 20, 10000, 'no HEARTBEAT for this long latches HEARTBEAT_TIMEOUT and applies the fault policy', None),
-    ParamSpec(0x41, 'fault_policy', ParamType.U8, '', 0, 0, 1, 'on a latched fault: 0 decelerate and hold, 1 torque off', 'FaultPolicy'),
-    ParamSpec(0x42, 'boot_torque', ParamType.U8, '', 0, 0, 1, 'after a restart, or a CLEAR_FAULTS that ends a fault which took the torque: 0 hold the present pose with torque on, 1 torque off', 'BootTorque'),
+    ParamSpec(0x01, 'l1_m', ParamType.F32, 'm', 0.05, 0.0, 0.5, "offset from B's origin down to M's origin (first link)", None, 'arm', 'l1_m', 'any_time'),
+    ParamSpec(0x02, 'l2_m', ParamType.F32, 'm', 0.25, 0.01, 1.0, 'second link length, joint 2 to end-effector', None, 'arm', 'l2_m', 'any_time'),
+    ParamSpec(0x03, 'm1_kg', ParamType.F32, 'kg', 0.125, 0.001, 5.0, 'mass of the base and first link', None, 'arm', 'm1_kg', 'any_time'),
+    ParamSpec(0x04, 'm2_kg', ParamType.F32, 'kg', 0.06, 0.001, 5.0, 'mass of the second link (a rod, centre of mass at l2/2)', None, 'arm', 'm2_kg', 'any_time'),
+    ParamSpec(0x05, 'm3_kg', ParamType.F32, 'kg', 0.5, 0.0, 5.0, 'payload mass at the end-effector', None, 'arm', 'm3_kg', 'any_time'),
+    ParamSpec(0x06, 'payload_radius_m', ParamType.F32, 'm', 0.0, 0.0, 0.2, 'payload radius: 0 a point mass, > 0 a solid sphere', None, 'arm', 'payload_radius_m', 'any_time'),
+    ParamSpec(0x07, 'link_radius_m', ParamType.F32, 'm', 0.006, 0.0, 0.05, 'radius of the second link (solid cylinder) for its inertia', None, 'arm', 'link_radius_m', 'any_time'),
+    ParamSpec(0x08, 'base_width_m', ParamType.F32, 'm', 0.05, 0.0, 0.5, 'base box width (x) for its inertia', None, 'arm', 'base_width_m', 'any_time'),
+    ParamSpec(0x09, 'base_depth_m', ParamType.F32, 'm', 0.04, 0.0, 0.5, 'base box depth (y) for its inertia', None, 'arm', 'base_depth_m', 'any_time'),
+    ParamSpec(0x0A, 'base_height_m', ParamType.F32, 'm', 0.004, 0.0, 0.5, 'base box height (z) for its inertia', None, 'arm', 'base_height_m', 'any_time'),
+    ParamSpec(0x0B, 'uav_mass_kg', ParamType.F32, 'kg', 2.5, 0.1, 50.0, 'UAV mass without the arm, for the combined centre of mass and inertia', None, 'uav', 'mass_kg', 'any_time'),
+    ParamSpec(0x0C, 'uav_jxx_kgm2', ParamType.F32, 'kg m^2', 0.03, 0.0001, 10.0, 'UAV inertia about its centre of mass, x axis of B', None, 'uav', 'inertia_kgm2.xx', 'any_time'),
+    ParamSpec(0x0D, 'uav_jyy_kgm2', ParamType.F32, 'kg m^2', 0.03, 0.0001, 10.0, 'UAV inertia about its centre of mass, y axis of B', None, 'uav', 'inertia_kgm2.yy', 'any_time'),
+    ParamSpec(0x0E, 'uav_jzz_kgm2', ParamType.F32, 'kg m^2', 0.05, 0.0001, 10.0, 'UAV inertia about its centre of mass, z axis of B', None, 'uav', 'inertia_kgm2.zz', 'any_time'),
+    ParamSpec(0x0F, 'wrench_model', ParamType.U8, '', 0, 0, 1, 'wrench model: 0 exact, 1 thesis', 'WrenchModel', 'app', 'wrench_model', 'any_time'),
+    ParamSpec(0x10, 'j1_servo_id', ParamType.U8, '', 1, 0, 252, 'Dynamixel ID of the joint 1 servo', None, 'arm', 'joint1.servo_id', 'torque_off_only'),
+    ParamSpec(0x11, 'j1_gear_ratio', ParamType.F32, '1', 1.0, 0.1, 20.0, 'joint 1 servo shaft angle per joint angle', None, 'arm', 'joint1.gear_ratio', 'torque_off_only'),
+    ParamSpec(0x12, 'j1_center_rad', ParamType.F32, 'rad', 0.0, -6.2831855, 6.2831855, 'joint 1 angle at servo mid-travel (tick 512)', None, 'arm', 'joint1.center_rad', 'torque_off_only'),
+    ParamSpec(0x13, 'j1_direction', ParamType.I8, '', 1, -1, 1, '+1 when joint 1 servo ticks grow with the joint angle, -1 otherwise', None, 'arm', 'joint1.direction', 'torque_off_only', True, None),
+    ParamSpec(0x14, 'j1_min_rad', ParamType.F32, 'rad', -2.6179938779914944, -6.2831855, 6.2831855, 'joint 1 lower limit', None, 'arm', 'joint1.min_rad', 'any_time', False, 'j1_max_rad'),
+    ParamSpec(0x15, 'j1_max_rad', ParamType.F32, 'rad', 2.6179938779914944, -6.2831855, 6.2831855, 'joint 1 upper limit', None, 'arm', 'joint1.max_rad', 'any_time'),
+    ParamSpec(0x16, 'j1_max_vel_rad_s', ParamType.F32, 'rad/s', 2.0, 0.01, 12.0, 'joint 1 speed limit of the trajectory generator (servo no-load speed 11.9 rad/s)', None, 'motion', 'max_vel_rad_s[0]', 'any_time'),
+    ParamSpec(0x17, 'j1_max_accel_rad_s2', ParamType.F32, 'rad/s^2', 8.0, 0.01, 200.0, 'joint 1 acceleration limit of the trajectory generator', None, 'motion', 'max_acc_rad_s2[0]', 'any_time'),
+    ParamSpec(0x20, 'j2_servo_id', ParamType.U8, '', 2, 0, 252, 'Dynamixel ID of the joint 2 servo', None, 'arm', 'joint2.servo_id', 'torque_off_only'),
+    ParamSpec(0x21, 'j2_gear_ratio', ParamType.F32, '1', 2.6666666666666665, 0.1, 20.0, "joint 2 servo shaft angle per joint angle (8/3: the thesis's 3:8 belt stage)", None, 'arm', 'joint2.gear_ratio', 'torque_off_only'),
+    ParamSpec(0x22, 'j2_center_rad', ParamType.F32, 'rad', 3.141592653589793, -6.2831855, 6.2831855, 'joint 2 angle at servo mid-travel (tick 512); pi: link straight down', None, 'arm', 'joint2.center_rad', 'torque_off_only'),
+    ParamSpec(0x23, 'j2_direction', ParamType.I8, '', 1, -1, 1, '+1 when joint 2 servo ticks grow with the joint angle, -1 otherwise', None, 'arm', 'joint2.direction', 'torque_off_only', True, None),
+    ParamSpec(0x24, 'j2_min_rad', ParamType.F32, 'rad', 2.1598449493429825, -6.2831855, 6.2831855, 'joint 2 lower limit (pi - 56.25 deg: 150 deg of servo travel through 8/3)', None, 'arm', 'joint2.min_rad', 'any_time', False, 'j2_max_rad'),
+    ParamSpec(0x25, 'j2_max_rad', ParamType.F32, 'rad', 4.123340357836604, -6.2831855, 6.2831855, 'joint 2 upper limit (pi + 56.25 deg)', None, 'arm', 'joint2.max_rad', 'any_time'),
+    ParamSpec(0x26, 'j2_max_vel_rad_s', ParamType.F32, 'rad/s', 1.0, 0.01, 12.0, 'joint 2 speed limit of the trajectory generator (servo speed / 8/3 at the joint)', None, 'motion', 'max_vel_rad_s[1]', 'any_time'),
+    ParamSpec(0x27, 'j2_max_accel_rad_s2', ParamType.F32, 'rad/s^2', 4.0, 0.01, 200.0, 'joint 2 acceleration limit of the trajectory generator', None, 'motion', 'max_acc_rad_s2[1]', 'any_time'),
+    ParamSpec(0x30, 'joint_state_hz', ParamType.U16, 'Hz', 100, 0, 500, 'JOINT_STATE rate; 0 off', None, 'app', 'joint_state_hz', 'any_time'),
+    ParamSpec(0x31, 'wrench_hz', ParamType.U16, 'Hz', 100, 0, 500, 'WRENCH rate; 0 off', None, 'app', 'wrench_hz', 'any_time'),
+    ParamSpec(0x32, 'preview_hz', ParamType.U16, 'Hz', 50, 0, 50, 'WRENCH_PREVIEW rate (whole previews per second); 0 off', None, 'app', 'preview_hz', 'any_time'),
+    ParamSpec(0x33, 'preview_samples', ParamType.U16, '', 32, 1, 48, 'samples per preview (32 x 10 ms = 320 ms ahead); at most PREVIEW_MAX_SAMPLES', None, 'app', 'preview_samples', 'any_time'),
+    ParamSpec(0x34, 'preview_dt_ms', ParamType.U16, 'ms', 10, 1, 100, 'time between preview samples', None, 'app', 'preview_dt_ms', 'any_time'),
+    ParamSpec(0x35, 'status_hz', ParamType.U16, 'Hz', 5, 0, 50, 'STATUS rate; 0 off', None, 'app', 'status_hz', 'any_time'),
+    ParamSpec(0x36, 'log_max_per_s', ParamType.U16, '1/s', 10, 0, 100, 'LOG rate limit; excess lines are counted in LOG.suppressed and STATUS.logs_suppressed', None, 'app', 'log_max_per_s', 'any_time'),
+    ParamSpec(0x40, 'heartbeat_timeout_ms', ParamType.U16, 'ms', 250, 20, 10000, 'no HEARTBEAT for this long latches HEARTBEAT_TIMEOUT and applies the fault policy', None, 'app', 'heartbeat_timeout_ms', 'any_time'),
+    ParamSpec(0x41, 'fault_policy', ParamType.U8, '', 0, 0, 1, 'on a latched fault: 0 decelerate and hold, 1 torque off', 'FaultPolicy', 'app', 'fault_policy', 'any_time'),
+    ParamSpec(0x42, 'boot_torque', ParamType.U8, '', 0, 0, 1, 'after a restart, or a CLEAR_FAULTS that ends a fault which took the torque: 0 hold the present pose with torque on, 1 torque off', 'BootTorque', 'app', 'boot_torque', 'any_time'),
 )
 PARAMS_BY_ID: Final[dict[int, ParamSpec]] = {p.id: p for p in PARAMS}
 PARAMS_BY_NAME: Final[dict[str, ParamSpec]] = {p.name: p for p in PARAMS}
+# Destination struct -> field path -> parameter (schema [[param]] struct, field).
+PARAM_FIELDS: Final[dict[str, dict[str, ParamSpec]]] = {
+    'arm': {p.field: p for p in PARAMS if p.struct == 'arm'},
+    'motion': {p.field: p for p in PARAMS if p.struct == 'motion'},
+    'uav': {p.field: p for p in PARAMS if p.struct == 'uav'},
+    'app': {p.field: p for p in PARAMS if p.struct == 'app'},
+}

@@ -33,6 +33,11 @@ SCALARS: dict[str, tuple[int, str, str, tuple[int, int] | None]] = {
 
 DIRECTIONS = ("host_to_fw", "fw_to_host")
 PARAM_TYPES = ("u8", "i8", "u16", "u32", "f32")
+# Where a parameter goes (docs in schema.toml): the groups the generated loaders fill.
+PARAM_STRUCTS = ("arm", "motion", "uav", "app")
+# When SET_PARAM may change a parameter.
+PARAM_POLICIES = ("any_time", "torque_off_only")
+_PATH_RE = re.compile(r"^[a-z][a-z0-9_]*(\[[0-9]+\])?(\.[a-z][a-z0-9_]*(\[[0-9]+\])?)*$")
 _NAME_RE = re.compile(r"^[A-Z][A-Z0-9_]*$")
 _FIELD_RE = re.compile(r"^[a-z][a-z0-9_]*$")
 _TYPE_RE = re.compile(r"^(u8|u16|u32|i8|i16|i32|f32)(?:\[([0-9]+)\])?$")
@@ -163,17 +168,22 @@ class Message:
 
 @dataclass(frozen=True)
 class Param:
-    """One firmware parameter."""
+    """One firmware parameter: its wire identity, limits, the one default, where it goes."""
 
     id: int
     name: str
     type: str
     unit: str
-    default: float
-    min: float
+    default: float  # as written in the schema (the firmware holds float32 of an f32 one)
+    min: float  # float32 values for an f32 parameter
     max: float
     doc: str
     enum: str | None
+    struct: str  # destination group: one of PARAM_STRUCTS
+    field: str  # dotted path in it, [i] for an array element: "joint1.min_rad"
+    policy: str  # one of PARAM_POLICIES
+    nonzero: bool = False  # 0 is refused although within min..max
+    less_than: str | None = None  # the parameter this one must stay below
 
 
 @dataclass(frozen=True)
@@ -442,7 +452,10 @@ def _parse_message(
 
 def _parse_param(raw: dict[str, Any], enums: dict[str, Enum], where: str) -> Param:
     _check_keys(
-        raw, {"id", "name", "type", "unit", "default", "min", "max", "doc", "enum"}, where
+        raw,
+        {"id", "name", "type", "unit", "default", "min", "max", "doc", "enum", "struct", "field",
+         "policy", "nonzero", "less_than"},
+        where,
     )
     pid = _req(raw, "id", int, where)
     if not 0 <= pid < 0xFFFF:
@@ -464,7 +477,11 @@ def _parse_param(raw: dict[str, Any], enums: dict[str, Enum], where: str) -> Par
         if lo < rng[0] or hi > rng[1]:
             raise SchemaError(f"{where}: min/max do not fit {typ}")
     else:
-        default, lo, hi = f32(default), f32(lo), f32(hi)
+        # Limits as the firmware holds them; the default as written (Python keeps the exact
+        # number, C++ its float32), which must be within the limits both ways.
+        lo, hi = f32(lo), f32(hi)
+        if not lo <= f32(default) <= hi:
+            raise SchemaError(f"{where}: need finite min <= default <= max")
     enum = raw.get("enum")
     if enum is not None:
         if enum not in enums:
@@ -472,6 +489,21 @@ def _parse_param(raw: dict[str, Any], enums: dict[str, Enum], where: str) -> Par
         members = {v.value for v in enums[enum].values}
         if set(range(int(lo), int(hi) + 1)) != members:
             raise SchemaError(f"{where}: min..max must cover exactly the values of {enum}")
+    struct = _req(raw, "struct", str, where)
+    if struct not in PARAM_STRUCTS:
+        raise SchemaError(f"{where}: struct must be one of {PARAM_STRUCTS}")
+    field = _req(raw, "field", str, where)
+    if not _PATH_RE.match(field):
+        raise SchemaError(f"{where}: field '{field}' must be a dotted path (a.b, a[0])")
+    policy = _req(raw, "policy", str, where)
+    if policy not in PARAM_POLICIES:
+        raise SchemaError(f"{where}: policy must be one of {PARAM_POLICIES}")
+    nonzero = raw.get("nonzero", False)
+    if not isinstance(nonzero, bool) or (nonzero and not lo <= 0.0 <= hi):
+        raise SchemaError(f"{where}: nonzero = true needs 0 within min..max")
+    less_than = raw.get("less_than")
+    if less_than is not None and not isinstance(less_than, str):
+        raise SchemaError(f"{where}.less_than: wrong type {type(less_than).__name__}")
     return Param(
         pid,
         name,
@@ -482,6 +514,11 @@ def _parse_param(raw: dict[str, Any], enums: dict[str, Enum], where: str) -> Par
         hi,
         _req(raw, "doc", str, where),
         enum,
+        struct,
+        field,
+        policy,
+        nonzero,
+        less_than,
     )
 
 
@@ -544,6 +581,18 @@ def parse_schema(data: dict[str, Any]) -> Schema:
         params
     ):
         raise SchemaError("duplicate parameter ids or names")
+    by_name = {p.name: p for p in params}
+    destinations: set[tuple[str, str]] = set()
+    for p in params:
+        if (p.struct, p.field) in destinations:
+            raise SchemaError(f"param {p.name}: {p.struct}.{p.field} is another's destination")
+        destinations.add((p.struct, p.field))
+        if p.less_than is not None:
+            other = by_name.get(p.less_than)
+            if other is None or other is p:
+                raise SchemaError(f"param {p.name}: less_than '{p.less_than}' is no other param")
+            if p.default >= other.default:
+                raise SchemaError(f"param {p.name}: default not below {other.name}'s")
     return Schema(version, max_body, tuple(constants), tuple(enums_list), tuple(structs.values()),
                   tuple(messages), tuple(params))
 

@@ -3,7 +3,7 @@
 ```toml
 name = "thesis x swing"         # optional
 [arm]                            # uavarm.config (shared with `uavarm arm`)
-m3_kg = 0.5
+m3_kg = 0.3                      # each key's default: protocol/schema.toml
 [uav]                            # UavParams fields (sim/params.py)
 mass_kg = 2.6
 [controller]                     # ControllerParams fields; profile = "px4" | "ardupilot" | "stiff"

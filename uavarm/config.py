@@ -1,9 +1,13 @@
 """The single TOML configuration format shared by ``uavarm sim`` and ``uavarm arm``.
 
 This module owns the ``[arm]`` section (geometry, masses, joints); the simulator adds its
-sections (``[uav]``, ``[controller]``, ``[sensors]``, ``[maneuvers]``...) next to it. Defaults
-follow the thesis where it gives numbers (base 0.125 kg, joint-2 belt stage 3:8) and are
-stated here where it does not.
+sections (``[uav]``, ``[controller]``, ``[sensors]``, ``[maneuvers]``...) next to it.
+:class:`ArmParams` has the fields of the firmware's parameters with ``struct = "arm"`` in
+``protocol/schema.toml``, and their defaults are the schema's, read from the generated
+parameter table (the thesis's numbers where it gives them: base 0.125 kg, joint-2 belt stage
+3:8). The one spelling that differs is kept for the files users already write: ``[arm]
+base_size_m = [width, depth, height]`` sets ``base_width_m``, ``base_depth_m`` and
+``base_height_m`` (:data:`TOML_ALIASES`).
 """
 
 from __future__ import annotations
@@ -14,6 +18,11 @@ from dataclasses import dataclass, field, fields, replace
 from pathlib import Path
 from typing import Any, get_args, get_origin, get_type_hints
 
+from uavarm.protocol.messages import PARAM_FIELDS, param_defaults
+
+# The schema's defaults of the [arm] fields, by field path ("l1_m", "joint1.min_rad").
+_ARM = param_defaults(PARAM_FIELDS["arm"])
+
 
 class ConfigError(ValueError):
     """A configuration file is malformed or holds an out-of-range value."""
@@ -21,17 +30,26 @@ class ConfigError(ValueError):
 
 @dataclass(frozen=True)
 class JointParams:
-    """One joint: limits in joint radians and how the servo drives it."""
+    """One joint: limits in joint radians and how the servo drives it.
+
+    ``ArmParams`` gives each joint the schema's defaults (``joint1.*``, ``joint2.*``).
+    """
 
     servo_id: int
     min_rad: float
     max_rad: float
     # Servo shaft angle per joint angle (joint 2: 8/3 for the thesis's 3:8 belt stage).
-    gear_ratio: float = 1.0
+    gear_ratio: float
     # Joint angle when the servo is at mid-travel (tick 512 of 0..1023 = 0..300 deg).
-    center_rad: float = 0.0
+    center_rad: float
     # +1 when servo ticks grow with the joint angle, -1 otherwise.
-    direction: int = 1
+    direction: int
+
+
+def _joint_defaults(name: str) -> JointParams:
+    """Return joint ``name`` ("joint1") with the schema's defaults."""
+    prefix = f"{name}."
+    return JointParams(**{k[len(prefix):]: v for k, v in _ARM.items() if k.startswith(prefix)})
 
 
 @dataclass(frozen=True)
@@ -43,29 +61,26 @@ class ArmParams:
     link points straight down at ``theta2 = pi``.
     """
 
-    l1_m: float = 0.05
-    l2_m: float = 0.25
-    m1_kg: float = 0.125  # base and first link (thesis)
-    m2_kg: float = 0.06  # second link: a rod, centre of mass at l2/2
-    m3_kg: float = 0.5  # payload at the end-effector
-    payload_radius_m: float = 0.0  # 0: point mass; > 0: solid sphere
-    link_radius_m: float = 0.006
-    base_size_m: tuple[float, float, float] = (0.05, 0.04, 0.004)  # width, depth, height
-    joint1: JointParams = field(
-        default_factory=lambda: JointParams(
-            servo_id=1, min_rad=-math.radians(150.0), max_rad=math.radians(150.0)
-        )
-    )
+    l1_m: float = _ARM["l1_m"]
+    l2_m: float = _ARM["l2_m"]
+    m1_kg: float = _ARM["m1_kg"]  # base and first link (thesis)
+    m2_kg: float = _ARM["m2_kg"]  # second link: a rod, centre of mass at l2/2
+    m3_kg: float = _ARM["m3_kg"]  # payload at the end-effector
+    payload_radius_m: float = _ARM["payload_radius_m"]  # 0: point mass; > 0: solid sphere
+    link_radius_m: float = _ARM["link_radius_m"]
+    base_width_m: float = _ARM["base_width_m"]  # base box along x_M
+    base_depth_m: float = _ARM["base_depth_m"]  # along y_M
+    base_height_m: float = _ARM["base_height_m"]  # along z_M
+    joint1: JointParams = field(default_factory=lambda: _joint_defaults("joint1"))
     # 300 deg of servo travel through the 8/3 stage: 112.5 deg of joint travel about pi.
-    joint2: JointParams = field(
-        default_factory=lambda: JointParams(
-            servo_id=2,
-            min_rad=math.pi - math.radians(56.25),
-            max_rad=math.pi + math.radians(56.25),
-            gear_ratio=8.0 / 3.0,
-            center_rad=math.pi,
-        )
-    )
+    joint2: JointParams = field(default_factory=lambda: _joint_defaults("joint2"))
+
+
+# [arm] keys users write that are spelled otherwise in ArmParams (and the schema): the key and
+# the fields its values set, in order. Mapped here only.
+TOML_ALIASES: dict[str, tuple[str, ...]] = {
+    "base_size_m": ("base_width_m", "base_depth_m", "base_height_m"),
+}
 
 
 def _is_number(value: Any) -> bool:
@@ -116,10 +131,25 @@ def _build(cls: Any, table: dict[str, Any], where: str, base: Any = None) -> Any
         raise ConfigError(f"{where}: {exc}") from exc
 
 
+def _unalias(table: dict[str, Any]) -> dict[str, Any]:
+    """``table`` with each :data:`TOML_ALIASES` key replaced by the fields it sets."""
+    out = dict(table)
+    for key, names in TOML_ALIASES.items():
+        if key not in out:
+            continue
+        both = sorted(set(names) & set(out))
+        if both:
+            raise ConfigError(f"arm.{key}: give it or {', '.join(both)}, not both")
+        hint = tuple.__class_getitem__((float,) * len(names))  # tuple[float, float, ...]
+        values = _checked(hint, out.pop(key), f"arm.{key}")
+        out.update(zip(names, values, strict=True))
+    return out
+
+
 def arm_params_from_table(table: dict[str, Any]) -> ArmParams:
     """Build :class:`ArmParams` from the ``[arm]`` table of a config file."""
     base = ArmParams()
-    scalars = {k: v for k, v in table.items() if k not in ("joint1", "joint2")}
+    scalars = _unalias({k: v for k, v in table.items() if k not in ("joint1", "joint2")})
     arm: ArmParams = _build(ArmParams, scalars, "arm")
     for name in ("joint1", "joint2"):
         if name in table:

@@ -86,11 +86,11 @@ def _payload_inertia(arm: ArmParams) -> float:
 
 
 def _base_centre(arm: ArmParams) -> FloatArray:
-    return np.array([0.0, 0.0, -arm.l1_m - 0.5 * arm.base_size_m[2]])
+    return np.array([0.0, 0.0, -arm.l1_m - 0.5 * arm.base_height_m])
 
 
 def _base_inertia(arm: ArmParams) -> FloatArray:
-    w, d, h = arm.base_size_m
+    w, d, h = arm.base_width_m, arm.base_depth_m, arm.base_height_m
     return arm.m1_kg / 12.0 * np.diag([d * d + h * h, w * w + h * h, w * w + d * d])
 
 

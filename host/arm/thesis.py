@@ -45,7 +45,7 @@ def thesis_wrench(arm: ArmParams, state: JointState, uav_mass_kg: float) -> Thes
     k2 = np.array([-s1, c1, 0.0])
     o = np.array([0.0, 0.0, -arm.l1_m])
     g = np.array([0.0, 0.0, -GRAVITY_M_S2])
-    base_c = np.array([0.0, 0.0, -arm.l1_m - 0.5 * arm.base_size_m[2]])
+    base_c = np.array([0.0, 0.0, -arm.l1_m - 0.5 * arm.base_height_m])
     centres = (o + 0.5 * l2v, o + l2v)
     total = uav_mass_kg + arm.m1_kg + arm.m2_kg + arm.m3_kg
     rc = (arm.m1_kg * base_c + arm.m2_kg * centres[0] + arm.m3_kg * centres[1]) / total

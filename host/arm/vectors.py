@@ -17,7 +17,7 @@ from typing import Any
 
 import numpy as np
 
-from uavarm.config import ArmParams, JointParams
+from uavarm.config import ArmParams
 from uavarm.host.arm.dynamics import (
     GRAVITY_M_S2,
     JointState,
@@ -54,8 +54,10 @@ def param_sets() -> list[ArmParams]:
         m3_kg=0.3,
         payload_radius_m=0.04,
         link_radius_m=0.015,
-        base_size_m=(0.06, 0.05, 0.01),
-        joint1=JointParams(servo_id=1, min_rad=-2.0, max_rad=2.5),
+        base_width_m=0.06,
+        base_depth_m=0.05,
+        base_height_m=0.01,
+        joint1=replace(base.joint1, min_rad=-2.0, max_rad=2.5),
     )
     return [base, variant]
 
@@ -69,7 +71,7 @@ def _params_json(arm: ArmParams) -> JsonDict:
         "m3_kg": arm.m3_kg,
         "payload_radius_m": arm.payload_radius_m,
         "link_radius_m": arm.link_radius_m,
-        "base_size_m": list(arm.base_size_m),
+        "base_size_m": [arm.base_width_m, arm.base_depth_m, arm.base_height_m],
         "joint1_rad": [arm.joint1.min_rad, arm.joint1.max_rad],
         "joint2_rad": [arm.joint2.min_rad, arm.joint2.max_rad],
     }

@@ -36,6 +36,7 @@ from uavarm.protocol.messages import (
     Message,
     Mode,
     NackCode,
+    ParamId,
     ParamType,
     SetCartesianTarget,
     SetJointTarget,
@@ -58,21 +59,18 @@ SERVO_FAULTS = (
     | FaultBit.SERVO2_HW_ERROR
 )  # fmt: skip
 
-# Parameters the mix writes: none of them changes what a later command's answer is (not the
-# joint limits, rates, servo settings, heartbeat timeout or fault policy).
-SAFE_PARAMS = tuple(
-    PARAMS_BY_NAME[n].id
-    for n in (
-        "l1_m", "l2_m", "m1_kg", "m2_kg", "m3_kg", "payload_radius_m", "link_radius_m",
-        "base_width_m", "base_depth_m", "base_height_m", "uav_mass_kg", "uav_jxx_kgm2",
-        "uav_jyy_kgm2", "uav_jzz_kgm2", "wrench_model", "log_max_per_s",
-    )
+# Parameters the mix writes: none of them changes what a later command's answer is. The
+# arm's and the UAV's model (the schema's struct "arm" outside the joints, and "uav"), the
+# wrench model and the LOG rate; not the joint limits, rates, servo settings, heartbeat
+# timeout or fault policy.
+SAFE_PARAMS = (
+    *(p.id for p in PARAMS
+      if (p.struct == "arm" and not p.field.startswith("joint")) or p.struct == "uav"),
+    int(ParamId.WRENCH_MODEL), int(ParamId.LOG_MAX_PER_S),
 )  # fmt: skip
-# Servo parameters: refused (WRONG_MODE) while torque is on; written with their own value.
-SERVO_PARAMS = tuple(
-    p.id for p in PARAMS if p.name.startswith(("j1_", "j2_")) and p.name.endswith(
-        ("servo_id", "gear_ratio", "center_rad", "direction"))
-)  # fmt: skip
+# Servo parameters: refused (WRONG_MODE) while torque is on (the schema's policy
+# "torque_off_only"); written with their own value.
+SERVO_PARAMS = tuple(p.id for p in PARAMS if p.policy == "torque_off_only")
 INTEGER_TYPES = (ParamType.U8, ParamType.I8, ParamType.U16, ParamType.U32)
 _UNKNOWN_PARAM_IDS = tuple(i for i in range(0x0000, 0x0100) if i not in PARAMS_BY_ID)
 # Fraction of a joint's range kept clear of each limit by the random targets.

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import enum
 import struct
+from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any, ClassVar, Self
 
@@ -77,11 +78,49 @@ class ParamSpec:
     name: str
     type: enum.IntEnum  # a ParamType member
     unit: str
-    default: float
-    min: float
+    default: float  # exactly as the schema writes it (the firmware holds float32 of it)
+    min: float  # float32 values
     max: float
     doc: str
     enum: str | None
+    struct: str  # where it goes: "arm", "motion", "uav" or "app"
+    field: str  # the field there: "joint1.min_rad", "max_vel_rad_s[0]"
+    policy: str  # when SET_PARAM may change it: "any_time" or "torque_off_only"
+    nonzero: bool = False  # 0 is refused although within min..max
+    less_than: str | None = None  # the parameter it must stay below
+
+
+def field_value(obj: object, path: str) -> Any:
+    """Read ``path`` (``joint1.min_rad``, ``max_vel_rad_s[0]``) from ``obj``'s attributes."""
+    value: Any = obj
+    for part in path.split("."):
+        name, _, index = part.partition("[")
+        value = getattr(value, name)
+        if index:
+            value = value[int(index.rstrip("]"))]
+    return value
+
+
+def param_defaults(fields: Mapping[str, ParamSpec]) -> dict[str, Any]:
+    """Return each field path's default (a ``PARAM_FIELDS`` entry: one destination's)."""
+    return {path: spec.default for path, spec in fields.items()}
+
+
+def param_values(
+    fields: Mapping[str, ParamSpec], obj: object, policy: str | None = None
+) -> list[tuple[int, float]]:
+    """Return ``(parameter id, value)`` for each field of ``obj`` a parameter maps to.
+
+    ``fields`` is one destination's ``PARAM_FIELDS`` entry; ``policy`` keeps only the
+    parameters with that policy (``"any_time"``: those SET_PARAM takes with torque on).
+    In parameter-id order: what a SET_PARAM sequence that configures ``obj`` sends.
+    """
+    specs = sorted(fields.values(), key=lambda s: s.id)
+    return [
+        (s.id, float(field_value(obj, s.field)))
+        for s in specs
+        if policy is None or s.policy == policy
+    ]
 
 
 def check_array(msg: str, name: str, value: tuple[Any, ...], count: int) -> None:

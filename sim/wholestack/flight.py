@@ -54,15 +54,15 @@ def firmware_params(scenario: Scenario) -> list[tuple[int, float]]:
     """SET_PARAM values that describe the scenario's arm and UAV to the firmware.
 
     A user configures the firmware for the arm it drives; the simulator does the same, so the
-    firmware's model of the arm is the configured one, not the simulator's truth.
+    firmware's model of the arm is the configured one, not the simulator's truth: every
+    ``[arm]`` parameter SET_PARAM takes with torque on (the generated mapping; the servo
+    settings, torque-off only, are the virtual servos' as built), then the UAV and the joint
+    speed limits the scenario flies with.
     """
-    a = scenario.arm
+    arm = m.param_values(m.PARAM_FIELDS["arm"], scenario.arm, policy="any_time")
     u = scenario.uav
     p = m.ParamId
     values: list[tuple[int, float]] = [
-        (p.L1_M, a.l1_m), (p.L2_M, a.l2_m), (p.M1_KG, a.m1_kg), (p.M2_KG, a.m2_kg),
-        (p.M3_KG, a.m3_kg), (p.PAYLOAD_RADIUS_M, a.payload_radius_m),
-        (p.LINK_RADIUS_M, a.link_radius_m),
         (p.UAV_MASS_KG, u.mass_kg),
         (p.UAV_JXX_KGM2, u.inertia_kgm2[0]), (p.UAV_JYY_KGM2, u.inertia_kgm2[1]),
         (p.UAV_JZZ_KGM2, u.inertia_kgm2[2]),
@@ -71,7 +71,7 @@ def firmware_params(scenario: Scenario) -> list[tuple[int, float]]:
         (p.J1_MAX_ACCEL_RAD_S2, scenario.sim.joint_max_accel_rad_s2),
         (p.J2_MAX_ACCEL_RAD_S2, scenario.sim.joint_max_accel_rad_s2),
     ]
-    return [(int(pid), float(v)) for pid, v in values]
+    return arm + [(int(pid), float(v)) for pid, v in values]
 
 
 @dataclass

@@ -273,7 +273,7 @@ TEST_CASE("app: parameters: checked, read back, saved and loaded") {
     defaults.action = proto::ParamStoreAction::kDefaults;
     rig.send(defaults);
     rig.run_for(5000);
-    CHECK_NEAR(rig.app.params().arm().m3_kg, 0.5f, 1e-6);
+    CHECK_NEAR(rig.app.params().arm().m3_kg, arm::ArmParams().m3_kg, 1e-6);  // the default
     proto::ParamsStore load;
     load.action = proto::ParamStoreAction::kLoad;
     rig.send(load);

@@ -76,8 +76,8 @@ TEST_CASE("params: refused values in a valid record become defaults and are coun
     CHECK_EQ(t.first_defaulted_id(), pid(ParamId::kL1M));  // the first in table order
     CHECK_EQ(t.arm().m3_kg, default_of(ParamId::kM3Kg));
     CHECK_EQ(t.arm().l1_m, default_of(ParamId::kL1M));
-    CHECK_EQ(t.joint(0).servo_id, 1);
-    CHECK_EQ(t.joint(1).direction, 1);
+    CHECK_EQ(t.arm().joint1.servo_id, default_of(ParamId::kJ1ServoId));
+    CHECK_EQ(t.arm().joint2.direction, default_of(ParamId::kJ2Direction));
     CHECK_EQ(t.arm().m2_kg, 0.07f);
 }
 
@@ -155,4 +155,62 @@ TEST_CASE("app: a clean stored record boots without PARAMS_DEFAULTED; LOAD of a 
     CHECK(rig.view.last_ack.ack_seq == s);  // loaded, with a default in place of the bad value
     CHECK((rig.app.faults_latched() & proto::FaultBit::kParamsDefaulted) != 0);
     CHECK_NEAR(rig.app.params().arm().m3_kg, default_of(ParamId::kM3Kg), 1e-6);
+}
+
+TEST_CASE("params: the structs start from the schema's defaults, loaded by the generated mapping") {
+    namespace gen = proto::params;
+    const uavarm::arm::ArmParams arm;
+    CHECK_EQ(arm.l1_m, default_of(ParamId::kL1M));
+    CHECK_EQ(arm.payload_radius_m, default_of(ParamId::kPayloadRadiusM));
+    CHECK_EQ(arm.base_height_m, default_of(ParamId::kBaseHeightM));
+    CHECK_EQ(arm.joint2.gear_ratio, default_of(ParamId::kJ2GearRatio));
+    CHECK_EQ(arm.joint2.servo_id, 2);
+    CHECK_EQ(arm.joint1.min_rad, gen::kDefaults[gen::kJ1MinRadIndex]);
+    const uavarm::arm::MotionLimits motion;
+    CHECK_EQ(motion.max_vel_rad_s[1], default_of(ParamId::kJ2MaxVelRadS));
+    CHECK_EQ(uavarm::app::UavParams().inertia_kgm2.zz, default_of(ParamId::kUavJzzKgm2));
+    const uavarm::app::AppParams app;
+    CHECK_EQ(app.heartbeat_timeout_ms, 250);
+    CHECK(app.boot_torque == proto::BootTorque::kHold);
+    for (size_t i = 0; i < proto::kParamCount; ++i)
+        CHECK_EQ(gen::kDefaults[i], proto::kParams[i].default_value);
+    // A value set lands in its destination, typed.
+    ParamTable t;
+    REQUIRE(t.set(pid(ParamId::kM3Kg), 0.3f) == kAccepted);
+    REQUIRE(t.set(pid(ParamId::kUavJyyKgm2), 0.07f) == kAccepted);
+    REQUIRE(t.set(pid(ParamId::kJ2MaxAccelRadS2), 5.0f) == kAccepted);
+    REQUIRE(t.set(pid(ParamId::kJ1Direction), -1.0f) == kAccepted);
+    REQUIRE(t.set(pid(ParamId::kFaultPolicy), 1.0f) == kAccepted);
+    REQUIRE(t.set(pid(ParamId::kPreviewSamples), 40.0f) == kAccepted);
+    CHECK_EQ(t.arm().m3_kg, 0.3f);
+    CHECK_EQ(t.uav().inertia_kgm2.yy, 0.07f);
+    CHECK_EQ(t.motion_limits().max_acc_rad_s2[1], 5.0f);
+    CHECK_EQ(t.arm().joint1.direction, -1);
+    CHECK(t.app().fault_policy == proto::FaultPolicy::kTorqueOff);
+    CHECK_EQ(t.app().preview_samples, 40);
+    // The schema's checks: nonzero, less_than.
+    CHECK(t.set(pid(ParamId::kJ2Direction), 0.0f) == proto::NackCode::kBadValue);
+    CHECK(t.set(pid(ParamId::kJ1MinRad), 2.7f) == proto::NackCode::kOverLimit);  // >= max
+    CHECK(t.set(pid(ParamId::kJ1MaxRad), -2.7f) == proto::NackCode::kOverLimit);  // <= min
+}
+
+TEST_CASE("app: SET_PARAM follows each parameter's policy (torque_off_only: WRONG_MODE)") {
+    static AppRig rig;
+    rig.run_for(100000);
+    rig.open_session();
+    rig.torque_on();
+    for (size_t i = 0; i < proto::kParamCount; ++i) {
+        proto::SetParam sp;
+        sp.param_id = proto::kParams[i].id;
+        sp.value = proto::kParams[i].default_value;  // its own value: harmless if accepted
+        const uint16_t s = rig.send(sp);
+        rig.run_for(3000);
+        if (proto::kParams[i].policy == proto::ParamPolicy::kTorqueOffOnly) {
+            CHECK(rig.view.last_nack.nack_seq == s);
+            CHECK(rig.view.last_nack.code == proto::NackCode::kWrongMode);
+            CHECK_EQ(rig.view.last_nack.detail, sp.param_id);
+        } else {
+            CHECK(rig.view.last_ack.ack_seq == s);
+        }
+    }
 }

@@ -82,7 +82,7 @@ TEST_CASE("app restart: boot_torque OFF turns the torque off after a restart (ID
     store_param(rig, proto::ParamId::kBootTorque, 1.0f);
     rig.begin();
     rig.run_for(300000);
-    CHECK(rig.app.params().boot_torque() == proto::BootTorque::kOff);
+    CHECK(rig.app.params().app().boot_torque == proto::BootTorque::kOff);
     CHECK(rig.app.mode() == proto::Mode::kIdle);
     CHECK(!rig.app.servos().torque_on());
     CHECK_EQ(rig.board.servo1.get8(24), 0);
@@ -110,7 +110,7 @@ TEST_CASE("app restart: CLEAR_FAULTS after the torque-off policy holds where the
     sp.value = 1.0f;  // TORQUE_OFF
     rig.send(sp);
     rig.run_for(5000);
-    REQUIRE(rig.app.params().fault_policy() == proto::FaultPolicy::kTorqueOff);
+    REQUIRE(rig.app.params().app().fault_policy == proto::FaultPolicy::kTorqueOff);
     rig.torque_on();
     proto::SetJointTarget t;
     t.joint_angle_rad[0] = 0.5f;

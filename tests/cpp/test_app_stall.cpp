@@ -12,7 +12,7 @@ namespace proto = uavarm::proto;
 
 namespace {
 
-constexpr float kJ1MaxVelRadS = 2.0f;  // j1_max_vel_rad_s default
+constexpr float kJ1MaxVelRadS = proto::params::kDefaults[proto::params::kJ1MaxVelRadSIndex];
 
 // Starts a 1.5 rad move of joint 1 and runs into its fast middle part.
 void start_move(AppRig& rig) {

@@ -108,7 +108,7 @@ TEST_CASE("app: a sagging joint-2 servo, and the preview of a joint-1 sweep") {
     const arm::JointState plan = rig.app.trajectory().sample(rig.board.fake_clock.t_us);
     const float measured = rig.view.last_joint_state.measured_angle_rad[1];
     const float sag = measured - plan.theta_rad[1];
-    const float tick2 = uavarm::dxl::kTickRad / rig.app.params().joint(1).gear_ratio;
+    const float tick2 = uavarm::dxl::kTickRad / rig.app.params().arm().joint2.gear_ratio;
     CHECK(std::fabs(sag) > 24.0f * tick2);
     // Within the preview's update step (it keeps its window for smaller changes).
     const float per_sin = sag / std::sin(plan.theta_rad[1]);

@@ -54,7 +54,7 @@ struct DP {
 DP dp_of(const ArmParams& p) {
     auto d = [](float v) { return static_cast<double>(v); };
     return {d(p.l1_m), d(p.l2_m), d(p.m1_kg), d(p.m2_kg), d(p.m3_kg), d(p.payload_radius_m),
-            d(p.link_radius_m), d(p.base_w_m), d(p.base_d_m), d(p.base_h_m)};
+            d(p.link_radius_m), d(p.base_width_m), d(p.base_depth_m), d(p.base_height_m)};
 }
 
 // A smooth joint trajectory with analytic rates.
@@ -196,7 +196,7 @@ TEST_CASE("arm wrench: static poses") {
     CHECK_NEAR(w.torque_b_nm.x, 0.0f, 1e-6f);
     CHECK_NEAR(w.torque_b_nm.y, 0.0f, 1e-6f);
     CHECK_NEAR(w.mass_kg, mass, 1e-7f);
-    const float zc = -(p.m1_kg * (p.l1_m + 0.5f * p.base_h_m) + p.m2_kg * (p.l1_m + 0.5f * p.l2_m) +
+    const float zc = -(p.m1_kg * (p.l1_m + 0.5f * p.base_height_m) + p.m2_kg * (p.l1_m + 0.5f * p.l2_m) +
                        p.m3_kg * (p.l1_m + p.l2_m)) / mass;
     CHECK_NEAR(w.com_b_m.z, zc, 1e-6f);
     // Tilted 45 deg toward +x: gravity torque about +y is g (m2 l2/2 + m3 l2) sin t2.
@@ -315,7 +315,7 @@ TEST_CASE("arm inertia: tensor about B's origin matches a discretised mass cloud
     // Axial spin of the hanging arm: only the base, the link's axis term and the sphere.
     p.payload_radius_m = 0.0f;
     const Sym3 h = arm_inertia_b(p, 0.3f, kPi);
-    const float base_zz = p.m1_kg * (p.base_w_m * p.base_w_m + p.base_d_m * p.base_d_m) / 12.0f;
+    const float base_zz = p.m1_kg * (p.base_width_m * p.base_width_m + p.base_depth_m * p.base_depth_m) / 12.0f;
     CHECK_NEAR(h.zz, base_zz + 0.5f * p.m2_kg * p.link_radius_m * p.link_radius_m, 1e-8f);
 }
 

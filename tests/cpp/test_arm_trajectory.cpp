@@ -13,9 +13,19 @@ namespace {
 
 constexpr uint64_t kT0 = 5000000;  // 5 s after boot
 
+// The limits these planner tests are written for (the firmware's come from the parameters).
+MotionLimits planner_limits() {
+    MotionLimits m;
+    m.max_vel_rad_s[0] = 3.0f;
+    m.max_vel_rad_s[1] = 1.5f;
+    m.max_acc_rad_s2[0] = 6.0f;
+    m.max_acc_rad_s2[1] = 4.0f;
+    return m;
+}
+
 Trajectory make() {
     Trajectory tr;
-    tr.configure(ArmParams{}, MotionLimits{});
+    tr.configure(ArmParams{}, planner_limits());
     tr.reset({0.0f, kPi}, kT0);
     return tr;
 }
@@ -449,7 +459,7 @@ namespace {
 // Worst ratio of peak to limit of a to-rest quintic pair from `start` lasting T (the
 // planner's feasibility test, written out here to judge its answers).
 float worst_ratio(const JointState& start, JointAngles goal, float T) {
-    const MotionLimits lim;
+    const MotionLimits lim = planner_limits();
     const float g[2] = {goal.theta1_rad, goal.theta2_rad};
     float worst = 0.0f;
     for (int j = 0; j < 2; ++j) {

@@ -21,9 +21,9 @@ ArmParams params_of(const arm_vectors::Params& v) {
     p.m3_kg = v.m3;
     p.payload_radius_m = v.rs;
     p.link_radius_m = v.rl;
-    p.base_w_m = v.base[0];
-    p.base_d_m = v.base[1];
-    p.base_h_m = v.base[2];
+    p.base_width_m = v.base[0];
+    p.base_depth_m = v.base[1];
+    p.base_height_m = v.base[2];
     p.joint1 = {v.j1[0], v.j1[1]};
     p.joint2 = {v.j2[0], v.j2[1]};
     return p;
@@ -62,9 +62,9 @@ TEST_CASE("arm vectors: firmware defaults equal uavarm/config.py's") {
     CHECK_EQ(d.m3_kg, v.m3_kg);
     CHECK_EQ(d.payload_radius_m, v.payload_radius_m);
     CHECK_EQ(d.link_radius_m, v.link_radius_m);
-    CHECK_EQ(d.base_w_m, v.base_w_m);
-    CHECK_EQ(d.base_d_m, v.base_d_m);
-    CHECK_EQ(d.base_h_m, v.base_h_m);
+    CHECK_EQ(d.base_width_m, v.base_width_m);
+    CHECK_EQ(d.base_depth_m, v.base_depth_m);
+    CHECK_EQ(d.base_height_m, v.base_height_m);
     CHECK_NEAR(d.joint1.min_rad, v.joint1.min_rad, 1e-6f);
     CHECK_NEAR(d.joint1.max_rad, v.joint1.max_rad, 1e-6f);
     CHECK_NEAR(d.joint2.min_rad, v.joint2.min_rad, 1e-6f);

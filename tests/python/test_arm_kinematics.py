@@ -10,7 +10,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from uavarm.config import ArmParams, JointParams
+from uavarm.config import ArmParams
 from uavarm.host.arm import (
     IkError,
     forward_kinematics_m,
@@ -23,8 +23,8 @@ from uavarm.host.arm import (
 ARM = ArmParams()
 WIDE = replace(
     ARM,
-    joint1=JointParams(servo_id=1, min_rad=-math.pi - 0.01, max_rad=math.pi + 0.01),
-    joint2=JointParams(servo_id=2, min_rad=0.5 * math.pi - 0.01, max_rad=1.5 * math.pi + 0.01),
+    joint1=replace(ARM.joint1, min_rad=-math.pi - 0.01, max_rad=math.pi + 0.01),
+    joint2=replace(ARM.joint2, min_rad=0.5 * math.pi - 0.01, max_rad=1.5 * math.pi + 0.01),
 )
 
 

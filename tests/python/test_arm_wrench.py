@@ -43,7 +43,7 @@ def _centres_and_rot(arm: ArmParams, q: tuple[float, float]) -> tuple[list[np.nd
     rot = np.array([[c1, -s1, 0], [s1, c1, 0], [0, 0, 1]]) @ np.array(
         [[c2, 0, s2], [0, 1, 0], [-s2, 0, c2]]
     )
-    base = np.array([0.0, 0.0, -arm.l1_m - 0.5 * arm.base_size_m[2]])
+    base = np.array([0.0, 0.0, -arm.l1_m - 0.5 * arm.base_height_m])
     return [base, o + 0.5 * tip, o + tip], rot
 
 
@@ -143,7 +143,7 @@ def _cloud_inertia(arm: ArmParams, q: tuple[float, float], n: int = 400) -> np.n
     for i in range(n):
         dm = arm.m2_kg / n
         j += point(dm, o + arm.l2_m * (i + 0.5) / n * u) + rot @ (dm * disc) @ rot.T
-    w, d, h = arm.base_size_m
+    w, d, h = arm.base_width_m, arm.base_depth_m, arm.base_height_m
     j += arm.m1_kg / 12 * np.diag([d * d + h * h, w * w + h * h, w * w + d * d])
     j += point(arm.m1_kg, centres[0]) + point(arm.m3_kg, centres[2])
     return j

@@ -2,11 +2,13 @@
 detected, the schema hash covers what it should, schema errors are clear, parameter defaults
 follow uavarm/config.py."""
 
+import dataclasses
 import math
 import shutil
 import subprocess
 import sys
 import tomllib
+from dataclasses import replace
 from pathlib import Path
 
 import pytest
@@ -38,7 +40,8 @@ def test_checked_in_outputs_are_current():
 def repo_copy(tmp_path):
     """The generator's inputs and outputs copied to a scratch root."""
     for rel in ("protocol/schema.toml", "docs/protocol.md", codegen.PY_OUT, codegen.CPP_OUT,
-                codegen.INC_OUT, codegen.WIRE_OUT, codegen.RUNTIME_PY, codegen.RUNTIME_CPP):
+                codegen.INC_OUT, codegen.WIRE_OUT, codegen.PARAMS_OUT, codegen.RUNTIME_PY,
+                codegen.RUNTIME_CPP):
         (tmp_path / rel).parent.mkdir(parents=True, exist_ok=True)
         shutil.copy(ROOT / rel, tmp_path / rel)
     shutil.copytree(ROOT / codegen.VECTOR_DIR, tmp_path / codegen.VECTOR_DIR)
@@ -151,6 +154,15 @@ def test_hash_covers_wire_meaning_not_prose():
         (lambda d: d["message"][1].update(direction="fw_to_host"), "ids are"),
         (lambda d: d["param"][0].update(default=9.0), "min <= default <= max"),
         (lambda d: d["message"][1]["fields"][0].update(colour="red"), "unknown key"),
+        (lambda d: d["param"][0].update(struct="nowhere"), "struct must be one of"),
+        (lambda d: d["param"][0].update(field="l1 m"), "dotted path"),
+        (lambda d: d["param"][1].update(field="l1_m"), "another's destination"),
+        (lambda d: d["param"][0].update(policy="sometimes"), "policy must be one of"),
+        (lambda d: d["param"][0].pop("policy"), "missing key 'policy'"),
+        (lambda d: d["param"][0].update(less_than="l1_m"), "no other param"),
+        (lambda d: d["param"][1].update(nonzero=True), "0 within min..max"),
+        (lambda d: d["struct"][0]["fields"][0].update(type="f32[200]"), "max_body_bytes"),
+        (lambda d: d["message"][14]["fields"][1].update(struct="Nope"), "unknown struct"),
     ],
 )
 def test_schema_errors_are_clear(mutate, message):
@@ -160,26 +172,72 @@ def test_schema_errors_are_clear(mutate, message):
         parse_schema(d)
 
 
-def test_param_defaults_follow_the_arm_config():
+def _paths(obj: object, prefix: str = "") -> list[str]:
+    """Every scalar field of a dataclass, dotted (``joint1.min_rad``)."""
+    out = []
+    for f in dataclasses.fields(obj):  # type: ignore[arg-type]
+        value = getattr(obj, f.name)
+        if dataclasses.is_dataclass(value):
+            out += _paths(value, f"{prefix}{f.name}.")
+        else:
+            out.append(f"{prefix}{f.name}")
+    return out
+
+
+def test_the_arm_config_is_the_schemas_arm_parameters():
+    # Every ArmParams field is one [[param]] struct = "arm" and the other way round, and its
+    # default is exactly the schema's (not a float32 of it: the simulator's arm is that).
     arm = ArmParams()
+    fields = M.PARAM_FIELDS["arm"]
+    assert sorted(_paths(arm)) == sorted(fields)
+    for path, spec in fields.items():
+        assert M.field_value(arm, path) == spec.default, path
+        assert type(M.field_value(arm, path)) is (float if spec.type == M.ParamType.F32 else int)
+    assert arm.joint2.gear_ratio == 8.0 / 3.0 and arm.joint1.min_rad == -math.radians(150.0)
+    assert M.PARAMS_BY_NAME["heartbeat_timeout_ms"].default == 250
     p = {spec.name: spec.default for spec in M.PARAMS}
-
-    def f32_close(a: float, b: float) -> bool:
-        return math.isclose(a, b, rel_tol=1e-6, abs_tol=1e-7)
-
-    for name in ("l1_m", "l2_m", "m1_kg", "m2_kg", "m3_kg", "payload_radius_m", "link_radius_m"):
-        assert f32_close(p[name], getattr(arm, name)), name
-    for i, name in enumerate(("base_width_m", "base_depth_m", "base_height_m")):
-        assert f32_close(p[name], arm.base_size_m[i]), name
-    for j, joint in (("j1", arm.joint1), ("j2", arm.joint2)):
-        assert p[f"{j}_servo_id"] == joint.servo_id
-        assert f32_close(p[f"{j}_gear_ratio"], joint.gear_ratio)
-        assert f32_close(p[f"{j}_center_rad"], joint.center_rad)
-        assert p[f"{j}_direction"] == joint.direction
-        assert f32_close(p[f"{j}_min_rad"], joint.min_rad)
-        assert f32_close(p[f"{j}_max_rad"], joint.max_rad)
-    assert p["heartbeat_timeout_ms"] == 250
     assert p["preview_samples"] * p["preview_dt_ms"] >= 300  # >= 300 ms of preview
+
+
+def test_every_parameter_has_one_destination_and_a_policy():
+    schema = load_schema()
+    assert {p.struct for p in schema.params} == set(M.PARAM_FIELDS)
+    assert sum(len(v) for v in M.PARAM_FIELDS.values()) == len(M.PARAMS)
+    for spec in M.PARAMS:
+        assert M.PARAM_FIELDS[spec.struct][spec.field] is spec
+        assert spec.policy in ("any_time", "torque_off_only")
+    # The servo settings only with torque off; the ordered pairs and the non-zero directions.
+    assert {s.name for s in M.PARAMS if s.policy == "torque_off_only"} == {
+        f"j{j}_{n}" for j in (1, 2) for n in ("servo_id", "gear_ratio", "center_rad", "direction")}
+    assert {(s.name, s.less_than) for s in M.PARAMS if s.less_than} == {
+        ("j1_min_rad", "j1_max_rad"), ("j2_min_rad", "j2_max_rad")}
+    assert {s.name for s in M.PARAMS if s.nonzero} == {"j1_direction", "j2_direction"}
+
+
+def test_param_values_configure_a_struct_by_the_generated_mapping():
+    arm = replace(ArmParams(), m3_kg=0.25, payload_radius_m=0.02)
+    sent = dict(M.param_values(M.PARAM_FIELDS["arm"], arm, policy="any_time"))
+    assert sent[M.ParamId.M3_KG] == 0.25 and sent[M.ParamId.PAYLOAD_RADIUS_M] == 0.02
+    assert sent[M.ParamId.J1_MIN_RAD] == arm.joint1.min_rad
+    assert M.ParamId.J1_SERVO_ID not in sent  # torque_off_only
+    every = M.param_values(M.PARAM_FIELDS["arm"], arm)
+    assert [pid for pid, _ in every] == sorted(p.id for p in M.PARAMS if p.struct == "arm")
+    assert M.param_defaults(M.PARAM_FIELDS["motion"]) == {
+        "max_vel_rad_s[0]": 2.0, "max_acc_rad_s2[0]": 8.0,
+        "max_vel_rad_s[1]": 1.0, "max_acc_rad_s2[1]": 4.0}
+
+
+def test_cpp_loaders_write_each_parameter_once_with_the_schemas_defaults():
+    header = (ROOT / codegen.PARAMS_OUT).read_text()
+    schema = load_schema()
+    for struct in ("arm", "motion", "uav", "app"):
+        body = header.split(f"constexpr void load_{struct}(", 1)[1].split("\n}\n", 1)[0]
+        want = [p for p in schema.params if p.struct == struct]
+        assert body.count("    out.") == len(want)
+        for p in want:
+            assert f"    out.{p.field} = " in body and f"  // {p.name}" in body
+    defaults = header.split("constexpr float kDefaults[kParamCount] = {", 1)[1].split("};")[0]
+    assert len(defaults.strip().splitlines()) == len(schema.params)
 
 
 def test_handshake_layout_is_frozen():

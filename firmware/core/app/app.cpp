@@ -39,8 +39,9 @@ constexpr uint64_t kStallLogUs = 50000;  // stalls this long get a LOG line
 dxl::ServoManagerConfig servo_config(const ParamTable& p) {
     dxl::ServoManagerConfig c = dxl::default_servo_config();
     c.count = 2;
+    const arm::ArmParams arm = p.arm();
     for (int j = 0; j < 2; ++j) {
-        const JointServoConfig s = p.joint(j);
+        const arm::JointParams& s = j == 0 ? arm.joint1 : arm.joint2;
         c.joint[j].servo_id = s.servo_id;
         c.joint[j].gear_ratio = s.gear_ratio;
         c.joint[j].center_rad = s.center_rad;
@@ -48,7 +49,7 @@ dxl::ServoManagerConfig servo_config(const ParamTable& p) {
         c.joint[j].min_rad = s.min_rad;
         c.joint[j].max_rad = s.max_rad;
     }
-    c.fault_action = p.fault_policy() == proto::FaultPolicy::kTorqueOff
+    c.fault_action = p.app().fault_policy == proto::FaultPolicy::kTorqueOff
                          ? dxl::FaultAction::kTorqueOff
                          : dxl::FaultAction::kHold;
     return c;
@@ -74,7 +75,7 @@ bool servo_params_equal(const dxl::ServoManagerConfig& a, const dxl::ServoManage
 // worst run in `make fwbudget` at 72 MHz with margin; preview and planner do their heavy
 // work only while the pass has room (room_in_step), so theirs are the step budget and one
 // plan evaluation.
-using P = ParamTable;
+using P = AppParams;
 constexpr App::Row App::kTaskTable[App::kTaskRows] = {
     // name         reported as         period_us        rate from          phase_us        budget_us      run
     {"link",         Task::kLinkRx,       kTickUs,         nullptr,           0,              300,           &App::task_link},
@@ -116,7 +117,7 @@ void App::begin() {
     servos_.begin(now);
     // The restart policy: the servos may have kept torque on through our reset (they hold
     // their last goal); hold where they are, or turn the torque off explicitly.
-    restore_torque_ = params_.boot_torque() == proto::BootTorque::kHold;
+    restore_torque_ = params_.app().boot_torque == proto::BootTorque::kHold;
     if (!restore_torque_) servos_.set_torque(false);
     board_.set_led_mode(hal::kLedBooting);
     // From here on a loop that stops running resets the board (fed by task_housekeeping).
@@ -125,28 +126,23 @@ void App::begin() {
 
 uint32_t App::period_of(const Row& row) const {
     if (row.rate_hz == nullptr) return row.period_us;
-    const uint32_t hz = (params_.*row.rate_hz)();
+    const uint32_t hz = app_.*row.rate_hz;
     if (hz == 0) return kOffPeriodUs;
     return row.period_us != 0 ? row.period_us : 1000000u / hz;
 }
 
 void App::set_rates() {
-    // The values the periodic tasks read, looked up once per parameter change (each lookup
-    // searches the parameter table).
-    hot_.joint_state_hz = params_.joint_state_hz();
-    hot_.wrench_hz = params_.wrench_hz();
-    hot_.status_hz = params_.status_hz();
-    hot_.wrench_model = params_.wrench_model();
-    hot_.uav_mass_kg = params_.uav_mass_kg();
-    hot_.uav_inertia_b = params_.uav_inertia_b();
-    hot_.heartbeat_timeout_us = params_.heartbeat_timeout_us();
+    // The values the periodic tasks read, loaded once per parameter change.
+    app_ = params_.app();
+    uav_ = params_.uav();
+    heartbeat_timeout_us_ = static_cast<uint32_t>(app_.heartbeat_timeout_ms) * 1000u;
     for (size_t i = 0; i < kTaskRows; ++i) sched_.set_period(i, period_of(kTaskTable[i]));
     // The preview task runs at the trajectory rate (its row); whole previews go out at theirs.
-    const uint32_t preview_hz = params_.preview_hz();
+    const uint32_t preview_hz = app_.preview_hz;
     preview_period_us_ = preview_hz == 0 ? 0 : 1000000u / preview_hz;
-    int n = static_cast<int>(params_.preview_samples());
+    int n = static_cast<int>(app_.preview_samples);
     if (n > arm::WrenchPreview::kMaxSamples) n = arm::WrenchPreview::kMaxSamples;
-    const uint32_t dt_us = params_.preview_dt_us();
+    const uint32_t dt_us = static_cast<uint32_t>(app_.preview_dt_ms) * 1000u;
     if (preview_.step_us() != dt_us || preview_samples_ != n) {
         preview_.configure(dt_us, n);
         preview_samples_ = n;
@@ -243,7 +239,7 @@ void App::feed_watchdog_if_healthy() {
 }
 
 void App::check_heartbeat(uint64_t now_us) {
-    if (!session_.open() || now_us - last_heartbeat_us_ <= hot_.heartbeat_timeout_us) return;
+    if (!session_.open() || now_us - last_heartbeat_us_ <= heartbeat_timeout_us_) return;
     session_.set_open(false);  // the host must HELLO again
     log(proto::LogLevel::kWarn, "heartbeat lost: session closed", now_us);
     raise_fault(FaultBit::kHeartbeatTimeout, now_us);
@@ -268,7 +264,7 @@ void App::note_task_time(Task task, uint32_t us) {
 }
 
 void App::log(proto::LogLevel level, const char* text, uint64_t now_us) {
-    session_.log(level, text, now_us, params_.log_max_per_s());
+    session_.log(level, text, now_us, params_.app().log_max_per_s);
 }
 
 void App::note_params_loaded(hal::StoreStatus st, uint64_t now_us) {
@@ -382,7 +378,7 @@ bool App::hold_present_pose(uint64_t now_us, bool even_if_faulted) {
 void App::finish_boot(uint64_t now_us) {
     // With fault_policy HOLD a fault latched meanwhile (a joint hanging past its limit) does
     // not stop the hold: holding still is what that policy does anyway.
-    const bool policy_holds = params_.fault_policy() == proto::FaultPolicy::kHold;
+    const bool policy_holds = params_.app().fault_policy == proto::FaultPolicy::kHold;
     if (restore_torque_ && !torque_wanted_ && !hold_present_pose(now_us, policy_holds)) {
         restore_torque_ = false;
         log(proto::LogLevel::kWarn, "boot: torque could not be put on: torque off", now_us);
@@ -430,7 +426,7 @@ NackCode App::motion_allowed() const {
 
 void App::apply_fault_policy(uint64_t now_us) {
     if (mode_ == Mode::kBoot) return;  // nothing is moving yet
-    if (params_.fault_policy() == proto::FaultPolicy::kTorqueOff) {
+    if (params_.app().fault_policy == proto::FaultPolicy::kTorqueOff) {
         if (torque_wanted_) torque_lost_to_fault_ = true;  // CLEAR_FAULTS puts it back
         set_torque(false);
     } else {

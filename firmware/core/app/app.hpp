@@ -175,16 +175,11 @@ private:
     Session session_;
     arm::Trajectory traj_;
     arm::WrenchPreview preview_;
-    struct HotParams {  // set by set_rates() whenever a parameter changes
-        uint32_t joint_state_hz = 0;
-        uint32_t wrench_hz = 0;
-        uint32_t status_hz = 0;
-        proto::WrenchModel wrench_model = proto::WrenchModel::kExact;
-        float uav_mass_kg = 0.0f;
-        arm::Sym3 uav_inertia_b{};
-        uint32_t heartbeat_timeout_us = 0;  // checked before every link pass (1 kHz)
-    };
-    HotParams hot_;
+    // What the periodic tasks read, loaded by set_rates() whenever a parameter changes (the
+    // rare paths read params_ itself, which a SET_PARAM changes at once).
+    AppParams app_;
+    UavParams uav_;
+    uint32_t heartbeat_timeout_us_ = 0;  // checked before every link pass (1 kHz)
     int preview_samples_ = 0;
     uint32_t preview_period_us_ = 0;  // between two sends; 0: off
     uint64_t next_preview_us_ = 0;

@@ -10,7 +10,6 @@ using proto::FaultBit;
 using proto::Mode;
 using proto::MsgId;
 using proto::NackCode;
-using proto::ParamId;
 
 namespace {
 
@@ -235,12 +234,9 @@ NackCode App::on_set_param(const proto::SetParam& m, Incoming& in) {
     const int index = proto::find_param_index(m.param_id);
     if (index < 0) return NackCode::kUnknownParam;
     if (mode_ == Mode::kMoving) return NackCode::kBusy;
-    const bool servo_param =
-        (m.param_id >= static_cast<uint16_t>(ParamId::kJ1ServoId) &&
-         m.param_id <= static_cast<uint16_t>(ParamId::kJ1Direction)) ||
-        (m.param_id >= static_cast<uint16_t>(ParamId::kJ2ServoId) &&
-         m.param_id <= static_cast<uint16_t>(ParamId::kJ2Direction));
-    if (servo_param && (torque_wanted_ || servos_.torque_on())) return NackCode::kWrongMode;
+    const bool torque_off_only =
+        proto::kParams[index].policy == proto::ParamPolicy::kTorqueOffOnly;
+    if (torque_off_only && (torque_wanted_ || servos_.torque_on())) return NackCode::kWrongMode;
     const NackCode code = params_.set(m.param_id, m.value);
     if (code != kAccepted) return code;
     send_param_value(in.frame.seq, static_cast<size_t>(index));
@@ -299,7 +295,7 @@ NackCode App::on_params_store(const proto::ParamsStore& m, Incoming& in) {
 
 NackCode App::on_clear_faults(const proto::ClearFaults& m, Incoming& in) {
     const uint64_t now_us = in.now_us;
-    const bool hold = params_.boot_torque() == proto::BootTorque::kHold;
+    const bool hold = params_.app().boot_torque == proto::BootTorque::kHold;
     const bool reboot = (m.mask & faults_latched_ & kServoFaults) != 0;
     if (reboot) {
         // The servos boot again (overloaded ones are rebooted): the manager forgets the

@@ -32,7 +32,7 @@ void put6(float* out, const arm::Sym3& t) {
 }  // namespace
 
 void App::task_joint_state(uint64_t now_us) {
-    if (hot_.joint_state_hz == 0) return;
+    if (app_.joint_state_hz == 0) return;
     const dxl::Measured& m = servos_.measured();
     proto::JointState js;
     const uint64_t t = telemetry_t_us(now_us);
@@ -56,8 +56,8 @@ void App::fill_wrench(const arm::JointState& s, proto::WrenchState& out) {
     // One pass of the model per state (wrench and tensor share the sin/cos: ~7k instructions
     // on the M3), then r_c and both tensors about it (~2k).
     const arm::ArmDynamics d = arm::arm_dynamics(traj_.model(), s);
-    if (hot_.wrench_model == proto::WrenchModel::kThesis) {
-        const arm::ThesisWrench t = arm::thesis_wrench(traj_.params(), s, hot_.uav_mass_kg);
+    if (app_.wrench_model == proto::WrenchModel::kThesis) {
+        const arm::ThesisWrench t = arm::thesis_wrench(traj_.params(), s, uav_.mass_kg);
         put3(out.force_b_n, t.force_b_n);
         put3(out.torque_b_nm, t.torque_c_nm);  // the thesis's torque is about r_c
     } else {
@@ -65,18 +65,18 @@ void App::fill_wrench(const arm::JointState& s, proto::WrenchState& out) {
         put3(out.torque_b_nm, d.wrench.torque_b_nm);
     }
     put3(out.arm_com_b_m, d.wrench.com_b_m);
-    const arm::ArmAndUav c = arm::combine_with_uav(d, hot_.uav_mass_kg, hot_.uav_inertia_b);
+    const arm::ArmAndUav c = arm::combine_with_uav(d, uav_.mass_kg, uav_.inertia_kgm2);
     put3(out.combined_com_b_m, c.combined_com_b_m);
     put6(out.arm_inertia_kgm2, c.arm_inertia_c_kgm2);
     put6(out.combined_inertia_kgm2, c.combined_inertia_c_kgm2);
 }
 
 void App::task_wrench(uint64_t now_us) {
-    if (hot_.wrench_hz == 0) return;
+    if (app_.wrench_hz == 0) return;
     const uint64_t t = telemetry_t_us(now_us);
     proto::Wrench w;
     w.t_us = static_cast<uint32_t>(t);
-    w.model = hot_.wrench_model;
+    w.model = app_.wrench_model;
     fill_wrench(traj_.sample(t), w.planned);
     if (est_[0].valid() && est_[1].valid()) fill_wrench(measured_state(), w.measured);
     session_.send(w);
@@ -129,7 +129,7 @@ void App::send_preview(uint64_t now_us) {
 }
 
 void App::task_status(uint64_t now_us) {
-    if (hot_.status_hz == 0) return;
+    if (app_.status_hz == 0) return;
     proto::Status s;
     s.t_us = static_cast<uint32_t>(now_us);
     s.uptime_s = static_cast<uint32_t>((now_us - boot_us_) / 1000000u);

@@ -8,8 +8,8 @@ namespace uavarm::app {
 using proto::kParamCount;
 using proto::kParams;
 using proto::NackCode;
-using proto::ParamId;
 using proto::ParamType;
+namespace gen = proto::params;
 
 namespace {
 
@@ -24,16 +24,18 @@ void put_u16(uint8_t* p, uint16_t v) {
 }
 uint16_t get_u16(const uint8_t* p) { return static_cast<uint16_t>(p[0] | (p[1] << 8)); }
 
+// Every ordered pair of the schema (less_than) in order in v.
+bool pairs_ordered(const float* v) {
+    for (size_t k = 0; k < gen::kOrderedCount; ++k)
+        if (!(v[gen::kOrdered[k].lower] < v[gen::kOrdered[k].upper])) return false;
+    return true;
+}
+
 }  // namespace
 
 void ParamTable::set_defaults() {
-    for (size_t i = 0; i < kParamCount; ++i) values_[i] = kParams[i].default_value;
+    for (size_t i = 0; i < kParamCount; ++i) values_[i] = gen::kDefaults[i];
     generation_++;
-}
-
-float ParamTable::by_id(ParamId id) const {
-    const int i = proto::find_param_index(static_cast<uint16_t>(id));
-    return i < 0 ? 0.0f : values_[i];
 }
 
 bool ParamTable::get(uint16_t id, float& value) const {
@@ -43,26 +45,25 @@ bool ParamTable::get(uint16_t id, float& value) const {
     return true;
 }
 
-NackCode ParamTable::check_value(const proto::ParamInfo& info, float value) {
+NackCode ParamTable::check_value(size_t index, float value) {
+    const proto::ParamInfo& info = kParams[index];
     if (!std::isfinite(value)) return NackCode::kNotFinite;
     if (value < info.min_value || value > info.max_value) return NackCode::kOverLimit;
     if (is_integer_type(info.type) && std::floor(value) != value) return NackCode::kBadValue;
-    const auto pid = static_cast<ParamId>(info.id);
-    if ((pid == ParamId::kJ1Direction || pid == ParamId::kJ2Direction) && value == 0.0f)
-        return NackCode::kBadValue;
+    for (size_t k = 0; k < gen::kNonzeroCount; ++k)
+        if (gen::kNonzero[k] == index && value == 0.0f) return NackCode::kBadValue;
     return kAccepted;
 }
 
 NackCode ParamTable::set(uint16_t id, float value) {
     const int i = proto::find_param_index(id);
     if (i < 0) return NackCode::kUnknownParam;
-    const NackCode single = check_value(kParams[i], value);
+    const NackCode single = check_value(static_cast<size_t>(i), value);
     if (single != kAccepted) return single;
-    // A joint's limits must stay ordered whichever end changes.
+    // An ordered pair must stay ordered whichever end changes.
     const float old = values_[i];
     values_[i] = value;
-    if (!(by_id(ParamId::kJ1MinRad) < by_id(ParamId::kJ1MaxRad)) ||
-        !(by_id(ParamId::kJ2MinRad) < by_id(ParamId::kJ2MaxRad))) {
+    if (!pairs_ordered(values_)) {
         values_[i] = old;
         return NackCode::kOverLimit;
     }
@@ -100,27 +101,23 @@ hal::StoreStatus ParamTable::load(hal::ParamStore& store) {
         std::memcpy(&v, p + 2, 4);
         const int i = proto::find_param_index(get_u16(p));
         if (i < 0) continue;  // a parameter this firmware does not have
-        if (check_value(kParams[i], v) == kAccepted) {
+        if (check_value(static_cast<size_t>(i), v) == kAccepted) {
             values_[i] = v;
             defaulted[i] = false;
         } else {
-            values_[i] = kParams[i].default_value;
+            values_[i] = gen::kDefaults[i];
             defaulted[i] = true;
         }
     }
     // 2. The ordered pairs against each other, as stored: one out of order runs on the
     // default pair (a default end against a stored one could still be out of order).
-    const ParamId pairs[2][2] = {{ParamId::kJ1MinRad, ParamId::kJ1MaxRad},
-                                 {ParamId::kJ2MinRad, ParamId::kJ2MaxRad}};
-    for (const auto& pair : pairs) {
-        const int lo = proto::find_param_index(static_cast<uint16_t>(pair[0]));
-        const int hi = proto::find_param_index(static_cast<uint16_t>(pair[1]));
-        if (lo < 0 || hi < 0 || values_[lo] < values_[hi]) continue;
-        const int ends[2] = {lo, hi};
-        for (const int e : ends) {
+    for (size_t k = 0; k < gen::kOrderedCount; ++k) {
+        const size_t ends[2] = {gen::kOrdered[k].lower, gen::kOrdered[k].upper};
+        if (values_[ends[0]] < values_[ends[1]]) continue;
+        for (const size_t e : ends) {
             // An end already at its default stays uncounted unless it was stored.
-            if (values_[e] != kParams[e].default_value) defaulted[e] = true;
-            values_[e] = kParams[e].default_value;
+            if (values_[e] != gen::kDefaults[e]) defaulted[e] = true;
+            values_[e] = gen::kDefaults[e];
         }
     }
     for (size_t i = 0; i < kParamCount; ++i) {
@@ -134,72 +131,26 @@ hal::StoreStatus ParamTable::load(hal::ParamStore& store) {
 
 arm::ArmParams ParamTable::arm() const {
     arm::ArmParams p;
-    p.l1_m = by_id(ParamId::kL1M);
-    p.l2_m = by_id(ParamId::kL2M);
-    p.m1_kg = by_id(ParamId::kM1Kg);
-    p.m2_kg = by_id(ParamId::kM2Kg);
-    p.m3_kg = by_id(ParamId::kM3Kg);
-    p.payload_radius_m = by_id(ParamId::kPayloadRadiusM);
-    p.link_radius_m = by_id(ParamId::kLinkRadiusM);
-    p.base_w_m = by_id(ParamId::kBaseWidthM);
-    p.base_d_m = by_id(ParamId::kBaseDepthM);
-    p.base_h_m = by_id(ParamId::kBaseHeightM);
-    p.joint1 = {by_id(ParamId::kJ1MinRad), by_id(ParamId::kJ1MaxRad)};
-    p.joint2 = {by_id(ParamId::kJ2MinRad), by_id(ParamId::kJ2MaxRad)};
+    gen::load_arm(values_, p);
     return p;
 }
 
 arm::MotionLimits ParamTable::motion_limits() const {
     arm::MotionLimits m;
-    m.max_vel_rad_s[0] = by_id(ParamId::kJ1MaxVelRadS);
-    m.max_vel_rad_s[1] = by_id(ParamId::kJ2MaxVelRadS);
-    m.max_acc_rad_s2[0] = by_id(ParamId::kJ1MaxAccelRadS2);
-    m.max_acc_rad_s2[1] = by_id(ParamId::kJ2MaxAccelRadS2);
+    gen::load_motion(values_, m);
     return m;  // jerk limits: the planner's defaults
 }
 
-JointServoConfig ParamTable::joint(int j) const {
-    JointServoConfig c;
-    if (j == 0) {
-        c.servo_id = static_cast<uint8_t>(by_id(ParamId::kJ1ServoId));
-        c.gear_ratio = by_id(ParamId::kJ1GearRatio);
-        c.center_rad = by_id(ParamId::kJ1CenterRad);
-        c.direction = static_cast<int8_t>(by_id(ParamId::kJ1Direction));
-        c.min_rad = by_id(ParamId::kJ1MinRad);
-        c.max_rad = by_id(ParamId::kJ1MaxRad);
-    } else {
-        c.servo_id = static_cast<uint8_t>(by_id(ParamId::kJ2ServoId));
-        c.gear_ratio = by_id(ParamId::kJ2GearRatio);
-        c.center_rad = by_id(ParamId::kJ2CenterRad);
-        c.direction = static_cast<int8_t>(by_id(ParamId::kJ2Direction));
-        c.min_rad = by_id(ParamId::kJ2MinRad);
-        c.max_rad = by_id(ParamId::kJ2MaxRad);
-    }
-    return c;
+UavParams ParamTable::uav() const {
+    UavParams u;
+    gen::load_uav(values_, u);
+    return u;
 }
 
-arm::Sym3 ParamTable::uav_inertia_b() const {
-    arm::Sym3 j;
-    j.xx = by_id(ParamId::kUavJxxKgm2);
-    j.yy = by_id(ParamId::kUavJyyKgm2);
-    j.zz = by_id(ParamId::kUavJzzKgm2);
-    return j;
-}
-
-proto::WrenchModel ParamTable::wrench_model() const {
-    return static_cast<proto::WrenchModel>(static_cast<uint8_t>(by_id(ParamId::kWrenchModel)));
-}
-
-proto::FaultPolicy ParamTable::fault_policy() const {
-    return static_cast<proto::FaultPolicy>(static_cast<uint8_t>(by_id(ParamId::kFaultPolicy)));
-}
-
-proto::BootTorque ParamTable::boot_torque() const {
-    return static_cast<proto::BootTorque>(static_cast<uint8_t>(by_id(ParamId::kBootTorque)));
-}
-
-uint32_t ParamTable::heartbeat_timeout_us() const {
-    return static_cast<uint32_t>(by_id(ParamId::kHeartbeatTimeoutMs)) * 1000u;
+AppParams ParamTable::app() const {
+    AppParams a;
+    gen::load_app(values_, a);
+    return a;
 }
 
 }  // namespace uavarm::app

@@ -1,14 +1,16 @@
 // The firmware's parameter table: values of the schema's [[param]] list (generated
 // proto::kParams), validated on every change, persisted through the ParamStore seam, and
-// turned into the structs the modules use.
+// loaded into the structs the modules use (generated proto::params::load_*).
 #pragma once
 
 #include <cstddef>
 #include <cstdint>
 
+#include "core/arm/dynamics.hpp"
 #include "core/arm/params.hpp"
 #include "core/arm/trajectory.hpp"
 #include "hal/param_store.hpp"
+#include "uavarm_params.hpp"
 #include "uavarm_protocol.hpp"
 
 namespace uavarm::app {
@@ -16,23 +18,43 @@ namespace uavarm::app {
 // The schema's NackCode has no zero: 0 means "accepted" (an ACK), as in proto::CommandOutcome.
 constexpr proto::NackCode kAccepted = static_cast<proto::NackCode>(0);
 
-// How a joint's angle maps to its servo (see uavarm/config.py JointParams).
-struct JointServoConfig {
-    uint8_t servo_id = 1;
-    float gear_ratio = 1.0f;  // servo shaft angle per joint angle
-    float center_rad = 0.0f;  // joint angle at servo tick 512
-    int8_t direction = 1;
-    float min_rad = 0.0f;
-    float max_rad = 0.0f;
+// The firmware's model of the UAV: the schema's [[param]] struct = "uav".
+struct UavParams {
+    float mass_kg = 0.0f;     // without the arm, for the combined centre of mass and inertia
+    arm::Sym3 inertia_kgm2{};  // about its centre of mass, B axes (diagonal)
+
+    // The schema's defaults.
+    constexpr UavParams() { proto::params::load_uav(proto::params::kDefaults, *this); }
 };
 
+// Rates, timeouts and policies: the schema's [[param]] struct = "app".
+struct AppParams {
+    proto::WrenchModel wrench_model = proto::WrenchModel::kExact;
+    uint16_t joint_state_hz = 0;  // telemetry rates, 0 = off
+    uint16_t wrench_hz = 0;
+    uint16_t preview_hz = 0;      // whole previews per second
+    uint16_t preview_samples = 0; // per preview (not clamped to the preview's capacity)
+    uint16_t preview_dt_ms = 0;   // between two preview samples
+    uint16_t status_hz = 0;
+    uint16_t log_max_per_s = 0;   // LOG lines allowed per second (0 = LOG off)
+    uint16_t heartbeat_timeout_ms = 0;
+    proto::FaultPolicy fault_policy = proto::FaultPolicy::kHold;
+    proto::BootTorque boot_torque = proto::BootTorque::kHold;
+
+    // The schema's defaults.
+    constexpr AppParams() { proto::params::load_app(proto::params::kDefaults, *this); }
+};
+
+// The parameter table: one f32 per [[param]] of the schema, in kParams order. What each
+// value means, where it goes (arm(), motion_limits(), uav(), app()), its limits and its
+// checks are generated from the schema (uavarm_params.hpp); nothing here names a parameter.
 class ParamTable {
 public:
     ParamTable() { set_defaults(); }
 
     void set_defaults();
-    // Validates and sets one parameter (range, integer types, enums, non-zero direction,
-    // and min < max for each joint). kAccepted on success, else why not.
+    // Validates and sets one parameter (range, integer types, enums, the schema's nonzero and
+    // less_than). kAccepted on success, else why not.
     proto::NackCode set(uint16_t id, float value);
     // Value of a parameter; false for an unknown id.
     bool get(uint16_t id, float& value) const;
@@ -40,48 +62,30 @@ public:
 
     hal::StoreStatus save(hal::ParamStore& store) const;
     // Loads a stored record as a whole: every value is checked on its own (range, finite,
-    // whole numbers, direction), then the pairs that must stay ordered (each joint's min <
-    // max) against each other, so a pair moved beyond its default partner loads as saved.
-    // A refused value, and both ends of a pair out of order, run on their defaults and are
-    // counted in defaulted_on_load(); entries the record does not have take their defaults
-    // uncounted (never stored), unknown ids are ignored. The status says whether the store
-    // was empty, corrupt or good.
+    // whole numbers, nonzero), then the pairs that must stay ordered (less_than) against
+    // each other, so a pair moved beyond its default partner loads as saved. A refused
+    // value, and both ends of a pair out of order, run on their defaults and are counted in
+    // defaulted_on_load(); entries the record does not have take their defaults uncounted
+    // (never stored), unknown ids are ignored. The status says whether the store was empty,
+    // corrupt or good.
     hal::StoreStatus load(hal::ParamStore& store);
     // Parameters the last load() put back to their defaults because the stored value was
     // refused, and the id of the first of them in table order (0 when none).
     uint32_t defaulted_on_load() const { return defaulted_on_load_; }
     uint16_t first_defaulted_id() const { return first_defaulted_id_; }
 
+    // The values in their destinations (generated loaders).
     arm::ArmParams arm() const;
     arm::MotionLimits motion_limits() const;
-    JointServoConfig joint(int j) const;
-    float uav_mass_kg() const { return by_id(proto::ParamId::kUavMassKg); }
-    arm::Sym3 uav_inertia_b() const;
-    proto::WrenchModel wrench_model() const;
-    proto::FaultPolicy fault_policy() const;
-    proto::BootTorque boot_torque() const;
-    uint32_t heartbeat_timeout_us() const;
-    // Telemetry rates in Hz (0 = off).
-    uint32_t joint_state_hz() const { return whole(proto::ParamId::kJointStateHz); }
-    uint32_t wrench_hz() const { return whole(proto::ParamId::kWrenchHz); }
-    uint32_t preview_hz() const { return whole(proto::ParamId::kPreviewHz); }
-    uint32_t status_hz() const { return whole(proto::ParamId::kStatusHz); }
-    // Samples per preview window (not clamped to the preview's capacity) and the time
-    // between two samples.
-    uint32_t preview_samples() const { return whole(proto::ParamId::kPreviewSamples); }
-    uint32_t preview_dt_us() const { return whole(proto::ParamId::kPreviewDtMs) * 1000u; }
-    // LOG lines allowed per second (0 = LOG off).
-    uint32_t log_max_per_s() const { return whole(proto::ParamId::kLogMaxPerS); }
+    UavParams uav() const;
+    AppParams app() const;
 
     // Bumps whenever a value changes, so modules reconfigure only when needed.
     uint32_t generation() const { return generation_; }
 
 private:
     // The checks of one value on its own: kAccepted, or why not.
-    static proto::NackCode check_value(const proto::ParamInfo& info, float value);
-    float by_id(proto::ParamId id) const;
-    // An integer-typed parameter as stored (the table validates it as a whole number).
-    uint32_t whole(proto::ParamId id) const { return static_cast<uint32_t>(by_id(id)); }
+    static proto::NackCode check_value(size_t index, float value);
     float values_[proto::kParamCount] = {};
     uint32_t generation_ = 0;
     uint32_t defaulted_on_load_ = 0;

@@ -28,7 +28,7 @@ struct TaskTiming {
 template <class Owner>
 struct TaskRow {
     using Run = void (Owner::*)(uint64_t now_us);
-    using RateHz = uint32_t (ParamTable::*)() const;
+    using RateHz = uint16_t AppParams::*;
 
     const char* name;
     // The STATUS task_worst_us slot this row's run time counts into (several rows may share
@@ -38,7 +38,7 @@ struct TaskRow {
     // means one second / rate (the owner sets the periods from the parameters, see
     // App::set_rates()).
     uint32_t period_us;
-    RateHz rate_hz;  // the parameter that sets the rate; nullptr for a fixed period
+    RateHz rate_hz;  // the AppParams field that sets the rate; nullptr for a fixed period
     // The first period after start, instead of the row's period (0: the period): spreads
     // the heavy tasks over different loop passes.
     uint32_t phase_us;

@@ -106,7 +106,7 @@ ArmModel arm_model(const ArmParams& p) {
     const float payload_iso = 0.4f * p.m3_kg * p.payload_radius_m * p.payload_radius_m;
     m.rot_transverse = link_transverse + payload_iso;
     m.rot_axial_minus_transverse = link_axial - link_transverse;
-    const float base_z = -l1 - 0.5f * p.base_h_m;
+    const float base_z = -l1 - 0.5f * p.base_height_m;
     m.com_along_link = m.k_kgm / m.mass_kg;
     m.com_fixed_z_m = (p.m1_kg * base_z - (p.m2_kg + p.m3_kg) * l1) / m.mass_kg;
 
@@ -117,9 +117,9 @@ ArmModel arm_model(const ArmParams& p) {
     //    = (m2 + m3) S(o) + 2 K (o.u) 1 - K (o u^T + u o^T) + Q 1 - Q u u^T.
     // With o = (0, 0, -l1): (m2 + m3) l1^2 diag(1, 1, 0) + Q 1 (fixed), -2 K l1 u_z on xx and
     // yy, K l1 u_x on xz and K l1 u_y on yz (the zz terms cancel), and (d - Q) u u^T.
-    const float w2 = p.base_w_m * p.base_w_m;
-    const float d2 = p.base_d_m * p.base_d_m;
-    const float h2 = p.base_h_m * p.base_h_m;
+    const float w2 = p.base_width_m * p.base_width_m;
+    const float d2 = p.base_depth_m * p.base_depth_m;
+    const float h2 = p.base_height_m * p.base_height_m;
     const float mb = p.m1_kg / 12.0f;
     Sym3 fixed{mb * (d2 + h2), mb * (w2 + h2), mb * (w2 + d2), 0.0f, 0.0f, 0.0f};
     fixed = fixed + steiner(p.m1_kg, Vec3{0.0f, 0.0f, base_z});

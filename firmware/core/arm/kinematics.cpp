@@ -8,11 +8,11 @@ namespace uavarm::arm {
 
 namespace {
 
-bool in_limits(float a, const JointLimits& lim) { return a >= lim.min_rad && a <= lim.max_rad; }
+bool in_limits(float a, const JointParams& lim) { return a >= lim.min_rad && a <= lim.max_rad; }
 
 // The representation a + 2 pi k closest to `ref` that lies within `lim`; false (and `a`
 // unchanged) when none does. Three candidates cover every limit span up to 2 pi.
-bool fit_angle(float a, const JointLimits& lim, float ref, float& out) {
+bool fit_angle(float a, const JointParams& lim, float ref, float& out) {
     const float k0 = std::nearbyint((ref - a) / kTwoPi);
     bool found = false;
     float best_dist = 0.0f;
@@ -30,7 +30,7 @@ bool fit_angle(float a, const JointLimits& lim, float ref, float& out) {
     return found;
 }
 
-float mid(const JointLimits& lim) { return 0.5f * (lim.min_rad + lim.max_rad); }
+float mid(const JointParams& lim) { return 0.5f * (lim.min_rad + lim.max_rad); }
 
 }  // namespace
 
@@ -71,7 +71,7 @@ bool within_limits(const ArmParams& p, JointAngles q) {
 }
 
 JointAngles clamp_to_limits(const ArmParams& p, JointAngles q) {
-    auto clamp = [](float a, const JointLimits& lim) {
+    auto clamp = [](float a, const JointParams& lim) {
         return a < lim.min_rad ? lim.min_rad : (a > lim.max_rad ? lim.max_rad : a);
     };
     return {clamp(q.theta1_rad, p.joint1), clamp(q.theta2_rad, p.joint2)};

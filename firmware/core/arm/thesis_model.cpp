@@ -31,7 +31,7 @@ ThesisWrench thesis_wrench(const ArmParams& p, const JointState& s, float uav_ma
     const bool r2_on_axis = dot(r2v, r2v) <= 1.0e-12f * L * L;
 
     ThesisWrench t;
-    const Vec3 base_c{0.0f, 0.0f, -p.l1_m - 0.5f * p.base_h_m};
+    const Vec3 base_c{0.0f, 0.0f, -p.l1_m - 0.5f * p.base_height_m};
     const Vec3 centres[2] = {o + 0.5f * l2v, o + l2v};
     const float masses[2] = {p.m2_kg, p.m3_kg};
     const float total = uav_mass_kg + p.m1_kg + p.m2_kg + p.m3_kg;

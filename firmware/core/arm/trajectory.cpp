@@ -110,7 +110,7 @@ void Trajectory::search_begin(Search& s, const JointState& start, JointAngles ta
 }
 
 float Trajectory::evaluate(const Search& s, float dur, Segment& sg) const {
-    const JointLimits* lims[2] = {&params_.joint1, &params_.joint2};
+    const JointParams* lims[2] = {&params_.joint1, &params_.joint2};
     ++evaluations_;
     float worst = 0.0f;
     sg.duration_s = dur;

@@ -31,13 +31,18 @@
 namespace uavarm::arm {
 
 struct MotionLimits {
-    // Conservative for loaded XL-320s (no-load 114 rpm = 11.9 rad/s at the servo shaft; joint 2
+    // Speed and acceleration per joint: the schema's [[param]] struct = "motion" (defaults
+    // conservative for loaded XL-320s: no-load 114 rpm = 11.9 rad/s at the servo shaft; joint 2
     // turns 3/8 of its servo through the belt stage).
-    float max_vel_rad_s[2] = {3.0f, 1.5f};
-    float max_acc_rad_s2[2] = {6.0f, 4.0f};
+    float max_vel_rad_s[2] = {};
+    float max_acc_rad_s2[2] = {};
     // Bounds the rate of change of the acceleration and so of the wrench (a replan from a
-    // decelerating state would otherwise flip the acceleration within milliseconds).
+    // decelerating state would otherwise flip the acceleration within milliseconds). The
+    // planner's own, not parameters.
     float max_jerk_rad_s3[2] = {80.0f, 50.0f};
+
+    // The schema's defaults for the parameters.
+    constexpr MotionLimits() { proto::params::load_motion(proto::params::kDefaults, *this); }
 };
 
 enum class PlanStatus : uint8_t {

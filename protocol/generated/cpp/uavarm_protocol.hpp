@@ -2278,7 +2278,7 @@ enum class ParamId : uint16_t {
     kJ1ServoId = 0x10,  // Dynamixel ID of the joint 1 servo
     kJ1GearRatio = 0x11,  // joint 1 servo shaft angle per joint angle
     kJ1CenterRad = 0x12,  // joint 1 angle at servo mid-travel (tick 512)
-    kJ1Direction = 0x13,  // +1 when joint 1 servo ticks grow with the joint angle, -1 otherwise (0 is refused)
+    kJ1Direction = 0x13,  // +1 when joint 1 servo ticks grow with the joint angle, -1 otherwise
     kJ1MinRad = 0x14,  // joint 1 lower limit
     kJ1MaxRad = 0x15,  // joint 1 upper limit
     kJ1MaxVelRadS = 0x16,  // joint 1 speed limit of the trajectory generator (servo no-load speed 11.9 rad/s)
@@ -2286,7 +2286,7 @@ enum class ParamId : uint16_t {
     kJ2ServoId = 0x20,  // Dynamixel ID of the joint 2 servo
     kJ2GearRatio = 0x21,  // joint 2 servo shaft angle per joint angle (8/3: the thesis's 3:8 belt stage)
     kJ2CenterRad = 0x22,  // joint 2 angle at servo mid-travel (tick 512); pi: link straight down
-    kJ2Direction = 0x23,  // +1 when joint 2 servo ticks grow with the joint angle, -1 otherwise (0 is refused)
+    kJ2Direction = 0x23,  // +1 when joint 2 servo ticks grow with the joint angle, -1 otherwise
     kJ2MinRad = 0x24,  // joint 2 lower limit (pi - 56.25 deg: 150 deg of servo travel through 8/3)
     kJ2MaxRad = 0x25,  // joint 2 upper limit (pi + 56.25 deg)
     kJ2MaxVelRadS = 0x26,  // joint 2 speed limit of the trajectory generator (servo speed / 8/3 at the joint)
@@ -2303,10 +2303,17 @@ enum class ParamId : uint16_t {
     kBootTorque = 0x42,  // after a restart, or a CLEAR_FAULTS that ends a fault which took the torque: 0 hold the present pose with torque on, 1 torque off
 };
 
+// When SET_PARAM may change a parameter (schema [[param]] policy).
+enum class ParamPolicy : uint8_t {
+    kAnyTime = 0,
+    kTorqueOffOnly = 1,
+};
+
 // Parameter table: values travel as f32; type is how the firmware stores them.
 struct ParamInfo {
     uint16_t id;
     ParamType type;
+    ParamPolicy policy;
     float default_value;
     float min_value;
     float max_value;
@@ -2314,47 +2321,47 @@ struct ParamInfo {
     const char* unit;
 };
 constexpr ParamInfo kParams[] = {
-    {0x01, ParamType::kF32, 0.05f, 0.0f, 0.5f, "l1_m", "m"},
-    {0x02, ParamType::kF32, 0.25f, 0.01f, 1.0f, "l2_m", "m"},
-    {0x03, ParamType::kF32, 0.125f, 0.001f, 5.0f, "m1_kg", "kg"},
-    {0x04, ParamType::kF32, 0.06f, 0.001f, 5.0f, "m2_kg", "kg"},
-    {0x05, ParamType::kF32, 0.5f, 0.0f, 5.0f, "m3_kg", "kg"},
-    {0x06, ParamType::kF32, 0.0f, 0.0f, 0.2f, "payload_radius_m", "m"},
-    {0x07, ParamType::kF32, 0.006f, 0.0f, 0.05f, "link_radius_m", "m"},
-    {0x08, ParamType::kF32, 0.05f, 0.0f, 0.5f, "base_width_m", "m"},
-    {0x09, ParamType::kF32, 0.04f, 0.0f, 0.5f, "base_depth_m", "m"},
-    {0x0A, ParamType::kF32, 0.004f, 0.0f, 0.5f, "base_height_m", "m"},
-    {0x0B, ParamType::kF32, 2.5f, 0.1f, 5e+01f, "uav_mass_kg", "kg"},
-    {0x0C, ParamType::kF32, 0.03f, 0.0001f, 1e+01f, "uav_jxx_kgm2", "kg m^2"},
-    {0x0D, ParamType::kF32, 0.03f, 0.0001f, 1e+01f, "uav_jyy_kgm2", "kg m^2"},
-    {0x0E, ParamType::kF32, 0.05f, 0.0001f, 1e+01f, "uav_jzz_kgm2", "kg m^2"},
-    {0x0F, ParamType::kU8, 0.0f, 0.0f, 1.0f, "wrench_model", ""},
-    {0x10, ParamType::kU8, 1.0f, 0.0f, 252.0f, "j1_servo_id", ""},
-    {0x11, ParamType::kF32, 1.0f, 0.1f, 2e+01f, "j1_gear_ratio", "1"},
-    {0x12, ParamType::kF32, 0.0f, -6.2831855f, 6.2831855f, "j1_center_rad", "rad"},
-    {0x13, ParamType::kI8, 1.0f, -1.0f, 1.0f, "j1_direction", ""},
-    {0x14, ParamType::kF32, -2.6179938f, -6.2831855f, 6.2831855f, "j1_min_rad", "rad"},
-    {0x15, ParamType::kF32, 2.6179938f, -6.2831855f, 6.2831855f, "j1_max_rad", "rad"},
-    {0x16, ParamType::kF32, 2.0f, 0.01f, 12.0f, "j1_max_vel_rad_s", "rad/s"},
-    {0x17, ParamType::kF32, 8.0f, 0.01f, 2e+02f, "j1_max_accel_rad_s2", "rad/s^2"},
-    {0x20, ParamType::kU8, 2.0f, 0.0f, 252.0f, "j2_servo_id", ""},
-    {0x21, ParamType::kF32, 2.6666667f, 0.1f, 2e+01f, "j2_gear_ratio", "1"},
-    {0x22, ParamType::kF32, 3.1415927f, -6.2831855f, 6.2831855f, "j2_center_rad", "rad"},
-    {0x23, ParamType::kI8, 1.0f, -1.0f, 1.0f, "j2_direction", ""},
-    {0x24, ParamType::kF32, 2.1598449f, -6.2831855f, 6.2831855f, "j2_min_rad", "rad"},
-    {0x25, ParamType::kF32, 4.12334f, -6.2831855f, 6.2831855f, "j2_max_rad", "rad"},
-    {0x26, ParamType::kF32, 1.0f, 0.01f, 12.0f, "j2_max_vel_rad_s", "rad/s"},
-    {0x27, ParamType::kF32, 4.0f, 0.01f, 2e+02f, "j2_max_accel_rad_s2", "rad/s^2"},
-    {0x30, ParamType::kU16, 1e+02f, 0.0f, 5e+02f, "joint_state_hz", "Hz"},
-    {0x31, ParamType::kU16, 1e+02f, 0.0f, 5e+02f, "wrench_hz", "Hz"},
-    {0x32, ParamType::kU16, 5e+01f, 0.0f, 5e+01f, "preview_hz", "Hz"},
-    {0x33, ParamType::kU16, 32.0f, 1.0f, 48.0f, "preview_samples", ""},
-    {0x34, ParamType::kU16, 1e+01f, 1.0f, 1e+02f, "preview_dt_ms", "ms"},
-    {0x35, ParamType::kU16, 5.0f, 0.0f, 5e+01f, "status_hz", "Hz"},
-    {0x36, ParamType::kU16, 1e+01f, 0.0f, 1e+02f, "log_max_per_s", "1/s"},
-    {0x40, ParamType::kU16, 2.5e+02f, 2e+01f, 1e+04f, "heartbeat_timeout_ms", "ms"},
-    {0x41, ParamType::kU8, 0.0f, 0.0f, 1.0f, "fault_policy", ""},
-    {0x42, ParamType::kU8, 0.0f, 0.0f, 1.0f, "boot_torque", ""},
+    {0x01, ParamType::kF32, ParamPolicy::kAnyTime, 0.05f, 0.0f, 0.5f, "l1_m", "m"},
+    {0x02, ParamType::kF32, ParamPolicy::kAnyTime, 0.25f, 0.01f, 1.0f, "l2_m", "m"},
+    {0x03, ParamType::kF32, ParamPolicy::kAnyTime, 0.125f, 0.001f, 5.0f, "m1_kg", "kg"},
+    {0x04, ParamType::kF32, ParamPolicy::kAnyTime, 0.06f, 0.001f, 5.0f, "m2_kg", "kg"},
+    {0x05, ParamType::kF32, ParamPolicy::kAnyTime, 0.5f, 0.0f, 5.0f, "m3_kg", "kg"},
+    {0x06, ParamType::kF32, ParamPolicy::kAnyTime, 0.0f, 0.0f, 0.2f, "payload_radius_m", "m"},
+    {0x07, ParamType::kF32, ParamPolicy::kAnyTime, 0.006f, 0.0f, 0.05f, "link_radius_m", "m"},
+    {0x08, ParamType::kF32, ParamPolicy::kAnyTime, 0.05f, 0.0f, 0.5f, "base_width_m", "m"},
+    {0x09, ParamType::kF32, ParamPolicy::kAnyTime, 0.04f, 0.0f, 0.5f, "base_depth_m", "m"},
+    {0x0A, ParamType::kF32, ParamPolicy::kAnyTime, 0.004f, 0.0f, 0.5f, "base_height_m", "m"},
+    {0x0B, ParamType::kF32, ParamPolicy::kAnyTime, 2.5f, 0.1f, 5e+01f, "uav_mass_kg", "kg"},
+    {0x0C, ParamType::kF32, ParamPolicy::kAnyTime, 0.03f, 0.0001f, 1e+01f, "uav_jxx_kgm2", "kg m^2"},
+    {0x0D, ParamType::kF32, ParamPolicy::kAnyTime, 0.03f, 0.0001f, 1e+01f, "uav_jyy_kgm2", "kg m^2"},
+    {0x0E, ParamType::kF32, ParamPolicy::kAnyTime, 0.05f, 0.0001f, 1e+01f, "uav_jzz_kgm2", "kg m^2"},
+    {0x0F, ParamType::kU8, ParamPolicy::kAnyTime, 0.0f, 0.0f, 1.0f, "wrench_model", ""},
+    {0x10, ParamType::kU8, ParamPolicy::kTorqueOffOnly, 1.0f, 0.0f, 252.0f, "j1_servo_id", ""},
+    {0x11, ParamType::kF32, ParamPolicy::kTorqueOffOnly, 1.0f, 0.1f, 2e+01f, "j1_gear_ratio", "1"},
+    {0x12, ParamType::kF32, ParamPolicy::kTorqueOffOnly, 0.0f, -6.2831855f, 6.2831855f, "j1_center_rad", "rad"},
+    {0x13, ParamType::kI8, ParamPolicy::kTorqueOffOnly, 1.0f, -1.0f, 1.0f, "j1_direction", ""},
+    {0x14, ParamType::kF32, ParamPolicy::kAnyTime, -2.6179938f, -6.2831855f, 6.2831855f, "j1_min_rad", "rad"},
+    {0x15, ParamType::kF32, ParamPolicy::kAnyTime, 2.6179938f, -6.2831855f, 6.2831855f, "j1_max_rad", "rad"},
+    {0x16, ParamType::kF32, ParamPolicy::kAnyTime, 2.0f, 0.01f, 12.0f, "j1_max_vel_rad_s", "rad/s"},
+    {0x17, ParamType::kF32, ParamPolicy::kAnyTime, 8.0f, 0.01f, 2e+02f, "j1_max_accel_rad_s2", "rad/s^2"},
+    {0x20, ParamType::kU8, ParamPolicy::kTorqueOffOnly, 2.0f, 0.0f, 252.0f, "j2_servo_id", ""},
+    {0x21, ParamType::kF32, ParamPolicy::kTorqueOffOnly, 2.6666667f, 0.1f, 2e+01f, "j2_gear_ratio", "1"},
+    {0x22, ParamType::kF32, ParamPolicy::kTorqueOffOnly, 3.1415927f, -6.2831855f, 6.2831855f, "j2_center_rad", "rad"},
+    {0x23, ParamType::kI8, ParamPolicy::kTorqueOffOnly, 1.0f, -1.0f, 1.0f, "j2_direction", ""},
+    {0x24, ParamType::kF32, ParamPolicy::kAnyTime, 2.1598449f, -6.2831855f, 6.2831855f, "j2_min_rad", "rad"},
+    {0x25, ParamType::kF32, ParamPolicy::kAnyTime, 4.12334f, -6.2831855f, 6.2831855f, "j2_max_rad", "rad"},
+    {0x26, ParamType::kF32, ParamPolicy::kAnyTime, 1.0f, 0.01f, 12.0f, "j2_max_vel_rad_s", "rad/s"},
+    {0x27, ParamType::kF32, ParamPolicy::kAnyTime, 4.0f, 0.01f, 2e+02f, "j2_max_accel_rad_s2", "rad/s^2"},
+    {0x30, ParamType::kU16, ParamPolicy::kAnyTime, 1e+02f, 0.0f, 5e+02f, "joint_state_hz", "Hz"},
+    {0x31, ParamType::kU16, ParamPolicy::kAnyTime, 1e+02f, 0.0f, 5e+02f, "wrench_hz", "Hz"},
+    {0x32, ParamType::kU16, ParamPolicy::kAnyTime, 5e+01f, 0.0f, 5e+01f, "preview_hz", "Hz"},
+    {0x33, ParamType::kU16, ParamPolicy::kAnyTime, 32.0f, 1.0f, 48.0f, "preview_samples", ""},
+    {0x34, ParamType::kU16, ParamPolicy::kAnyTime, 1e+01f, 1.0f, 1e+02f, "preview_dt_ms", "ms"},
+    {0x35, ParamType::kU16, ParamPolicy::kAnyTime, 5.0f, 0.0f, 5e+01f, "status_hz", "Hz"},
+    {0x36, ParamType::kU16, ParamPolicy::kAnyTime, 1e+01f, 0.0f, 1e+02f, "log_max_per_s", "1/s"},
+    {0x40, ParamType::kU16, ParamPolicy::kAnyTime, 2.5e+02f, 2e+01f, 1e+04f, "heartbeat_timeout_ms", "ms"},
+    {0x41, ParamType::kU8, ParamPolicy::kAnyTime, 0.0f, 0.0f, 1.0f, "fault_policy", ""},
+    {0x42, ParamType::kU8, ParamPolicy::kAnyTime, 0.0f, 0.0f, 1.0f, "boot_torque", ""},
 };
 constexpr size_t kParamCount = 41;
 
