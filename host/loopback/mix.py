@@ -399,7 +399,9 @@ class CommandMix:
         if not planned.expect.ack:
             return  # refused whether it ran or not
         if isinstance(msg, SetParam | GetParam):
-            if isinstance(msg, SetParam):
+            # A write of the value already in force leaves it known whether it ran or not
+            # (the servo parameters are only ever written with their own value).
+            if isinstance(msg, SetParam) and planned.previous_value != f32(msg.value):
                 m.params.pop(msg.param_id, None)  # unknown until written again
         elif isinstance(msg, SetJointTarget | Stop):
             m.mode_unknown = True
@@ -490,7 +492,10 @@ class CommandMix:
         return self._spec("set_param_nan", SetParam(pid, math.nan), frozenset({MODE}))
 
     def _make_set_param_servo_torque_on(self) -> CommandSpec:
-        pid = self._pick(SERVO_PARAMS)
+        known = tuple(p for p in SERVO_PARAMS if p in self.model.params)
+        if not known:  # every servo parameter's value unknown (lost writes): read one instead
+            return self._make_get_param()
+        pid = self._pick(known)
         value = self.model.params[pid]  # its own value: harmless should it ever be accepted
         return self._spec("set_param_servo_torque_on", SetParam(pid, value), frozenset({MODE}))
 

@@ -1030,3 +1030,28 @@ def test_a_no_session_answer_to_a_retry_is_no_refusal_the_command_may_have_run()
     link._handle(Frame(9, nack, 0), 70_000, [])
     (result,) = link._drain([]).commands
     assert result.outcome is Outcome.LINK_LOST and result.seq == seq
+
+
+def test_a_second_daemon_on_a_held_port_says_who_holds_it_and_waits(  # type: ignore[no-untyped-def]
+    held_port, tmp_path: Path
+) -> None:
+    fw, pid = held_port
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "uavarm", "daemon", "--port", str(fw.port_path),
+         "--log-dir", str(tmp_path / "logs"), "--flight-stack", "udp://127.0.0.1:0"],
+        stderr=subprocess.PIPE, text=True, cwd=tmp_path,
+    )  # fmt: skip
+    try:
+        assert proc.stderr is not None
+        deadline = time.monotonic() + 30
+        line = ""
+        while time.monotonic() < deadline and "[open_failed]" not in line:
+            line = proc.stderr.readline()
+            if not line:
+                break
+        assert f"[open_failed] cannot open {fw.port_path}: the port is in use by pid {pid}" in line
+        assert proc.poll() is None  # it keeps trying: it takes the port once the other lets go
+        assert fw.hellos_seen == 0
+    finally:
+        proc.terminate()
+        proc.wait(timeout=30)
