@@ -29,6 +29,7 @@ import numpy as np
 import numpy.typing as npt
 
 from uavarm.config import ArmParams
+from uavarm.protocol.messages import PARAMS_BY_NAME
 
 FloatArray = npt.NDArray[np.float64]
 Vec3 = tuple[float, float, float]
@@ -56,6 +57,13 @@ class WrenchSample:
     def as_array(self) -> FloatArray:
         """Force and torque as one 6-vector (force_b_n xyz, torque_b_nm xyz)."""
         return np.array((*self.force_b_n, *self.torque_b_nm), dtype=np.float64)
+
+
+# How far ahead the firmware's wrench preview reaches as shipped: preview_samples samples at
+# preview_dt_ms (the parameters' defaults: 32 x 10 ms = 320 ms).
+PREVIEW_HORIZON_S = (
+    PARAMS_BY_NAME["preview_samples"].default * PARAMS_BY_NAME["preview_dt_ms"].default / 1000.0
+)
 
 
 @dataclass(frozen=True)

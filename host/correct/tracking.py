@@ -19,7 +19,7 @@ import numpy as np
 from uavarm.host.correct.config import CorrectionConfig
 from uavarm.host.correct.frames import G_MPS2
 from uavarm.host.correct.gate import QuietBaseline, RunningRms
-from uavarm.host.cycle import Snapshot, UavStateEstimate
+from uavarm.host.cycle import PREVIEW_HORIZON_S, Snapshot, UavStateEstimate
 from uavarm.host.ident.arrays import FloatArray
 from uavarm.host.ident.model import DisturbanceModel
 from uavarm.host.predict import AxisHorizon, MeasuredSample, OneStepResidual, StreamingPredictor
@@ -90,7 +90,7 @@ class ModelTracker:
     def _horizon_s(self) -> float:
         c = self.config
         lead = max(c.lead_s, c.mirrored_lead_s if c.mirrored_lead_s is not None else 0.0)
-        return max(lead, 0.32)
+        return max(lead, PREVIEW_HORIZON_S)
 
     def record_applied(
         self,

@@ -22,13 +22,23 @@ from uavarm.host.correct.config import correction_config_from_table
 from uavarm.host.correct.coupling import modelled_response_time_s
 from uavarm.host.correct.factory import METHODS, NEEDS_MODEL
 from uavarm.host.correct.step import build_corrector
-from uavarm.host.cycle import Correction, CorrectionStep, Snapshot, WrenchPreview, WrenchSample
+from uavarm.host.cycle import (
+    PREVIEW_HORIZON_S,
+    Correction,
+    CorrectionStep,
+    Snapshot,
+    WrenchPreview,
+    WrenchSample,
+)
 from uavarm.sim.config import Scenario
 from uavarm.sim.control.allocation import ardupilot_torque_units, px4_torque_units
+from uavarm.sim.wholestack.flight import DAEMON_PERIOD_US
 from uavarm.sim.world import World
 
 StepFactory = Callable[[World, Scenario], CorrectionStep]
-ORACLE_PREVIEW_SAMPLES = 33  # as far ahead as the firmware's preview (320 ms at 10 ms)
+# The rehearsed future the oracle sees: as far ahead as the firmware's preview reaches (its
+# parameters: 320 ms), one sample per daemon cycle, now included (33 at 10 ms).
+ORACLE_PREVIEW_SAMPLES = round(PREVIEW_HORIZON_S * 1e6 / DAEMON_PERIOD_US) + 1
 
 
 class CycleMeanWrench:
