@@ -32,9 +32,10 @@ from uavarm.host.arm import (
     inverse_kinematics_m,
     thesis_wrench,
 )
+from uavarm.protocol.messages import PARAMS_BY_NAME
 
 #: Assumed UAV when none is given (a 2.5 kg hexacopter class); pass yours.
-DEFAULT_UAV_MASS_KG = 2.5
+DEFAULT_UAV_MASS_KG = PARAMS_BY_NAME["uav_mass_kg"].default  # the firmware's, 2.5 kg
 DEFAULT_UAV_INERTIA_KGM2 = (0.03, 0.035, 0.05)
 
 EXIT_UNREACHABLE = 1
