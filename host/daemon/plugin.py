@@ -1,9 +1,10 @@
 """Where the daemon's correction step comes from: ``[correction] factory``, imported by name.
 
 A step is any callable ``step(snapshot: Snapshot) -> Correction`` (the shared types of
-:mod:`uavarm.host.cycle`). The daemon's shell, not the step, enforces the hard rules: zero
-attitude additions while telemetry is stale, a hard clamp, zero on a step that raises or
-returns non-finite numbers.
+:mod:`uavarm.host.cycle`). The daemon's shell, not the step, enforces the hard rules
+(:mod:`uavarm.host.daemon.safety`): zero attitude additions while telemetry is stale, zero
+and a latched switch-off on a non-finite input or a step that raises or answers non-finite or
+absurd numbers, and the one final clamp on everything published.
 
 ``[correction] factory = "package.module:function"`` names the function that makes the step;
 it defaults to the project's own, :data:`DEFAULT_FACTORY`, which picks a correction method by
