@@ -56,7 +56,7 @@ TEST_CASE("dxl joint: round trip over the whole range for both joints") {
 }
 
 TEST_CASE("dxl joint: direction -1 mirrors about the centre") {
-    JointConfig j;
+    JointConfig j = default_servo_config().joint[0];  // gear 1, +-150 deg
     j.direction = -1;
     j.center_rad = 0.5f;
     uint16_t t = 0;

@@ -40,15 +40,8 @@ dxl::ServoManagerConfig servo_config(const ParamTable& p) {
     dxl::ServoManagerConfig c = dxl::default_servo_config();
     c.count = 2;
     const arm::ArmParams arm = p.arm();
-    for (int j = 0; j < 2; ++j) {
-        const arm::JointParams& s = j == 0 ? arm.joint1 : arm.joint2;
-        c.joint[j].servo_id = s.servo_id;
-        c.joint[j].gear_ratio = s.gear_ratio;
-        c.joint[j].center_rad = s.center_rad;
-        c.joint[j].direction = s.direction;
-        c.joint[j].min_rad = s.min_rad;
-        c.joint[j].max_rad = s.max_rad;
-    }
+    c.joint[0] = arm.joint1;
+    c.joint[1] = arm.joint2;
     c.fault_action = p.app().fault_policy == proto::FaultPolicy::kTorqueOff
                          ? dxl::FaultAction::kTorqueOff
                          : dxl::FaultAction::kHold;

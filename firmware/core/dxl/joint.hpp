@@ -1,19 +1,16 @@
 // Joint radians <-> XL-320 ticks for one joint: gear ratio (servo shaft angle per joint
 // angle; joint 2 has the 8/3 belt stage), the joint angle at tick 512, and the direction
-// (+1 when ticks grow with the joint angle). Mirrors uavarm/config.py JointParams.
+// (+1 when ticks grow with the joint angle).
 #pragma once
 #include <cstdint>
 
+#include "core/arm/params.hpp"
+
 namespace uavarm::dxl {
 
-struct JointConfig {
-    uint8_t servo_id = 1;
-    float min_rad = -2.61799388f;  // -150 deg
-    float max_rad = 2.61799388f;
-    float gear_ratio = 1.0f;
-    float center_rad = 0.0f;
-    int8_t direction = 1;
-};
+// A joint as the servo manager drives it: the arm's joint parameters (servo id, limits, gear
+// ratio, centre, direction; the schema's joint1/joint2, as uavarm/config.py JointParams).
+using JointConfig = arm::JointParams;
 
 // One tick: 300 degrees over 1023 steps.
 constexpr float kTickRad = 5.23598776f / 1023.0f;

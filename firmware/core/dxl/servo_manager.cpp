@@ -23,19 +23,11 @@ uint16_t u16(const uint8_t* p) { return static_cast<uint16_t>(p[0] | (p[1] << 8)
 ServoManagerConfig default_servo_config() {
     ServoManagerConfig c;
     c.count = 2;
-    c.joint[0].servo_id = 1;
-    c.joint[0].min_rad = -2.61799388f;  // -150 deg
-    c.joint[0].max_rad = 2.61799388f;
-    c.joint[0].gear_ratio = 1.0f;
-    c.joint[0].center_rad = 0.0f;
-    c.joint[0].direction = 1;
-    // 300 deg of servo travel through the 8/3 stage: 112.5 deg of joint travel about pi.
-    c.joint[1].servo_id = 2;
-    c.joint[1].min_rad = 3.14159265f - 0.98174770f;
-    c.joint[1].max_rad = 3.14159265f + 0.98174770f;
-    c.joint[1].gear_ratio = 8.0f / 3.0f;
-    c.joint[1].center_rad = 3.14159265f;
-    c.joint[1].direction = 1;
+    // The arm's joints with the schema's defaults (joint 2: 300 deg of servo travel through
+    // the 8/3 stage, 112.5 deg of joint travel about pi).
+    const arm::ArmParams arm;
+    c.joint[0] = arm.joint1;
+    c.joint[1] = arm.joint2;
     return c;
 }
 
