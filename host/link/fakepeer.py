@@ -24,6 +24,7 @@ from collections import deque
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from uavarm.config import ArmParams
 from uavarm.protocol.framing import StreamDecoder, encode_raw_frame
 from uavarm.protocol.messages import (
     PREVIEW_CHUNK_SAMPLES,
@@ -404,7 +405,12 @@ def _joint_motion(t_s: float) -> tuple[tuple[float, float], ...]:
     return angles, rates, accels
 
 
-def _payload_position(t_s: float, l1_m: float = 0.05, l2_m: float = 0.25) -> tuple[float, ...]:
+_ARM = ArmParams()  # the default arm (the schema's parameters)
+
+
+def _payload_position(
+    t_s: float, l1_m: float = _ARM.l1_m, l2_m: float = _ARM.l2_m
+) -> tuple[float, ...]:
     (q1, q2), _, _ = _joint_motion(t_s)
     return (
         l2_m * math.sin(q2) * math.cos(q1),
