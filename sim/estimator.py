@@ -11,8 +11,10 @@ ATT_BIAS_MAX) and is added to every gyro sample, also the rate loop's.
 Inputs per update (at the attitude loop's rate): the mean gyro since the last update (rad/s,
 body), the accelerometer's specific force (m/s^2, body), the heading aid's yaw (rad), and the
 world-frame acceleration estimate to compensate. Output: ZYX Euler angles and the bias
-estimate. The filter starts at the true attitude with the bias converged (the vehicle has been
-powered long enough before take-off), so what a flight shows is its tracking, not its start-up.
+estimate. The World starts the filter converged (the vehicle has been powered long enough
+before take-off): on the heading aid's heading (the vehicle then truly faces the reference
+less the aid's bias), the gyro bias known, so what a flight shows is its tracking, not its
+start-up.
 """
 
 from __future__ import annotations

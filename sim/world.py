@@ -145,13 +145,22 @@ class World:
         if self.uses_estimate:
             self.sensors.enable_imu(np.random.default_rng((seed, 1)))
             b = self.sensors.gyro_bias_b_rad_s
+            # Converged before take-off on the heading aid, the gyro bias known: the vehicle
+            # believes it faces the reference heading, so it truly faces it less the aid's bias.
+            hb = self.sensors.heading_bias_rad
+            ph.yaw_rad = -hb
+            snap = ph.snapshot
+            ph.snapshot = (snap[0], snap[1], snap[2], snap[3], snap[4], snap[5], snap[6],
+                           snap[7], -hb)  # fmt: skip
+            start = (0.0, 0.0, 0.0)
             self.estimator = AttitudeEstimator(
                 ctrl.att_w_acc, ctrl.att_w_mag, ctrl.att_w_gyro_bias, ctrl.att_bias_max,
-                bias_rad_s=(-b[0], -b[1], -b[2]),
+                attitude_rad=start, bias_rad_s=(-b[0], -b[1], -b[2]),
             )  # fmt: skip
+            self.estimated_attitude_rad = start
             delay = max(1, round(scenario.sensors.estimator_delay_s / self.attitude_dt_s))
             self._att_history: collections.deque[Vec3] = collections.deque(
-                [(0.0, 0.0, 0.0)] * (delay + 1), maxlen=delay + 1
+                [start] * (delay + 1), maxlen=delay + 1
             )
             self._gyro_scale = math.sqrt(ctrl.inner_rate_hz / GYRO_NOISE_REF_HZ)
             self._gyro_sum = [0.0, 0.0, 0.0]
