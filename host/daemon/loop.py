@@ -205,6 +205,12 @@ class DaemonLoop:
         flight = self.flight_stack.poll(now_us)
         for text in self.flight_stack.stats.take_notices():
             self.event(now_us, "flight_stack", text)
+        take_clock = getattr(self.flight_stack, "take_clock_samples", None)
+        if callable(take_clock):  # a MAVLink autopilot's time sync, for aligning its own log
+            for c in take_clock():
+                self._append(
+                    "autopilot_clock", [c.t_us, c.source, c.autopilot_us, c.rtt_us, c.offset_us]
+                )
         if flight.state is not None and flight.state_rx_us != self._last_state_rx_us:
             self._last_state_rx_us = flight.state_rx_us
             row = records.uav_state_row(flight.state_rx_us or now_us, flight.state)

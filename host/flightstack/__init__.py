@@ -1,4 +1,4 @@
-"""Flight-stack adapters: ``sim`` (in-process adder) and ``udp`` (datagrams on the local host).
+"""Flight-stack adapters: ``sim`` (in-process), ``udp`` (datagrams), ``mavlink`` (PX4, ArduPilot).
 
 The setpoint, state and flag types that cross the seam are the shared vocabulary of
 :mod:`uavarm.host.cycle`; this package holds the adapters and what they publish.
@@ -15,7 +15,7 @@ from uavarm.host.flightstack.udp import FlightStackSpecError, UdpFlightStack, pa
 def open_flight_stack(
     spec: str, sim: SimFlightStack | None = None, allow_remote: bool = False
 ) -> FlightStackAdapter:
-    """Open the adapter named by a ``--flight-stack`` value: ``sim`` or ``udp://HOST:PORT``.
+    """Open the adapter named by a ``--flight-stack`` value: ``sim``, ``udp://`` or ``mavlink://``.
 
     ``sim`` is the simulator's in-process object, which it passes in; without one nothing
     would ever feed the adapter, so ``sim`` alone is refused. ``allow_remote`` lets the UDP
@@ -31,12 +31,24 @@ def open_flight_stack(
         if sim is None:
             raise FlightStackSpecError(
                 "'sim' is the simulator's in-process flight stack (uavarm sim hosts the daemon "
-                "itself); on a UAV use udp://HOST:PORT"
+                "itself); on a UAV use mavlink://CONNECTION?... or udp://HOST:PORT"
             )
         return sim
     if spec.startswith("udp://"):
         return UdpFlightStack(parse_udp_spec(spec), allow_remote=allow_remote)
-    raise FlightStackSpecError(f"unknown flight stack {spec!r}: expected udp://HOST:PORT")
+    if spec.startswith("mavlink://"):
+        from uavarm.host.flightstack.mavlink import open_mavlink
+        from uavarm.host.flightstack.mavlink_link import LinkError
+        from uavarm.host.flightstack.mavlink_spec import MavlinkSpecError
+
+        try:
+            return open_mavlink(spec, allow_remote=allow_remote)
+        except (MavlinkSpecError, LinkError) as exc:
+            raise FlightStackSpecError(str(exc)) from None
+    raise FlightStackSpecError(
+        f"unknown flight stack {spec!r}: expected mavlink://CONNECTION?... (PX4, ArduPilot) "
+        "or udp://HOST:PORT"
+    )
 
 
 __all__ = [

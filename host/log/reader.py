@@ -105,7 +105,9 @@ def read_stream(path: Path, schema: StreamSchema) -> tuple[StreamData, list[str]
     """Read one stream file; returns the data and any problems found (never raises on rows)."""
     problems: list[str] = []
     if not path.exists():
-        return _empty(schema, missing=True), [f"{schema.file_name}: missing"]
+        return _empty(schema, missing=True), [] if schema.optional else [
+            f"{schema.file_name}: missing"
+        ]
     try:
         text = path.read_text(errors="replace")
     except OSError as exc:

@@ -43,6 +43,8 @@ class StreamSchema:
     name: str
     columns: tuple[Column, ...]
     doc: str
+    # A stream that older logs (and flights without its source) lack: missing is no problem.
+    optional: bool = False
 
     @property
     def file_name(self) -> str:
@@ -161,8 +163,24 @@ LINK = StreamSchema(
     "Link health, sampled by the daemon at a low rate (not needed for identification).",
 )
 
+AUTOPILOT_CLOCK = StreamSchema(
+    "autopilot_clock",
+    (
+        _T,
+        Column("source", ColumnKind.TEXT),
+        Column("autopilot_us", ColumnKind.INT),
+        *_f("rtt_us", "offset_us"),
+    ),
+    "Time sync with a MAVLink autopilot (host/flightstack/mavlink.py): source timesync (a "
+    "TIMESYNC round trip of rtt_us, the autopilot's boot time autopilot_us at its midpoint) or "
+    "system_time (SYSTEM_TIME at arrival, rtt_us NaN); offset_us = autopilot_us - host time. "
+    "Aligns an autopilot's own log (ULog, DataFlash: boot time) with this one.",
+    optional=True,
+)
+
 STREAMS: Mapping[str, StreamSchema] = {
-    s.name: s for s in (UAV_STATE, WRENCH, JOINT_STATE, PREVIEW, CORRECTION, EVENTS, LINK)
+    s.name: s
+    for s in (UAV_STATE, WRENCH, JOINT_STATE, PREVIEW, CORRECTION, EVENTS, LINK, AUTOPILOT_CLOCK)
 }
 
 # Wrench.source values.

@@ -21,8 +21,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--flight-stack",
         dest="flight_stack",
         default=None,
-        help="udp://HOST:PORT[?reply=HOST:PORT&peer=HOST:PORT&key=FILE] "
-        "(sim: only inside uavarm sim)",
+        help="mavlink://CONNECTION?user=CONNECTION|hold=1[&key=FILE&sysid=N&...] for PX4 and "
+        "ArduPilot (docs/flight-stack.md), or udp://HOST:PORT[?reply=HOST:PORT&peer=HOST:PORT"
+        "&key=FILE] for a custom shim (sim: only inside uavarm sim)",
     )
     parser.add_argument(
         "--allow-remote",
