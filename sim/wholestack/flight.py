@@ -228,6 +228,9 @@ def fly(
     eval_from_s: float = 0.0,
     step_factory: StepFactory | None = None,
     log_dir: Path | None = None,
+    flight_stack: str = "sim",
+    mavlink_mode: str = "proxy",
+    tlog: Path | None = None,
 ) -> FlightResult:
     """Fly ``scenario`` with the whole stack and return the outcome.
 
@@ -238,14 +241,32 @@ def fly(
         None: zero corrections (``none``).
     log_dir
         Where the daemon writes its flight log (no log when None).
+    flight_stack
+        ``sim``: the in-process adder; ``mavlink``: the world as a MAVLink vehicle on loopback
+        UDP and the daemon's MAVLink adapter (:mod:`uavarm.sim.wholestack.mavlink_stack`).
+    mavlink_mode
+        With ``mavlink``: ``proxy`` (the simulated offboard application's setpoints,
+        corrected by the daemon) or ``hold`` (the daemon holds position itself).
+    tlog
+        With ``mavlink``: record the vehicle's MAVLink traffic here (pymavlink's tlog).
     """
+    if flight_stack not in ("sim", "mavlink"):
+        raise ValueError(f"flight stack must be sim or mavlink, not {flight_stack!r}")
     duration = scenario.duration_s if duration_s is None else duration_s
     if not duration > 0.0:
         raise ValueError("duration must be positive")
     world = World(scenario, seed)
     recorder = Recorder()
-    flight_stack = SimFlightStack()
-    world.on_control(AdderBridge(flight_stack))
+    rig = None
+    adapter: Any
+    if flight_stack == "mavlink":
+        from uavarm.sim.wholestack.mavlink_stack import MavlinkRig
+
+        rig = MavlinkRig(world, mavlink_mode, tlog)
+        adapter = rig.flight_stack
+    else:
+        adapter = SimFlightStack()
+        world.on_control(AdderBridge(adapter))
     world.on_control(recorder)
     firmware = FirmwareProcess.start(lockstep=True)
     loop: DaemonLoop | None = None
@@ -255,7 +276,7 @@ def fly(
         step = (step_factory or _default_step)(world, scenario)
         config = DaemonConfig(port=firmware.host_link_path)
         loop = build_loop(config, opener=lambda: SerialTransport(firmware.host_link_path),
-                          flight_stack=flight_stack, step=step, log_dir=log_dir,
+                          flight_stack=adapter, step=step, log_dir=log_dir,
                           write_log=log_dir is not None,
                           clock=lambda: world.t_us)
         if loop.log is not None:
@@ -269,9 +290,13 @@ def fly(
         while t_us < end_us:
             t_us += DAEMON_PERIOD_US
             stack.advance_to(t_us)
+            if rig is not None:
+                rig.before_cycle(t_us)
             loop.poll_link(t_us)
             mission.update(loop, t_us)
             loop.cycle(t_us)
+            if rig is not None:
+                rig.after_cycle()
             if t_us > SESSION_TIMEOUT_US and not loop.link.is_up:
                 raise WholeStackError("the daemon never opened a session with the firmware")
         wall = time.perf_counter() - t0
@@ -279,6 +304,8 @@ def fly(
         if loop is not None:
             close_loop(loop, "flight ended", clock=lambda: world.t_us)
         firmware.stop()
+        if rig is not None:
+            rig.close()
     series = recorder.series()
     return FlightResult(
         scenario=scenario.name, seed=seed, mode="whole-stack", compensation=compensation,
