@@ -287,8 +287,17 @@ def _check_excitation(segments: Sequence[Segment], options: LoadOptions, where: 
         )
 
 
-def load_dataset(paths: Sequence[str | Path], options: LoadOptions | None = None) -> IdentDataset:
+def load_dataset(
+    paths: Sequence[str | Path],
+    options: LoadOptions | None = None,
+    uav_logs: Sequence[str | Path | None] | None = None,
+) -> IdentDataset:
     """Read flight log directories into one dataset.
+
+    ``uav_logs`` (one per path, None for none): an autopilot's own log of the same flight
+    (PX4 ULog, ArduPilot DataFlash) whose state estimate replaces the flight log's
+    ``uav_state``, aligned by the daemon's time sync
+    (:func:`uavarm.host.ident.autopilot_side.with_autopilot_state`).
 
     Raises
     ------
@@ -300,15 +309,27 @@ def load_dataset(paths: Sequence[str | Path], options: LoadOptions | None = None
         raise ValueError("ts_s must be positive")
     if not paths:
         raise LogDataError("no flight log given")
+    if uav_logs is not None and len(uav_logs) != len(paths):
+        raise LogDataError(
+            f"{len(uav_logs)} autopilot log(s) for {len(paths)} flight log(s): give one each"
+        )
     segments: list[Segment] = []
     sources: list[LogSource] = []
-    for p in paths:
+    for i, p in enumerate(paths):
         directory = Path(p)
         try:
             log = read_log(directory)
         except LogReadError as exc:
             raise LogDataError(str(exc)) from exc
+        uav_note = ""
+        uav_path = uav_logs[i] if uav_logs is not None else None
+        if uav_path is not None:
+            from uavarm.host.ident.autopilot_side import load_autopilot_log, with_autopilot_state
+
+            log, uav_note = with_autopilot_state(log, load_autopilot_log(uav_path))
         segs, notes = segments_from_log(log, opts)
+        if uav_note:
+            notes.insert(0, uav_note)
         segments.extend(segs)
         flight = log.meta.get("flight", {})
         sources.append(

@@ -15,7 +15,13 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from uavarm.cliutil import Steps, check_output_dir, check_output_file, verbosity
+from uavarm.cliutil import (
+    Steps,
+    check_input_file,
+    check_output_dir,
+    check_output_file,
+    verbosity,
+)
 from uavarm.host.ident import (
     AXES,
     AxisStructure,
@@ -37,8 +43,19 @@ EXIT_BAD_INPUT = 2
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Add the ``identify`` options."""
-    parser.add_argument("logs", nargs="+", metavar="LOG_DIR", help="flight log directories")
-    parser.add_argument("--out", required=True, type=Path, help="model file to write (JSON)")
+    parser.add_argument("logs", nargs="*", metavar="LOG_DIR", help="flight log directories")
+    parser.add_argument("--out", type=Path, help="model file to write (JSON; required)")
+    parser.add_argument(
+        "--uav-log", action="append", type=Path, metavar="FILE.ulg|FILE.bin",
+        help="the autopilot's own log of the same flight (PX4 ULog or ArduPilot DataFlash), one "
+        "per LOG_DIR in order: its state estimate replaces the daemon's, aligned by the "
+        "daemon's MAVLink time sync",
+    )  # fmt: skip
+    parser.add_argument(
+        "--uav-only", action="store_true",
+        help="only the UAV side: what identification takes from the one --uav-log (no LOG_DIR, "
+        "no --out)",
+    )  # fmt: skip
     parser.add_argument("--figures", type=Path, metavar="DIR", help="write figures (PNG) here")
     parser.add_argument("--json", action="store_true", help="print one JSON object")
     parser.add_argument("--ts", type=float, default=0.01, help="sample period in s (0.01)")
@@ -178,6 +195,20 @@ def _print_table(model: DisturbanceModel, out: Path, figures: list[Path]) -> Non
 
 def run(args: argparse.Namespace) -> int:
     """Identify, write the model file (and figures), print the fits."""
+    if args.uav_only:
+        return _uav_only(args)
+    if args.out is None or not args.logs:
+        print("uavarm identify: give LOG_DIR... and --out model.json (or --uav-only "
+              "--uav-log FILE)", file=sys.stderr)  # fmt: skip
+        return EXIT_BAD_INPUT
+    uav_logs = args.uav_log or None
+    if uav_logs is not None:
+        if len(uav_logs) != len(args.logs):
+            print(f"uavarm identify: {len(uav_logs)} --uav-log for {len(args.logs)} LOG_DIR: "
+                  "give one per flight, in the same order", file=sys.stderr)  # fmt: skip
+            return EXIT_BAD_INPUT
+        for f in uav_logs:
+            check_input_file(f, "--uav-log")
     # Every output is checked before the work: identification takes minutes.
     check_output_file(args.out, "--out")
     if args.figures is not None:
@@ -187,7 +218,7 @@ def run(args: argparse.Namespace) -> int:
         try:
             load_opts, ident_opts = _options(args)
             with steps.step(f"reading {len(args.logs)} log(s)"):
-                dataset = load_dataset(args.logs, load_opts)
+                dataset = load_dataset(args.logs, load_opts, uav_logs)
             with steps.step(f"identifying ({', '.join(ident_opts.axes)})"):
                 result = identify(dataset, ident_opts)
         except (LogDataError, IdentificationError, ValueError) as exc:
@@ -208,4 +239,32 @@ def run(args: argparse.Namespace) -> int:
         print(json.dumps(content, allow_nan=False))
     else:
         _print_table(model, out, figures)
+    return 0
+
+
+def _uav_only(args: argparse.Namespace) -> int:
+    """Print what identification takes from one autopilot log (``--uav-only``)."""
+    from uavarm.host.ident.autopilot_side import load_autopilot_log, uav_side
+
+    if args.logs or not args.uav_log or len(args.uav_log) != 1 or args.out is not None:
+        print("uavarm identify: --uav-only takes exactly one --uav-log FILE, no LOG_DIR and no "
+              "--out", file=sys.stderr)  # fmt: skip
+        return EXIT_BAD_INPUT
+    check_input_file(args.uav_log[0], "--uav-log")
+    try:
+        side = uav_side(load_autopilot_log(args.uav_log[0]), min_s=args.min_samples * args.ts)
+    except LogDataError as exc:
+        print(f"uavarm identify: {exc}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    if args.json:
+        print(json.dumps(side.to_dict(), allow_nan=False))
+        return 0
+    armed = "-" if side.armed_fraction is None else f"{100 * side.armed_fraction:.0f} %"
+    print(f"UAV side   {side.path} ({side.format}, {side.autopilot}), {side.duration_s:.1f} s")
+    for name, n in side.samples.items():
+        print(f"  {name:<10} {n:>7} samples  {side.rates_hz[name]:7.1f} Hz")
+    print(f"  reference  {'logged' if side.reference else 'not logged (from the daemon log)'}")
+    print(f"  armed      {armed}")
+    print(f"  stretches  {side.stretches} usable, longest {side.longest_s:.1f} s")
+    print(f"verdict    {side.verdict}")
     return 0
