@@ -26,6 +26,7 @@ from uavarm.cliutil import (
     check_input_file,
     check_model_file,
     check_output_dir,
+    check_output_file,
     verbosity,
 )
 from uavarm.config import ConfigError
@@ -70,6 +71,20 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--profile", choices=PROFILES, default=None,
         help="flight-controller profile (default: the scenario's own, px4 unless it says)",
     )  # fmt: skip
+    parser.add_argument(
+        "--flight-stack", choices=("sim", "mavlink"), default="sim",
+        help="whole stack: the in-process adder (sim, default) or MAVLink over loopback UDP "
+        "(the vehicle as a PX4 / ArduPilot endpoint, the daemon's MAVLink adapter)",
+    )  # fmt: skip
+    parser.add_argument(
+        "--mavlink-mode", choices=("proxy", "hold"), default="proxy",
+        help="with --flight-stack mavlink: proxy the simulated offboard application (default) "
+        "or let the daemon hold position itself",
+    )  # fmt: skip
+    parser.add_argument(
+        "--tlog", type=Path, default=None,
+        help="with --flight-stack mavlink: record the vehicle's MAVLink traffic (tlog)",
+    )
     parser.add_argument("--json", action="store_true", help="print the summary as JSON")
 
 
@@ -143,6 +158,12 @@ def _check_paths(args: argparse.Namespace) -> None:
         check_output_dir(args.out, "--out")
     if args.log_dir is not None and args.mode != "physics-only":
         check_output_dir(args.log_dir, "--log-dir", fresh=True)
+    if args.flight_stack == "mavlink" and args.mode == "physics-only":
+        raise UsageError("--flight-stack mavlink needs the whole stack (not --physics-only)")
+    if args.tlog is not None:
+        if args.flight_stack != "mavlink":
+            raise UsageError("--tlog records MAVLink traffic: it needs --flight-stack mavlink")
+        check_output_file(args.tlog, "--tlog", suffixes=(".tlog",))
 
 
 def _fly_whole_stack(
@@ -168,6 +189,8 @@ def _fly_whole_stack(
                 scenario, duration_s=args.duration, seed=args.seed,
                 compensation=args.compensation, eval_from_s=args.eval_from,
                 step_factory=observed, log_dir=args.log_dir,
+                flight_stack=args.flight_stack, mavlink_mode=args.mavlink_mode,
+                tlog=args.tlog,
             )  # fmt: skip
     return result
 

@@ -24,7 +24,9 @@ from uavarm.sim.experiments.methods import MethodSpec, MethodUnavailable, step_f
 from uavarm.sim.experiments.metrics import RunMetrics, run_metrics, traces
 from uavarm.sim.experiments.window import AFTER_MANEUVER_S, flight_duration_s, maneuver_timing
 
-MODES = ("whole-stack", "physics-only")
+# whole-stack-mavlink: the same whole stack with the daemon and the vehicle on MAVLink UDP
+# (proxy mode: the simulated offboard application's setpoints, corrected by the daemon).
+MODES = ("whole-stack", "physics-only", "whole-stack-mavlink")
 
 
 @dataclass(frozen=True)
@@ -107,14 +109,15 @@ def fly_series(spec: RunSpec) -> tuple[dict[str, np.ndarray], int]:
 
         r = run_physics_only(spec.scenario, duration, spec.seed, spec.method.method)
         return r.series, r.rejected_moves
-    if spec.mode != "whole-stack":
+    if spec.mode not in ("whole-stack", "whole-stack-mavlink"):
         raise ValueError(f"unknown mode {spec.mode!r}; modes: {', '.join(MODES)}")
     from uavarm.sim.wholestack.flight import fly
 
     factory = step_factory(spec.method, spec.model_path)
+    stack = "mavlink" if spec.mode == "whole-stack-mavlink" else "sim"
     r = fly(
         spec.scenario, duration_s=duration, seed=spec.seed, compensation=spec.method.name,
-        step_factory=factory, log_dir=spec.log_dir,
+        step_factory=factory, log_dir=spec.log_dir, flight_stack=stack,
     )  # fmt: skip
     return r.series, r.rejected_moves
 

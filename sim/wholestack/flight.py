@@ -322,6 +322,10 @@ def run_flight(scenario: Scenario, args: argparse.Namespace) -> FlightResult:
     model = getattr(args, "model", None)
     factory = make_step_factory(args.compensation, Path(model) if model else None)
     log_dir = getattr(args, "log_dir", None)
+    tlog = getattr(args, "tlog", None)
     return fly(scenario, duration_s=args.duration, seed=args.seed,
                compensation=args.compensation, eval_from_s=args.eval_from,
-               step_factory=factory, log_dir=Path(log_dir) if log_dir else None)
+               step_factory=factory, log_dir=Path(log_dir) if log_dir else None,
+               flight_stack=getattr(args, "flight_stack", "sim"),
+               mavlink_mode=getattr(args, "mavlink_mode", "proxy"),
+               tlog=Path(tlog) if tlog else None)

@@ -112,6 +112,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="flight-controller profile to fly (default: each scenario's own, px4 unless it "
         "says otherwise); all: one block per profile, each with its own identified model",
     )  # fmt: skip
+    parser.add_argument(
+        "--flight-stack", choices=("sim", "mavlink"), default="sim",
+        help="how the daemon reaches the simulated autopilot: sim (in-process adder, default) "
+        "or mavlink (the vehicle as a MAVLink endpoint on loopback UDP, the daemon's MAVLink "
+        "adapter proxying the simulated offboard application)",
+    )  # fmt: skip
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
 
 
@@ -179,6 +185,8 @@ def run(args: argparse.Namespace) -> int:
         seeds = eval_seeds(args.seeds)
         if args.jobs < 0 or args.ident_flights < 1:
             raise ValueError("--jobs must be >= 0 and --ident-flights >= 1")
+        if args.physics_only and args.flight_stack == "mavlink":
+            raise ValueError("--flight-stack mavlink needs the whole stack (not --physics-only)")
         for config in args.config or ():
             check_input_file(config, "--config")
         scenarios = load_scenarios(args.config or list(DEFAULT_SCENARIOS))
@@ -253,6 +261,8 @@ def _compare(
     """Fly one comparison (one profile) and collect it."""
     model, why_no_model = _model(args, methods, cache, cv, pool, err, profile)
     mode = "physics-only" if args.physics_only else "whole-stack"
+    if not args.physics_only and args.flight_stack == "mavlink":
+        mode = "whole-stack-mavlink"
     if args.physics_only:
         unavailable = {
             m.name: "needs the whole stack (physics-only offers none, oracle)"
