@@ -547,7 +547,7 @@ class TlogRecorder:
 
     The timestamp is simulated time, big-endian, its two low bits the direction as a link
     number (as pymavlink's ``mavlogfile`` reads them back in ``_link``): 0 from the vehicle,
-    1 to the vehicle.
+    1 to the vehicle, 2 from the offboard application, 3 to it.
     """
 
     def __init__(self, path: Path) -> None:

@@ -96,7 +96,10 @@ class MavlinkRig:
         self.corrections: list[dict[str, Any]] = []
         self.flight_stack: Any = self.adapter
         if self._tlog is not None:
-            self.vehicle.link.log = self._tlog
+            rec = self._tlog
+            self.vehicle.link.log = rec
+            if self.app is not None:
+                self.app.link.log = lambda t, d, frame: rec(t, d + 2, frame)
             self.flight_stack = _RecordingStack(self.adapter, self.corrections)
 
     def before_cycle(self, t_us: int) -> None:
