@@ -139,6 +139,21 @@ RECIPES: dict[str, Recipe] = {
     "uavarm arm clear-faults [FAULT...]": WithDaemon(replace=(("[FAULT...]", ""),)),
     "uavarm arm torque off": WithDaemon(),
     "uavarm arm status [--json]": WithDaemon(replace=(("[--json]", "--json"),)),
+    # docs/flight-stack.md, docs/identification.md: the MAVLink adapter (issue 19)
+    "uavarm daemon --model model.json --flight-stack \"mavlink:///dev/ttyUSB0:921600?user=udpout:"
+    "127.0.0.1:14541&thrust_n=60\"": NoBoard(
+        "uavarm daemon --model model.json --flight-stack \"mavlink:///dev/ttyUSB0:921600?user="
+        "udpout:127.0.0.1:14541&thrust_n=60\""),
+    "uavarm daemon --model model.json --flight-stack \"mavlink://udpin:127.0.0.1:14540?user="
+    "udpout:127.0.0.1:14541\"": Covered("tests/python/test_mavlink_adapter.py"),
+    "uavarm identify --uav-only --uav-log ../shared/px4-logs/px4-quad-sample.ulg": Covered(
+        "tests/python/test_ulog_reader.py"),
+    "uavarm identify flight-logs/flight-20270101-120000 --uav-log 12_00_00.ulg --out model.json":
+        NoBoard("uavarm identify flight-logs/flight-20270101-120000 --uav-log 12_00_00.ulg "
+                "--out model.json"),
+    "uavarm compare --seeds 4 --json": Slow(why="every method, four seeds"),
+    "uavarm compare --seeds 4 --json --flight-stack mavlink": Slow(
+        why="every method, four seeds, over MAVLink"),
     # docs/identification.md: one chain, in order
     ".venv/bin/uavarm sim --config configs/ident_random_both.toml --compensation none --seed 11"
     " --log-dir ident/s11": Slow(chain="identification", why="a 60 s flight"),

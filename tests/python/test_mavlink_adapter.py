@@ -3,7 +3,9 @@
 Not the project's simulator: a UDP socket with pymavlink's MAVLink object on each side. The
 tests check message ids, type masks, frames and the sign of the feed-forward, pass-through
 both ways, the stale behaviour, user timeout, hold mode, signing, ids, heartbeats, time sync,
-the mass mapping and that nothing switches modes or arms unless asked.
+the mass mapping and that nothing switches modes or arms unless asked. The SITL command of
+docs/flight-stack.md (``mavlink://udpin:127.0.0.1:14540?user=udpout:...``) is the adapter these
+tests open (on port 0).
 """
 
 from __future__ import annotations

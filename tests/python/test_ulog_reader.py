@@ -2,6 +2,8 @@
 
 The ULog is ``../shared/px4-logs/px4-quad-sample.ulg`` (a real PX4 quadrotor log; its README
 beside it). The DataFlash log is written here with pymavlink's own DataFlash formats.
+docs/identification.md's "Fly, then identify" shows ``uavarm identify --uav-only --uav-log``
+on the sample: run here.
 """
 
 from __future__ import annotations
