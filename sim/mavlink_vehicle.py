@@ -395,7 +395,8 @@ class MavlinkVehicle:
                 self._take(sp, t)
         elif kind == "SET_ATTITUDE_TARGET":
             if not msg.type_mask & 128:
-                att = euler_ned_to_enu(*quat_to_euler(tuple(float(x) for x in msg.q)))
+                q = [float(x) for x in msg.q]
+                att = euler_ned_to_enu(*quat_to_euler((q[0], q[1], q[2], q[3])))
                 self._take(_Setpoint(t, "attitude", attitude_rad=att, thrust=float(msg.thrust)), t)
         elif kind == "COMMAND_LONG":
             self._command(msg, t)
