@@ -22,8 +22,11 @@ told not to, and switches modes or arms only when the spec says ``offboard=1`` /
 (once: a pilot who takes over is not fought).
 
 State in: ATTITUDE_QUATERNION (ATTITUDE where no quaternion comes), LOCAL_POSITION_NED,
-ATTITUDE_TARGET (the desired attitude and thrust), POSITION_TARGET_LOCAL_NED (the reference),
-HIGHRES_IMU (its time only), all converted to ENU / FLU in :mod:`.mavlink_frames`.
+POSITION_TARGET_LOCAL_NED (the reference), HIGHRES_IMU (its time only), ATTITUDE_TARGET (not the
+desired attitude the methods take: it holds the daemon's own feed-forward; only the base of
+PX4's heading term), all converted to ENU / FLU in :mod:`.mavlink_frames`. The desired attitude
+is the application's SET_ATTITUDE_TARGET in attitude mode, else none (the methods then use the
+mass parameter and the estimated attitude).
 
 The mass update (thesis 8.4) maps to the autopilot's hover thrust: PX4 learns it when
 MPC_USE_HTE = 1 (its default), ArduPilot when MOT_HOVER_LEARN is 1 or 2 (default 2); then
@@ -41,6 +44,7 @@ from uavarm.host.cycle import AttitudeSetpoint, CorrectionFlags, UavStateEstimat
 from uavarm.host.flightstack.adapter import AdapterStats
 from uavarm.host.flightstack.mavlink_frames import (
     Feedforward,
+    body_z_heading_rad,
     euler_ned_to_enu,
     feedforward_ned,
     ned_to_enu,
@@ -401,8 +405,11 @@ class MavlinkFlightStack:
             r, p, y = quat_ned_to_euler_enu(target.q)
             thrust = target.thrust * self.spec.thrust_n if self.spec.thrust_n else 0.0
             sp, sp_rx = AttitudeSetpoint(target.time_boot_ms * 1000, r, p, y, thrust), rx
-        elif v.setpoint is not None and now_us - v.setpoint_us <= STATE_MAX_AGE_US:
-            sp, sp_rx = v.setpoint, v.setpoint_us
+        # With position setpoints the autopilot's ATTITUDE_TARGET already holds the daemon's
+        # own feed-forward: it is not the position controller's desired attitude (eq. 55's
+        # input), and fed back it made the yaw correction worse (-55 % instead of -80 % RMS
+        # yaw in the simulator). The methods then take the tilt from the mass parameter and
+        # the estimated attitude ([correction] uav_mass_kg is needed).
         state: UavStateEstimate | None = None
         state_rx: int | None = None
         fresh = now_us - max(v.pos_us, v.attitude_us) <= STATE_MAX_AGE_US
@@ -481,7 +488,23 @@ class MavlinkFlightStack:
         return -(out.yaw_rad - prev[1]) / ((out.t_us - prev[0]) * 1e-6)  # NED: sign flipped
 
     def _feedforward(self, out: CorrectionOutput, yaw_enu: float) -> Feedforward:
-        return feedforward_ned(out.roll_rad, out.pitch_rad, out.yaw_rad, yaw_enu, out.offset_w_m)
+        yaw_add = out.yaw_rad
+        if self.v.autopilot != "ardupilot":
+            # PX4 turns thrust direction + yaw setpoint into its attitude setpoint
+            # (bodyzToAttitude): keep the heading the adder would have given.
+            r0, p0 = self._desired_tilt()
+            yaw_add += body_z_heading_rad(r0 + out.roll_rad, p0 + out.pitch_rad) - (
+                body_z_heading_rad(r0, p0))  # fmt: skip
+        return feedforward_ned(out.roll_rad, out.pitch_rad, yaw_add, yaw_enu, out.offset_w_m)
+
+    def _desired_tilt(self) -> tuple[float, float]:
+        """Return the autopilot's tilt without the feed-forward (ATTITUDE_TARGET less it)."""
+        sp, last = self.v.setpoint, self._last_out
+        if sp is None:
+            return (0.0, 0.0)
+        if last is None or not self._usable(last):
+            return (sp.roll_rad, sp.pitch_rad)
+        return (sp.roll_rad - last.roll_rad, sp.pitch_rad - last.pitch_rad)
 
     def _heading(self) -> float:
         v = self.v

@@ -116,6 +116,18 @@ def tilt_to_acceleration_h(roll_add_rad: float, pitch_add_rad: float) -> tuple[f
     return (G_MPS2 * math.tan(pitch_add_rad), -G_MPS2 * math.tan(roll_add_rad) / cp)
 
 
+def body_z_heading_rad(roll_rad: float, pitch_rad: float) -> float:
+    """Return the yaw setpoint offset at which PX4's body-z construction gives this attitude.
+
+    PX4 builds its attitude setpoint from the thrust direction z and the yaw setpoint
+    (``bodyzToAttitude``: y = z x (cos yaw_sp, sin yaw_sp, 0), x = y x z). For the Z-Y-X Euler
+    attitude (roll, pitch, yaw) that needs ``yaw_sp = yaw + atan2(-sin pitch sin roll,
+    cos roll)``: a second-order term (0.5 deg at 5 and 6 deg of tilt), which the adapter adds
+    so that a tilt sent as an acceleration does not leak into the heading.
+    """
+    return math.atan2(-math.sin(pitch_rad) * math.sin(roll_rad), math.cos(roll_rad))
+
+
 def heading_to_world(a_h: tuple[float, float], yaw_enu_rad: float) -> tuple[float, float]:
     """Rotate a horizontal vector from H to W (ENU) by the yaw."""
     c, s = math.cos(yaw_enu_rad), math.sin(yaw_enu_rad)
