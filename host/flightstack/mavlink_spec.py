@@ -24,9 +24,9 @@ Options (``&``-separated):
     MAVLink 2 signing with the 32-byte secret key in FILE (hex or raw; mode 0600/0640):
     what the daemon sends to the autopilot is signed, what it takes from it must be.
 ``thrust_n=N``
-    The airframe's collective thrust at full command, N: turns ATTITUDE_TARGET's normalized
-    thrust into newtons (without it the desired thrust is not used; the tilt comes from the
-    mass parameter).
+    The airframe's collective thrust at full command, N: turns the application's
+    SET_ATTITUDE_TARGET thrust (attitude mode) into newtons (without it the desired thrust is
+    not used; the tilt comes from the mass parameter).
 ``mass=auto|off|param``
     The mass update (thesis 8.4): ``auto`` sends the hover-thrust parameter only when the
     autopilot does not learn it itself, ``off`` never, ``param`` always.
