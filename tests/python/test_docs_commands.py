@@ -151,8 +151,8 @@ RECIPES: dict[str, Recipe] = {
     "uavarm identify flight-logs/flight-20270101-120000 --uav-log 12_00_00.ulg --out model.json":
         NoBoard("uavarm identify flight-logs/flight-20270101-120000 --uav-log 12_00_00.ulg "
                 "--out model.json"),
-    "uavarm compare --seeds 4 --json": Slow(why="every method, four seeds"),
-    "uavarm compare --seeds 4 --json --flight-stack mavlink": Slow(
+    "uavarm compare --seeds 4 --json --model model.json": Slow(why="every method, four seeds"),
+    "uavarm compare --seeds 4 --json --model model.json --flight-stack mavlink": Slow(
         why="every method, four seeds, over MAVLink"),
     # docs/identification.md: one chain, in order
     ".venv/bin/uavarm sim --config configs/ident_random_both.toml --compensation none --seed 11"
