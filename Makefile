@@ -174,7 +174,7 @@ lint: $(STAMPS)/venv
 	@echo "== ruff"
 	@$(VENV)/bin/ruff check uavarm/ host/ sim/ protocol/ tests/ scripts/ tools/
 	@echo "== mypy"
-	@$(VENV)/bin/mypy
+	@$(PY) scripts/typecheck.py
 
 test-python: $(STAMPS)/venv native
 	@echo "== pytest"

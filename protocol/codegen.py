@@ -15,13 +15,16 @@ import sys
 from dataclasses import dataclass
 from pathlib import Path
 
+from uavarm.paths import work_dir
+
 from .gen_cpp import generate_cpp, generate_params, generate_wire
 from .gen_docs import generate_tables, splice
 from .gen_python import generate_python
 from .gen_vectors import build_vectors, cpp_include, hex_file
 from .schema import SchemaError, load_schema
 
-REPO_ROOT = Path(__file__).resolve().parent.parent
+# The checkout the generated files go into (a development tool: it writes the tree).
+REPO_ROOT = work_dir()
 PY_OUT = "protocol/messages.py"
 CPP_OUT = "protocol/generated/cpp/uavarm_protocol.hpp"
 WIRE_OUT = "protocol/generated/cpp/uavarm_wire.hpp"

@@ -27,8 +27,9 @@ from uavarm.host.arm.dynamics import (
 )
 from uavarm.host.arm.kinematics import IkError, forward_kinematics_m, inverse_kinematics_m
 from uavarm.host.arm.thesis import thesis_wrench
+from uavarm.paths import work_dir
 
-REPO_ROOT = Path(__file__).resolve().parents[2]
+REPO_ROOT = work_dir()  # the checkout the vectors are written into
 JSON_PATH = Path("tests/vectors/arm_vectors.json")
 INC_PATH = Path("tests/cpp/arm_vectors.inc")
 

@@ -22,8 +22,9 @@ from typing import Any
 
 import numpy as np
 
-REPO_ROOT = Path(__file__).resolve().parents[2]
-DEFAULT_CACHE_DIR = REPO_ROOT / "build" / "experiments"
+from uavarm.paths import checkout_root, package_dir, work_dir
+
+DEFAULT_CACHE_DIR = work_dir() / "build" / "experiments"
 # What the outcome of a flight depends on besides its inputs (not the other CLI commands).
 CODE_DIRS = ("sim", "host", "protocol")
 # Parts of those a flight never imports (the board uploader, the link self-test).
@@ -33,7 +34,6 @@ CODE_FILES = ("uavarm/config.py",)
 # and documents are made from the summaries and may change without redoing any flight.
 EXPERIMENT_DIR = "sim/experiments"
 EXPERIMENT_RUN_FILES = ("metrics.py", "window.py", "runs.py", "methods.py")
-FIRMWARE_BINARY = REPO_ROOT / ".pio" / "build" / "native" / "program"
 CACHE_FORMAT = 1
 
 
@@ -46,36 +46,55 @@ def file_sha256(path: Path) -> str:
     return h.hexdigest()
 
 
-def code_version(root: Path = REPO_ROOT, extra_files: Iterable[Path] = (FIRMWARE_BINARY,)) -> str:
+def _firmware_binary() -> tuple[Path, ...]:
+    """Return the native firmware a flight runs, when a checkout has one."""
+    root = checkout_root()
+    return (root / ".pio" / "build" / "native" / "program",) if root is not None else ()
+
+
+def _source_dirs(root: Path | None) -> dict[str, Path]:
+    """Where the hashed sources are: a tree laid out like the repository, or the packages."""
+    names = (*CODE_DIRS, "uavarm")
+    if root is not None:
+        return {name: root / name for name in names}
+    return {name: package_dir(name) for name in CODE_DIRS} | {"uavarm": package_dir("")}
+
+
+def code_version(root: Path | None = None, extra_files: Iterable[Path] | None = None) -> str:
     """Hash the Python sources a flight runs and ``extra_files`` (those present).
+
+    ``root``: a tree laid out like the repository (None: the sources the packages are
+    imported from); ``extra_files`` None: the native firmware binary.
 
     That is every ``*.py`` under ``CODE_DIRS`` but ``CODE_EXCLUDED`` (of ``sim/experiments``
     only ``EXPERIMENT_RUN_FILES``), the ``CODE_FILES`` and by default the native firmware
     binary.
     """
+    dirs = _source_dirs(root)
     h = hashlib.sha256()
     for d in CODE_DIRS:
-        base = root / d
+        base = dirs[d]
         if not base.is_dir():
             continue
         for p in sorted(base.rglob("*.py")):
             if "__pycache__" in p.parts or p.is_symlink():
                 continue
-            rel = p.relative_to(root)
+            rel = Path(d) / p.relative_to(base)
             if rel.parent.as_posix() == EXPERIMENT_DIR and p.name not in EXPERIMENT_RUN_FILES:
                 continue
             if any(
                 rel.as_posix() == x or rel.as_posix().startswith(x + "/") for x in CODE_EXCLUDED
             ):
                 continue
-            h.update(str(p.relative_to(root)).encode())
+            h.update(str(rel).encode())
             h.update(p.read_bytes())
     for name in CODE_FILES:
-        f = root / name
+        top, _, rest = name.partition("/")
+        f = dirs[top] / rest
         if f.is_file():
             h.update(name.encode())
             h.update(f.read_bytes())
-    for f in extra_files:
+    for f in _firmware_binary() if extra_files is None else extra_files:
         if f.is_file():
             h.update(f.name.encode())
             h.update(file_sha256(f).encode())

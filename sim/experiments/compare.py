@@ -13,10 +13,10 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from uavarm.paths import configs_dir
 from uavarm.sim.config import Scenario, load_scenario
 from uavarm.sim.experiments import metrics as mdef
 from uavarm.sim.experiments.aggregate import MethodSummary, summarize
-from uavarm.sim.experiments.cache import REPO_ROOT
 from uavarm.sim.experiments.identification import ModelInfo
 from uavarm.sim.experiments.methods import MethodSpec
 from uavarm.sim.experiments.runs import RunOutcome, RunSpec
@@ -25,9 +25,9 @@ from uavarm.sim.experiments.window import AFTER_MANEUVER_S, SETTLE_HORIZON_S
 # The default maneuver set: the thesis's x swing (0.5 kg joint-2 swings), its joint-1 sweep
 # for yaw and y, and a combined move of both joints with a Cartesian reach.
 DEFAULT_SCENARIOS = (
-    REPO_ROOT / "configs" / "thesis_x_swing.toml",
-    REPO_ROOT / "configs" / "thesis_yaw_sweep.toml",
-    REPO_ROOT / "configs" / "exp_combined.toml",
+    configs_dir() / "thesis_x_swing.toml",
+    configs_dir() / "thesis_yaw_sweep.toml",
+    configs_dir() / "exp_combined.toml",
 )
 DEFAULT_SEEDS = 2
 

@@ -27,13 +27,14 @@ from uavarm.host.ident import (
     load_dataset,
     save_model,
 )
+from uavarm.paths import configs_dir
 from uavarm.sim.config import Scenario, load_scenario
-from uavarm.sim.experiments.cache import REPO_ROOT, RunCache, file_sha256, run_key
+from uavarm.sim.experiments.cache import RunCache, file_sha256, run_key
 from uavarm.sim.experiments.methods import MethodSpec
 from uavarm.sim.experiments.pool import PoolOptions, from_cache, run_all
 from uavarm.sim.experiments.runs import RunSpec
 
-IDENT_SCENARIO = REPO_ROOT / "configs" / "ident_random.toml"
+IDENT_SCENARIO = configs_dir() / "ident_random.toml"
 IDENT_SEED_BASE = 100_000
 DEFAULT_IDENT_FLIGHTS = 2
 

@@ -22,9 +22,9 @@ import math
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 
+from uavarm.paths import configs_dir
 from uavarm.sim.config import Scenario, load_scenario
 from uavarm.sim.experiments.aggregate import MethodSummary, summarize
-from uavarm.sim.experiments.cache import REPO_ROOT
 from uavarm.sim.experiments.compare import DEFAULT_SCENARIOS, load_scenarios
 from uavarm.sim.experiments.gyro import GyroSet, make_gyro_set
 from uavarm.sim.experiments.identification import ModelInfo
@@ -41,13 +41,13 @@ from uavarm.sim.experiments.variants import (
 )
 from uavarm.sim.params import DEFAULT_PROFILE, PROFILES
 
-SWEEP_BASE = REPO_ROOT / "configs" / "exp_combined.toml"
-PICKUP_SCENARIO = REPO_ROOT / "configs" / "exp_pickup.toml"
+SWEEP_BASE = configs_dir() / "exp_combined.toml"
+PICKUP_SCENARIO = configs_dir() / "exp_pickup.toml"
 # Scenarios unlike the defaults (other payloads, arm lengths, timings): does it generalise?
 VARIANT_SCENARIOS = (
-    REPO_ROOT / "configs" / "exp_x_swing_variant.toml",
-    REPO_ROOT / "configs" / "exp_yaw_sweep_variant.toml",
-    REPO_ROOT / "configs" / "exp_combined_variant.toml",
+    configs_dir() / "exp_x_swing_variant.toml",
+    configs_dir() / "exp_yaw_sweep_variant.toml",
+    configs_dir() / "exp_combined_variant.toml",
 )
 # The altitude-settling variants: the mass update off (the parameter stays at the take-off
 # mass: the thesis's wrong constant) and on (config payload and the static-force estimate).

@@ -19,7 +19,8 @@ from typing import Any
 
 from rich.console import Console
 
-from uavarm.sim.experiments.cache import REPO_ROOT, RunCache
+from uavarm.paths import work_dir
+from uavarm.sim.experiments.cache import RunCache
 from uavarm.sim.experiments.compare import (
     CompareResult,
     collect,
@@ -122,7 +123,7 @@ def _finite(v: float) -> float | None:
     return v if math.isfinite(v) else None
 
 
-def git_commit(root: Path = REPO_ROOT) -> str:
+def git_commit(root: Path | None = None) -> str:
     """Short commit id, with a note when tracked files have uncommitted changes.
 
     When the code runs from a frozen copy of the tree (while others edit the checkout),
@@ -132,6 +133,7 @@ def git_commit(root: Path = REPO_ROOT) -> str:
     given = os.environ.get("UAVARM_COMMIT", "").strip()
     if given:
         return f"{given} (frozen copy)"
+    root = root if root is not None else work_dir()
     if not (root / ".git").exists():
         root = Path.cwd()
     try:

@@ -6,23 +6,11 @@ import os
 import subprocess
 import tempfile
 from dataclasses import dataclass
-from pathlib import Path
 
+from uavarm.paths import native_program
 from uavarm.sim.wholestack.lockstep import LockstepError, LockstepServer
 
-REPO_ROOT = Path(__file__).resolve().parents[2]
-DEFAULT_PROGRAM = REPO_ROOT / ".pio" / "build" / "native" / "program"
-
-
-def native_program() -> Path:
-    """Path of the native firmware executable (``UAVARM_NATIVE_FIRMWARE`` overrides)."""
-    override = os.environ.get("UAVARM_NATIVE_FIRMWARE")
-    path = Path(override) if override else DEFAULT_PROGRAM
-    if not path.is_file():
-        raise FileNotFoundError(
-            f"native firmware not built: {path} (run `make native` or `pio run -e native`)"
-        )
-    return path
+__all__ = ["FirmwareProcess", "native_program"]
 
 
 @dataclass

@@ -13,7 +13,6 @@ import importlib.util
 import json
 import sys
 from collections.abc import Callable
-from pathlib import Path
 from types import ModuleType
 from typing import Any
 
@@ -21,8 +20,7 @@ from rich.console import Console
 from rich.table import Table
 
 from uavarm.cliutil import verbosity
-
-REPO_ROOT = Path(__file__).resolve().parents[2]
+from uavarm.paths import require_checkout
 
 # name -> (file in bench/, function, what it measures)
 BENCHMARKS: dict[str, tuple[str, str, str]] = {
@@ -46,7 +44,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def _load(file_name: str) -> ModuleType:
-    path = REPO_ROOT / "bench" / file_name
+    path = require_checkout("uavarm bench") / "bench" / file_name
     if not path.is_file():
         raise FileNotFoundError(f"benchmark file missing: {path}")
     spec = importlib.util.spec_from_file_location(f"uavarm_bench_{path.stem}", path)

@@ -27,7 +27,8 @@ from rich.markup import escape
 
 from uavarm.cliutil import check_model_file, check_output_dir, check_output_file, verbosity
 from uavarm.config import ConfigError
-from uavarm.sim.experiments.cache import DEFAULT_CACHE_DIR, REPO_ROOT, RunCache, code_version
+from uavarm.paths import work_dir
+from uavarm.sim.experiments.cache import DEFAULT_CACHE_DIR, RunCache, code_version
 from uavarm.sim.experiments.compare import eval_seeds
 from uavarm.sim.experiments.identification import (
     DEFAULT_IDENT_FLIGHTS,
@@ -44,7 +45,7 @@ from uavarm.sim.experiments.runs import group_failures
 from uavarm.sim.params import DEFAULT_PROFILE, PROFILES
 
 # Not docs/results.md: a plain run must never overwrite the tracked document.
-DEFAULT_OUT = REPO_ROOT / "out" / "results.md"
+DEFAULT_OUT = work_dir() / "out" / "results.md"
 FULL_SEEDS = 2
 QUICK_SEEDS = 1
 
@@ -91,7 +92,7 @@ def _command(args: argparse.Namespace, seeds: int) -> str:
     """Return the command line that regenerates this document (canonical form)."""
     parts = ["uavarm", "limits"]
     out = args.out
-    for base in (Path.cwd(), REPO_ROOT):
+    for base in (Path.cwd(), work_dir()):
         try:
             out = args.out.resolve().relative_to(base.resolve())
             break

@@ -1,0 +1,1 @@
+"""The shipped configuration files (scenarios, the daemon example): package data of uavarm."""
