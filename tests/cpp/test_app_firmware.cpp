@@ -8,6 +8,7 @@
 
 using uavarm::app::App;
 using uavarm::testapp::AppRig;
+using uavarm::testapp::fresh_rig;
 namespace proto = uavarm::proto;
 namespace arm = uavarm::arm;
 
@@ -22,7 +23,7 @@ arm::JointAngles servo_joint_angles(AppRig& rig) {
 }  // namespace
 
 TEST_CASE("app: boots, pings both servos and holds where they are (boot_torque HOLD)") {
-    static AppRig rig;
+    AppRig& rig = fresh_rig();
     rig.run_for(200000);
     CHECK(rig.app.mode() == proto::Mode::kHold);
     CHECK(rig.app.servos().torque_on());
@@ -35,7 +36,7 @@ TEST_CASE("app: boots, pings both servos and holds where they are (boot_torque H
 }
 
 TEST_CASE("app: HELLO with the right schema opens a session; a wrong one is refused") {
-    static AppRig rig;
+    AppRig& rig = fresh_rig();
     rig.run_for(100000);
     proto::Hello bad;
     bad.host_schema_hash = proto::kSchemaHash ^ 1u;
@@ -59,7 +60,7 @@ TEST_CASE("app: HELLO with the right schema opens a session; a wrong one is refu
 }
 
 TEST_CASE("app: a Cartesian target is reached through Protocol 2.0 within 1 mm") {
-    static AppRig rig;
+    AppRig& rig = fresh_rig();
     rig.run_for(100000);
     rig.open_session();
     rig.torque_on();
@@ -92,7 +93,7 @@ TEST_CASE("app: a Cartesian target is reached through Protocol 2.0 within 1 mm")
 }
 
 TEST_CASE("app: bad commands are NACKed with a reason and move nothing") {
-    static AppRig rig;
+    AppRig& rig = fresh_rig();
     rig.run_for(100000);
     rig.open_session();
     rig.torque_on();
@@ -139,7 +140,7 @@ TEST_CASE("app: bad commands are NACKed with a reason and move nothing") {
 }
 
 TEST_CASE("app: a retransmitted command is acknowledged again but runs once") {
-    static AppRig rig;
+    AppRig& rig = fresh_rig();
     rig.run_for(100000);
     rig.open_session();
     rig.torque_on();
@@ -162,7 +163,7 @@ TEST_CASE("app: a retransmitted command is acknowledged again but runs once") {
 }
 
 TEST_CASE("app: lost heartbeat holds, closes the session and stops the preview") {
-    static AppRig rig;
+    AppRig& rig = fresh_rig();
     rig.run_for(100000);
     rig.open_session();
     rig.torque_on();
@@ -192,7 +193,7 @@ TEST_CASE("app: lost heartbeat holds, closes the session and stops the preview")
 }
 
 TEST_CASE("app: a servo that stops answering latches a fault and blocks motion") {
-    static AppRig rig;
+    AppRig& rig = fresh_rig();
     rig.run_for(100000);
     rig.open_session();
     rig.torque_on();
@@ -210,7 +211,7 @@ TEST_CASE("app: a servo that stops answering latches a fault and blocks motion")
 }
 
 TEST_CASE("app: an overload alert latches a hardware-error fault") {
-    static AppRig rig;
+    AppRig& rig = fresh_rig();
     rig.run_for(100000);
     rig.open_session();
     rig.torque_on();
@@ -221,7 +222,7 @@ TEST_CASE("app: an overload alert latches a hardware-error fault") {
 }
 
 TEST_CASE("app: garbage on the link is counted and never acted on") {
-    static AppRig rig;
+    AppRig& rig = fresh_rig();
     rig.run_for(100000);
     rig.open_session();
     rig.torque_off();
@@ -236,7 +237,7 @@ TEST_CASE("app: garbage on the link is counted and never acted on") {
 }
 
 TEST_CASE("app: parameters: checked, read back, saved and loaded") {
-    static AppRig rig;
+    AppRig& rig = fresh_rig();
     rig.run_for(100000);
     rig.open_session();
     rig.torque_off();  // LOAD and DEFAULTS change the geometry: refused with torque on
@@ -282,7 +283,7 @@ TEST_CASE("app: parameters: checked, read back, saved and loaded") {
 }
 
 TEST_CASE("app: ENTER_BOOTLOADER needs the magic and torques off first") {
-    static AppRig rig;
+    AppRig& rig = fresh_rig();
     rig.run_for(100000);
     rig.open_session();
     rig.torque_on();
@@ -299,7 +300,7 @@ TEST_CASE("app: ENTER_BOOTLOADER needs the magic and torques off first") {
 }
 
 TEST_CASE("app: a move right after TORQUE on is taken; right after TORQUE off it is refused") {
-    static AppRig rig;
+    AppRig& rig = fresh_rig();
     rig.run_for(100000);
     rig.open_session();
     proto::Torque on;
@@ -325,7 +326,7 @@ TEST_CASE("app: a move right after TORQUE on is taken; right after TORQUE off it
 }
 
 TEST_CASE("app: every frame to the host starts with a 0x00 delimiter") {
-    static AppRig rig;
+    AppRig& rig = fresh_rig();
     rig.run_for(100000);
     proto::Hello h;
     h.host_schema_hash = proto::kSchemaHash;

@@ -11,6 +11,7 @@
 using uavarm::app::kAccepted;
 using uavarm::app::ParamTable;
 using uavarm::testapp::AppRig;
+using uavarm::testapp::fresh_rig;
 using uavarm::testapp::RamParamStore;
 namespace proto = uavarm::proto;
 using proto::ParamId;
@@ -117,7 +118,7 @@ TEST_CASE("params: entries a record does not have take their defaults without a 
 }
 
 TEST_CASE("app: stored values refused at boot raise PARAMS_DEFAULTED, shown in STATUS") {
-    AppRig rig(false);
+    AppRig& rig = fresh_rig(false);
     Record r;
     r.add(pid(ParamId::kM3Kg), std::nanf(""));
     r.add(pid(ParamId::kJ2MinRad), 3.0f);  // around the servos' pi: no limit fault
@@ -135,7 +136,7 @@ TEST_CASE("app: stored values refused at boot raise PARAMS_DEFAULTED, shown in S
 }
 
 TEST_CASE("app: a clean stored record boots without PARAMS_DEFAULTED; LOAD of a bad one raises it") {
-    AppRig rig(false);
+    AppRig& rig = fresh_rig(false);
     Record good;
     good.add(pid(ParamId::kM3Kg), 0.3f);
     good.store_in(rig.board.store);
@@ -195,7 +196,7 @@ TEST_CASE("params: the structs start from the schema's defaults, loaded by the g
 }
 
 TEST_CASE("app: SET_PARAM follows each parameter's policy (torque_off_only: WRONG_MODE)") {
-    static AppRig rig;
+    AppRig& rig = fresh_rig();
     rig.run_for(100000);
     rig.open_session();
     rig.torque_on();

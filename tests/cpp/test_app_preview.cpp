@@ -7,6 +7,7 @@
 #include "testing.hpp"
 
 using uavarm::testapp::AppRig;
+using uavarm::testapp::fresh_rig;
 namespace proto = uavarm::proto;
 namespace arm = uavarm::arm;
 
@@ -42,7 +43,7 @@ bool chunk_is_exact(AppRig& rig) {
 }  // namespace
 
 TEST_CASE("app preview: 50 Hz of whole 32-sample windows, soon after every replan") {
-    static AppRig rig;
+    AppRig& rig = fresh_rig();
     rig.run_for(100000);
     rig.open_session();
     rig.torque_on();
@@ -95,7 +96,7 @@ TEST_CASE("app preview: 50 Hz of whole 32-sample windows, soon after every repla
 }
 
 TEST_CASE("app preview: rate 0 sends none") {
-    static AppRig rig;
+    AppRig& rig = fresh_rig();
     rig.run_for(100000);
     rig.open_session();
     proto::SetParam off;

@@ -8,6 +8,7 @@
 #include "testing.hpp"
 
 using uavarm::testapp::AppRig;
+using uavarm::testapp::fresh_rig;
 using uavarm::testfakes::FakeXl320;
 namespace proto = uavarm::proto;
 
@@ -44,7 +45,7 @@ int tick_error(const FakeXl320& s, uint16_t tick) {
 }  // namespace
 
 TEST_CASE("app restart: a reset in flight: the servos kept holding, the new boot never lets go") {
-    static AppRig rig(false);
+    AppRig& rig = fresh_rig(false);
     servos_holding(rig, 600, 450);
     rig.begin();
     rig.run_for(300000);
@@ -64,7 +65,7 @@ TEST_CASE("app restart: a reset in flight: the servos kept holding, the new boot
 }
 
 TEST_CASE("app restart: first boot on the bench (factory servos) holds the present pose") {
-    static AppRig rig(false);
+    AppRig& rig = fresh_rig(false);
     rig.begin();
     rig.run_for(300000);
     CHECK(rig.app.mode() == proto::Mode::kHold);
@@ -77,7 +78,7 @@ TEST_CASE("app restart: first boot on the bench (factory servos) holds the prese
 }
 
 TEST_CASE("app restart: boot_torque OFF turns the torque off after a restart (IDLE)") {
-    static AppRig rig(false);
+    AppRig& rig = fresh_rig(false);
     servos_holding(rig, 600, 450);
     store_param(rig, proto::ParamId::kBootTorque, 1.0f);
     rig.begin();
@@ -90,7 +91,7 @@ TEST_CASE("app restart: boot_torque OFF turns the torque off after a restart (ID
 }
 
 TEST_CASE("app restart: TORQUE 0 while BOOT still holds cancels the hold") {
-    static AppRig rig(false);
+    AppRig& rig = fresh_rig(false);
     rig.board.servo1.no_reply = true;  // keeps the boot going
     rig.begin();
     rig.open_session();
@@ -102,7 +103,7 @@ TEST_CASE("app restart: TORQUE 0 while BOOT still holds cancels the hold") {
 }
 
 TEST_CASE("app restart: CLEAR_FAULTS after the torque-off policy holds where the arm is") {
-    static AppRig rig;
+    AppRig& rig = fresh_rig();
     rig.run_for(100000);
     rig.open_session();
     proto::SetParam sp;
@@ -136,7 +137,7 @@ TEST_CASE("app restart: CLEAR_FAULTS after the torque-off policy holds where the
 }
 
 TEST_CASE("app restart: CLEAR_FAULTS of a servo fault boots the servos again and holds") {
-    static AppRig rig;
+    AppRig& rig = fresh_rig();
     rig.run_for(200000);
     rig.open_session();
     rig.torque_on();
@@ -158,7 +159,7 @@ TEST_CASE("app restart: CLEAR_FAULTS of a servo fault boots the servos again and
 }
 
 TEST_CASE("app boot: servos powered 3 s late: BOOT, NO_REPLY active not latched, LOG per retry") {
-    static AppRig rig(false);
+    AppRig& rig = fresh_rig(false);
     rig.board.servo1.no_reply = true;
     rig.board.servo2.no_reply = true;
     rig.begin();

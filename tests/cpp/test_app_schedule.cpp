@@ -10,6 +10,7 @@ using uavarm::app::App;
 using uavarm::app::TaskRow;
 using uavarm::app::TaskTiming;
 using uavarm::testapp::AppRig;
+using uavarm::testapp::fresh_rig;
 namespace proto = uavarm::proto;
 
 namespace {
@@ -81,7 +82,7 @@ TEST_CASE("app schedule: every row reports into one schema Task; every Task has 
 }
 
 TEST_CASE("app schedule: the scheduler runs the table in order with periods from the parameters") {
-    static AppRig rig;
+    AppRig& rig = fresh_rig();
     const auto& s = rig.app.scheduler();
     REQUIRE(s.count() == App::kTaskRows);
     for (size_t i = 0; i < App::kTaskRows; ++i) {
@@ -117,7 +118,7 @@ TEST_CASE("app schedule: the scheduler runs the table in order with periods from
 }
 
 TEST_CASE("app schedule: WRENCH runs 5 ms and STATUS 1 ms off the 10 ms grid") {
-    static AppRig rig;  // begin() at t = 1 ms: every row runs in the first pass
+    AppRig& rig = fresh_rig();  // begin() at t = 1 ms: every row runs in the first pass
     const auto& s = rig.app.scheduler();
     const size_t wrench = row_index("wrench");
     const size_t joint_state = row_index("joint_state");

@@ -8,6 +8,7 @@
 #include "testing.hpp"
 
 using uavarm::testapp::AppRig;
+using uavarm::testapp::fresh_rig;
 namespace proto = uavarm::proto;
 
 namespace {
@@ -44,7 +45,7 @@ uint16_t goal_tick(const AppRig& rig) { return rig.board.servo1.get16(30); }
 }  // namespace
 
 TEST_CASE("app stall: after a 0.3 s freeze mid-move the setpoint goes on, no jump") {
-    static AppRig rig;
+    AppRig& rig = fresh_rig();
     start_move(rig);
     const float before = rig.app.trajectory().sample(rig.board.fake_clock.t_us).theta_rad[0];
     const uint16_t goal_before = goal_tick(rig);
@@ -62,7 +63,7 @@ TEST_CASE("app stall: after a 0.3 s freeze mid-move the setpoint goes on, no jum
 }
 
 TEST_CASE("app stall: heartbeats queued during a 0.3 s freeze do not rescue the session") {
-    static AppRig rig;
+    AppRig& rig = fresh_rig();
     start_move(rig);
     rig.freeze_for(300000);  // > 250 ms; the host heartbeats at 20 Hz throughout
     rig.run_for(1000);
@@ -79,7 +80,7 @@ TEST_CASE("app stall: heartbeats queued during a 0.3 s freeze do not rescue the 
 }
 
 TEST_CASE("app stall: a 2 s freeze: HEARTBEAT_TIMEOUT, and the plan goes on from where it was") {
-    static AppRig rig;
+    AppRig& rig = fresh_rig();
     start_move(rig);
     const float before = rig.app.trajectory().sample(rig.board.fake_clock.t_us).theta_rad[0];
     rig.freeze_for(2000000);
@@ -90,7 +91,7 @@ TEST_CASE("app stall: a 2 s freeze: HEARTBEAT_TIMEOUT, and the plan goes on from
 }
 
 TEST_CASE("app stall: a 0.1 s freeze keeps the session and the move ends at its target, later") {
-    static AppRig rig;
+    AppRig& rig = fresh_rig();
     start_move(rig);
     const uint64_t end_before = rig.app.trajectory().end_time_us();
     rig.freeze_for(100000);
@@ -107,7 +108,7 @@ TEST_CASE("app stall: a 0.1 s freeze keeps the session and the move ends at its 
 }
 
 TEST_CASE("app stall: passes a few ms late (below the stall threshold) move the plan on wall time") {
-    static AppRig rig;
+    AppRig& rig = fresh_rig();
     start_move(rig);
     const uint64_t end_before = rig.app.trajectory().end_time_us();
     rig.freeze_for(4000);  // a busy host: not a stall

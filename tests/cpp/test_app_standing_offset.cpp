@@ -11,6 +11,7 @@
 #include "testing.hpp"
 
 using uavarm::testapp::AppRig;
+using uavarm::testapp::fresh_rig;
 namespace app = uavarm::app;
 namespace arm = uavarm::arm;
 namespace proto = uavarm::proto;
@@ -94,7 +95,7 @@ TEST_CASE("preview: samples at the sagged angles; a small change keeps the windo
 }
 
 TEST_CASE("app: a sagging joint-2 servo, and the preview of a joint-1 sweep") {
-    static AppRig rig;
+    AppRig& rig = fresh_rig();
     rig.board.servo2.sag_ticks = 25.0f;
     rig.run_for(100000);
     rig.open_session();

@@ -7,10 +7,11 @@
 #include "testing.hpp"
 
 using uavarm::testapp::AppRig;
+using uavarm::testapp::fresh_rig;
 namespace proto = uavarm::proto;
 
 TEST_CASE("app watchdog: started at boot and fed by the running loop, well inside its timeout") {
-    static AppRig rig;
+    AppRig& rig = fresh_rig();
     CHECK(rig.board.dog.started);
     rig.run_for(100000);
     rig.open_session();
@@ -28,7 +29,7 @@ TEST_CASE("app watchdog: started at boot and fed by the running loop, well insid
 }
 
 TEST_CASE("app watchdog: a stalled loop leaves it unfed past its timeout (the board resets)") {
-    static AppRig rig;
+    AppRig& rig = fresh_rig();
     rig.run_for(200000);
     rig.freeze_for(30000);
     CHECK(!rig.board.dog.expired());  // half the timeout: a long pass, not a hang
@@ -40,7 +41,7 @@ TEST_CASE("app watchdog: a stalled loop leaves it unfed past its timeout (the bo
 }
 
 TEST_CASE("app watchdog: a watchdog reset shows as WATCHDOG_RESET in HELLO_REPLY and STATUS") {
-    static AppRig rig(false);
+    AppRig& rig = fresh_rig(false);
     rig.board.boot.reset_cause = 4;  // the board's code for its loop watchdog
     rig.board.boot.watchdog_reset = true;
     rig.board.boot.fault_type = 8;  // the early warning recorded where the loop was
@@ -68,7 +69,7 @@ TEST_CASE("app watchdog: a watchdog reset shows as WATCHDOG_RESET in HELLO_REPLY
 
 TEST_CASE("app watchdog: a crash record is CRASH_RESET, a plain start neither") {
     {
-        static AppRig rig(false);
+        AppRig& rig = fresh_rig(false);
         rig.board.boot.fault_type = 1;  // HardFault
         rig.board.boot.reset_cause = 2;
         rig.begin();
@@ -76,7 +77,7 @@ TEST_CASE("app watchdog: a crash record is CRASH_RESET, a plain start neither") 
         CHECK((rig.app.faults_latched() & proto::FaultBit::kWatchdogReset) == 0);
     }
     {
-        static AppRig rig;
+        AppRig& rig = fresh_rig();
         CHECK((rig.app.faults_latched() &
                (proto::FaultBit::kCrashReset | proto::FaultBit::kWatchdogReset)) == 0);
     }

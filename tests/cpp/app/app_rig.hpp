@@ -5,6 +5,7 @@
 
 #include <cstdint>
 #include <cstring>
+#include <new>
 
 #include "core/app/app.hpp"
 #include "core/protocol/frame_decoder.hpp"
@@ -270,5 +271,16 @@ public:
     bool heartbeats = false;
     uint64_t next_heartbeat_us = 0;
 };
+
+// A new rig for a test case, in the one static slot every test case shares: the rig before
+// it ends here. A rig is 110 KB (mostly its byte queues and JOINT_STATE history), and the
+// Cortex-M3 test build has 4 MB of RAM: one static rig per test case (36 of them) filled it.
+inline AppRig& fresh_rig(bool begin_now = true) {
+    alignas(AppRig) static unsigned char slot[sizeof(AppRig)];
+    static AppRig* live = nullptr;
+    if (live != nullptr) live->~AppRig();
+    live = new (slot) AppRig(begin_now);
+    return *live;
+}
 
 }  // namespace uavarm::testapp
