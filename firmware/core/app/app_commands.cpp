@@ -55,13 +55,16 @@ void App::on_frame(const proto::FrameView& f, uint64_t now_us) {
         // HELLO and HEARTBEAT (the decoder passes no other id of this direction): answered
         // by their own replies, never de-duplicated.
         dispatch(in);
-    } else if (!session_.open()) {
-        session_.nack(f.seq, f.msg_id, NackCode::kNoSession, 0);
     } else if (const proto::CommandOutcome* seen = session_.dedupe().find(f.seq, f.msg_id, f.crc)) {
-        // A retransmission: same answer, no second execution.
+        // A retransmission: same answer, no second execution. Before the session check, so
+        // that a retry of a command that ran gets its answer after the session closed (its
+        // heartbeat timeout) too; the record is the last session's only (Session::set_open).
         session_.count_duplicate();
         if (seen->nack_code == 0) session_.ack(f.seq, f.msg_id);
         else session_.nack(f.seq, f.msg_id, static_cast<NackCode>(seen->nack_code), seen->detail);
+    } else if (!session_.open()) {
+        // Not executed; the detail says whether it can have run before (kNoSessionNotRun).
+        session_.nack(f.seq, f.msg_id, NackCode::kNoSession, session_.no_session_detail(f.seq));
     } else {
         const NackCode code = dispatch(in);
         session_.dedupe().record(f.seq, f.msg_id, f.crc,

@@ -22,8 +22,17 @@ void Session::nack(uint16_t seq, uint8_t msg_id, proto::NackCode code, uint16_t 
 }
 
 void Session::set_open(bool open) {
-    if (open && !open_) dedupe_.clear();  // a new session starts a new sequence space
+    if (open) {
+        // A new session, a new sequence space: a restarted host's first sequence (random)
+        // may meet one of the previous session's, even with the same bytes.
+        dedupe_.clear();
+        had_session_ = true;
+    }
     open_ = open;
+}
+
+uint16_t Session::no_session_detail(uint16_t seq) const {
+    return had_session_ && dedupe_.covers(seq) ? kNoSessionNotRun : 0;
 }
 
 void Session::log(proto::LogLevel level, const char* text, uint64_t now_us, uint32_t max_per_s) {

@@ -14,6 +14,13 @@
 
 namespace uavarm::app {
 
+// NACK NO_SESSION's detail when the firmware vouches that the refused frame never ran: a
+// session was open since it started, and the frame is neither in that session's record nor
+// older than anything the record has dropped. 0: it cannot tell (no session since it
+// started, so the frame may have run before a restart; or it may have been dropped).
+// docs/protocol.md, *Commands*; host/link/session.py holds the same value.
+constexpr uint16_t kNoSessionNotRun = 1;
+
 struct TxCounters {
     uint32_t frames = 0;
     uint32_t dropped = 0;  // frames that did not fit the transmit queue
@@ -41,7 +48,13 @@ public:
     void log(proto::LogLevel level, const char* text, uint64_t now_us, uint32_t max_per_s);
 
     bool open() const { return open_; }
+    // Opening starts a new session, also when one was open (a host that restarted): the
+    // record of commands is cleared. Closing keeps it for the retries of the session's
+    // commands (App::on_frame looks them up before the session check).
     void set_open(bool open);
+    // NACK NO_SESSION's detail for a command frame that is not in the record:
+    // kNoSessionNotRun or 0.
+    uint16_t no_session_detail(uint16_t seq) const;
 
     proto::SeqDeduper& dedupe() { return dedupe_; }
     const proto::DecoderCounters& rx() const { return decoder_.counters(); }
@@ -55,6 +68,7 @@ private:
     TxCounters tx_;
     uint16_t tx_seq_ = 0;
     bool open_ = false;
+    bool had_session_ = false;  // a session opened since start: the record is the last one's
     uint64_t log_window_start_us_ = 0;
     uint32_t log_in_window_ = 0;
     uint16_t log_suppressed_since_last_ = 0;
