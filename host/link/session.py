@@ -8,7 +8,9 @@ heartbeats and retries, and notices a dead or reset peer:
 - read or write errors, or the port vanishing: close, reopen every ``reopen_interval_us``;
 - nothing received for ``silence_timeout_us``: close and reopen;
 - no TIME_SYNC for ``heartbeat_reply_timeout_us`` while other frames arrive, a NACK
-  NO_SESSION, or STATUS saying the session is closed: handshake again on the same port;
+  NO_SESSION, or STATUS saying the session is closed: handshake again on the same port (a
+  command NACKed NO_SESSION with :data:`NO_SESSION_NOT_RUN` ends refused, did not run; every
+  other command in flight ends LINK_LOST, may have run);
 - the firmware clock jumping (a reset), seen in HELLO_REPLY or TIME_SYNC: count a reboot,
   restart the clock fit, handshake again.
 
@@ -54,6 +56,12 @@ U32 = 1 << 32
 _DELIMITER = b"\x00"
 # Heartbeats per heartbeat-reply timeout at least: one answer may be lost without a link drop.
 HEARTBEATS_PER_REPLY_TIMEOUT = 2
+# NACK NO_SESSION's detail when the firmware vouches that the command never ran: it looked
+# the frame up in the record of the session last open and the frame is not there, nor as
+# old as an entry the record dropped (docs/protocol.md, *NO_SESSION*; the firmware's
+# app::kNoSessionNotRun). Any other detail (0: a firmware that restarted since, or one from
+# before the check) leaves it open whether an earlier copy ran.
+NO_SESSION_NOT_RUN = 1
 _COUNTERS = (
     "frames_out",
     "bytes_out",
@@ -606,10 +614,14 @@ class Link:
             self._on_answer(msg.ack_seq, msg.ack_msg_id, now_us, None, None)
         elif isinstance(msg, Nack):
             if msg.code == NackCode.NO_SESSION:
-                # Not an answer to the command: the firmware's session closed (its heartbeat
-                # timeout) since the command was first sent. An earlier copy may have run with
-                # its ACK lost, so the command ends LINK_LOST ("may have run") with every
-                # other one in flight, never NACKED ("refused").
+                # The firmware's session closed (its heartbeat timeout) since the command was
+                # first sent. A retry of a copy that ran gets that copy's ACK or NACK instead,
+                # so with NO_SESSION_NOT_RUN the firmware vouches that the command did not
+                # run: NACKED. Without it an earlier copy may have run with its ACK lost
+                # (the firmware restarted since, or predates the check): LINK_LOST with every
+                # other command in flight, never NACKED.
+                if msg.detail == NO_SESSION_NOT_RUN:
+                    self._on_answer(msg.nack_seq, msg.nack_msg_id, now_us, msg.code, msg.detail)
                 self._down(now_us, "no_session", "firmware answered NO_SESSION", close=False)
                 return
             self._on_answer(msg.nack_seq, msg.nack_msg_id, now_us, msg.code, msg.detail)

@@ -1,6 +1,7 @@
 """The link against a fake firmware speaking the real protocol on a pty, in real time."""
 
 import itertools
+import subprocess
 import time
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
@@ -20,16 +21,36 @@ from uavarm.host.link import (
 )
 from uavarm.host.link.commands import CommandResult
 from uavarm.host.link.fakepeer import FakeFirmware
-from uavarm.host.link.session import Received
+from uavarm.host.link.session import NO_SESSION_NOT_RUN, Received
+from uavarm.host.link.transport import ByteTransport, TransportError
+from uavarm.protocol.framing import Frame, StreamDecoder, encode_frame
 from uavarm.protocol.messages import (
     SCHEMA_HASH,
+    Ack,
+    Direction,
+    Heartbeat,
+    Hello,
+    HelloReply,
     JointState,
+    Message,
+    Nack,
     NackCode,
+    ParamId,
+    ParamValue,
     SetJointTarget,
+    SetParam,
     Status,
     Stop,
     Torque,
     Wrench,
+)
+
+REPO = Path(__file__).resolve().parents[2]
+NATIVE = REPO / ".pio" / "build" / "native" / "program"
+needs_native = pytest.mark.skipif(
+    not NATIVE.is_file()
+    or NATIVE.stat().st_mtime < (REPO / "firmware/core/app/app_commands.cpp").stat().st_mtime,
+    reason="native firmware not built, or older than its command handling (make native)",
 )
 
 
@@ -259,3 +280,106 @@ def test_only_acknowledged_commands_can_be_sent(fw: FakeFirmware, link: Link) ->
     drive(link, seen, lambda: link.is_up)
     with pytest.raises(ValueError, match="not an acknowledged command"):
         link.send_command(Heartbeat(0), now_us())
+
+
+# ------------------------------------------------------------------ NO_SESSION (issue 20)
+
+
+def _link_up_without_port() -> Link:
+    """A Link that believes it is up, with no port: frames go nowhere, answers come by hand."""
+
+    def no_port() -> ByteTransport:
+        raise TransportError("no port in this test")
+
+    lk = Link(no_port)
+    lk._state = LinkState.UP
+    return lk
+
+
+@pytest.mark.parametrize(
+    ("detail", "outcome"),
+    [(NO_SESSION_NOT_RUN, Outcome.NACKED), (0, Outcome.LINK_LOST), (7, Outcome.LINK_LOST)],
+)
+def test_no_session_is_a_refusal_only_when_the_firmware_vouches_for_it(
+    detail: int, outcome: Outcome
+) -> None:
+    """NO_SESSION_NOT_RUN: the firmware checked its record, the command did not run. Any other
+    detail (a firmware restarted since, or one from before the check): it may have run."""
+    lk = _link_up_without_port()
+    stop = lk.send_command(Stop(0), 0)
+    other = lk.send_command(Torque(1), 0)
+    nack = Nack(nack_seq=stop, nack_msg_id=Stop.MSG_ID, code=NackCode.NO_SESSION, detail=detail)
+    lk._handle(Frame(9, nack, 0), 10_000, [])
+    results = {r.seq: r for r in lk._drain([]).commands}
+    assert results[stop].outcome is outcome
+    if outcome is Outcome.NACKED:
+        assert results[stop].nack_code == NackCode.NO_SESSION
+        assert lk.stats().nack_codes == {"NO_SESSION": 1}
+    assert results[other].outcome is Outcome.LINK_LOST  # its fate is not known
+    assert lk.state is LinkState.HANDSHAKING  # a new session either way
+
+
+@needs_native
+def test_native_firmware_retry_after_the_session_closed_and_a_new_command(tmp_path: Path) -> None:
+    """The real firmware: a retry of a command that ran gets its recorded ACK after the
+    heartbeat timeout closed the session, a new command NO_SESSION_NOT_RUN; after a HELLO the
+    old sequence with the same bytes (a restarted host, by chance) runs."""
+    proc = subprocess.Popen(
+        [str(NATIVE), "--host-pty", "--host-link-symlink", str(tmp_path / "host-link"),
+         "--params", str(tmp_path / "params.bin")],
+        stdout=subprocess.PIPE, stdin=subprocess.DEVNULL, text=True,
+    )  # fmt: skip
+    assert proc.stdout is not None and proc.stdout.readline().startswith("HOST_PTY ")
+    port = serial_opener(str(tmp_path / "host-link"))()
+    decoder = StreamDecoder(accept=Direction.FW_TO_HOST)
+
+    def send(message: Message, seq: int) -> None:
+        port.write(b"\x00" + encode_frame(message, seq))
+
+    def answers(n: int) -> list[Message]:
+        """The next ``n`` answers (ACK, NACK, PARAM_VALUE, HELLO_REPLY), then 50 ms more."""
+        out: list[Message] = []
+        end = time.monotonic() + 2.0
+        while time.monotonic() < end:
+            out += [
+                f.message for f in decoder.feed(port.read())
+                if isinstance(f.message, Nack | Ack | ParamValue | HelloReply)
+            ]  # fmt: skip
+            if len(out) == n and end - time.monotonic() > 0.05:
+                end = time.monotonic() + 0.05  # anything more would be counted too
+            time.sleep(0.002)
+        return out
+
+    def command(message: Message, seq: int, n: int, heartbeat: bool = True) -> list[Message]:
+        if heartbeat:  # keeps the session open
+            send(Heartbeat(0), seq + 1000)
+        send(message, seq)
+        return answers(n)
+
+    seven = SetParam(ParamId.STATUS_HZ, 7.0)
+    try:
+        send(Hello(SCHEMA_HASH, 0), 500)
+        (reply,) = answers(1)
+        assert isinstance(reply, HelloReply) and reply.result == 0
+        assert [type(m) for m in command(seven, 501, 2)] == [ParamValue, Ack]  # ran
+        assert [type(m) for m in command(SetParam(ParamId.STATUS_HZ, 9.0), 502, 2)] == [
+            ParamValue, Ack
+        ]  # fmt: skip
+        time.sleep(0.4)  # no HEARTBEAT for longer than heartbeat_timeout_ms (250)
+
+        # The retry of one that ran: its ACK, no second run (no PARAM_VALUE).
+        assert command(seven, 501, 1, heartbeat=False) == [Ack(501, SetParam.MSG_ID)]
+        # A new command: refused, and the firmware vouches that it did not run.
+        assert command(SetParam(ParamId.STATUS_HZ, 4.0), 503, 1, heartbeat=False) == [
+            Nack(503, SetParam.MSG_ID, NackCode.NO_SESSION, NO_SESSION_NOT_RUN)
+        ]  # fmt: skip
+
+        send(Hello(SCHEMA_HASH, 0), 40)  # a new host
+        assert [type(m) for m in answers(1)] == [HelloReply]
+        got = command(seven, 501, 2)  # the old sequence, the same bytes, by chance: it runs
+        assert [type(m) for m in got] == [ParamValue, Ack]
+        assert isinstance(got[0], ParamValue) and got[0].value == 7.0  # not the old answer
+    finally:
+        port.close()
+        proc.terminate()
+        proc.wait(timeout=10)
