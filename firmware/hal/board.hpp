@@ -45,6 +45,9 @@ public:
     // A free-running counter of CPU cycles (DWT CYCCNT on the board) for profiling the
     // tasks; 0 where the target has none.
     virtual uint32_t cycle_count() { return 0; }
+    // The build id HELLO_REPLY reports (the first 8 hex digits of the git commit): on the
+    // board the one the build stamped into the image's id block; 0 where there is none.
+    virtual uint32_t build_id() const { return 0; }
 
 protected:
     ~Board() = default;

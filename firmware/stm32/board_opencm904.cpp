@@ -21,6 +21,7 @@
 #include "stm32/dxl_usart1.hpp"
 #include "stm32/fault.hpp"
 #include "stm32/flash_pages_f1.hpp"
+#include "stm32/image_id.hpp"
 #include "stm32/regs.hpp"
 #include "stm32/system.hpp"
 #include "stm32/usb_fs_dcd.hpp"
@@ -80,6 +81,7 @@ public:
     hal::ParamStore& param_store() override { return store_; }
     hal::Watchdog& watchdog() override { return dog_; }
     hal::BootInfo boot_info() const override { return boot_; }
+    uint32_t build_id() const override { return image_build_id(); }
     void set_led_mode(uint8_t mode) override { led_mode_ = mode; }
     // Held now, or pressed (debounced) at any time since the last call: a short press
     // between two polls still counts.

@@ -31,6 +31,12 @@ SECTIONS
         . = ALIGN(4);
     } > FLASH
 
+    /* The image id block (stm32/image_id.hpp), right after the 59-word vector table, where
+     * the host's image check looks for it (offset 236). */
+    .image_id : {
+        KEEP(*(.image_id))
+    } > FLASH
+
     .text : {
         *(.text*)
         KEEP(*(.init)) KEEP(*(.fini))
@@ -85,6 +91,9 @@ SECTIONS
     } > RAM
 
     ASSERT(ADDR(.isr_vector) == ORIGIN(FLASH), "vector table must start the image (0x08003000)")
+    ASSERT(SIZEOF(.isr_vector) == 4 * (16 + 43), "vector table: 16 system entries, 43 IRQs")
+    ASSERT(ADDR(.image_id) == ORIGIN(FLASH) + 236, "image id block right after the vectors")
+    ASSERT(SIZEOF(.image_id) == 28, "image id block: 28 bytes")
 
     /DISCARD/ : { *(.ARM.extab*) *(.fini_array*) }
 }

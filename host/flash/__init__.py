@@ -12,6 +12,7 @@ from uavarm.host.flash.image import (
     RAM_START,
     FirmwareImage,
     ImageError,
+    ImageId,
     check_image,
     load_image,
 )
@@ -33,6 +34,7 @@ __all__ = [
     "FirmwareImage",
     "FlashError",
     "ImageError",
+    "ImageId",
     "PortOpener",
     "Timing",
     "UploadResult",

@@ -7,16 +7,23 @@ medium-density part's 43 interrupts, 59 words. Word 0 is the initial stack point
 the STM32F103CB's 20 KB of SRAM), word 1 the reset vector; every handler is a Thumb address
 inside the image, after the table, and the five reserved system entries are 0. A file that
 gets all 59 words right is an application linked for this board, not a file whose first
-eight bytes happen to look like one. The build embeds no image marker yet; the protocol
-schema hash the firmware answers HELLO with is looked for in the image (a warning when
-missing: the daemon would refuse the firmware). The bootloader writes whole words, so the
-payload is padded to a multiple of 4 with 0xFF (the erased-flash value), and its 8-bit
-checksum is the sum of the payload bytes modulo 256.
+eight bytes happen to look like one.
+
+Right after the table (offset 236) a uavarm image holds its id block
+(``firmware/stm32/image_id.hpp``): magic ``UVID``, format, block size, the protocol schema
+hash the firmware answers HELLO with, the firmware version, and, stamped by the build's
+post-link step (``tools/pio/platform/builder/main.py``), the build id, the image length and
+a CRC-32 (IEEE) over the image without the CRC's own four bytes. The check refuses an image
+without a valid block (a foreign image, one built before the block, a truncated, extended or
+damaged one) and one built from another schema, which the daemon would refuse anyway. The
+bootloader writes whole words, so the payload is padded to a multiple of 4 with 0xFF (the
+erased-flash value), and its 8-bit checksum is the sum of the payload bytes modulo 256.
 """
 
 from __future__ import annotations
 
 import struct
+import zlib
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -33,6 +40,14 @@ VECTOR_TABLE_BYTES = 4 * VECTOR_COUNT
 RESERVED_VECTORS = (7, 8, 9, 10, 13)
 VECTOR_NAMES = {2: "NMI", 3: "HardFault", 4: "MemManage", 5: "BusFault", 6: "UsageFault",
                 11: "SVCall", 12: "DebugMonitor", 14: "PendSV", 15: "SysTick"}  # fmt: skip
+# The image id block right after the vector table (firmware/stm32/image_id.hpp): magic,
+# format, block bytes, schema hash, firmware version (3 bytes, 1 reserved), build id, image
+# length, CRC-32. The builder's post-link step stamps the last three.
+IMAGE_ID_OFFSET = VECTOR_TABLE_BYTES
+IMAGE_ID = struct.Struct("<IHHI3sxIII")
+IMAGE_ID_MAGIC = 0x4449_5655  # "UVID"
+IMAGE_ID_FORMAT = 1
+IMAGE_CRC_OFFSET = IMAGE_ID_OFFSET + IMAGE_ID.size - 4
 
 
 class ImageError(ValueError):
@@ -55,9 +70,11 @@ class FirmwareImage:
         Vector 1, the reset handler's address (Thumb bit set).
     checksum : int
         Sum of the payload bytes modulo 256, the byte the bootloader expects last.
+    image_id : ImageId
+        The image's id block (its schema hash is this host's: another one is refused).
     schema_hash_found : bool
-        Whether this host's protocol schema hash is in the image (little-endian): a
-        firmware built from this checkout holds it; one without it would be refused.
+        Whether the image carries this host's protocol schema hash: always True now that an
+        image with another one is refused (kept for callers that warned on it).
     """
 
     payload: bytes
@@ -65,7 +82,42 @@ class FirmwareImage:
     initial_sp: int
     reset_vector: int
     checksum: int
+    image_id: ImageId
     schema_hash_found: bool = True
+
+
+@dataclass(frozen=True)
+class ImageId:
+    """The image id block, as read from an image that passed the check.
+
+    Attributes
+    ----------
+    schema_hash : int
+        The protocol schema hash the firmware answers HELLO with.
+    fw_version : tuple[int, int, int]
+        Major, minor, patch.
+    build_id : int
+        The first 8 hex digits of the git commit it was built from (0: unknown), as
+        HELLO_REPLY reports it.
+    image_bytes : int
+        The image's length, as the build stamped it.
+    image_crc : int
+        CRC-32 (IEEE) of the image without these four bytes, as the build stamped it.
+    """
+
+    schema_hash: int
+    fw_version: tuple[int, int, int]
+    build_id: int
+    image_bytes: int
+    image_crc: int
+
+    def describe(self) -> str:
+        """One line: version, build, schema hash."""
+        major, minor, patch = self.fw_version
+        return (
+            f"firmware {major}.{minor}.{patch} build {self.build_id:08x}, "
+            f"schema 0x{self.schema_hash:08X}"
+        )
 
 
 def checksum8(data: bytes) -> int:
@@ -76,6 +128,25 @@ def checksum8(data: bytes) -> int:
 def pad_to_word(data: bytes) -> bytes:
     """Pad with 0xFF to a multiple of 4 bytes (the bootloader programs whole words)."""
     return data + b"\xff" * (-len(data) % 4)
+
+
+def image_crc32(data: bytes) -> int:
+    """Return the CRC-32 (IEEE, zlib's) of an image without its id block's CRC field."""
+    return zlib.crc32(data[IMAGE_CRC_OFFSET + 4 :], zlib.crc32(data[:IMAGE_CRC_OFFSET]))
+
+
+def stamp_image(data: bytes, build_id: int = 0) -> bytes:
+    """Return ``data`` with build id, length and CRC-32 written into its id block.
+
+    What the build's post-link step does to ``firmware.bin`` (the tests make images with
+    it); ``data`` must already hold the block with the compiler's fields.
+    """
+    out = bytearray(data)
+    magic, fmt, block_b, schema, version, *_ = IMAGE_ID.unpack_from(out, IMAGE_ID_OFFSET)
+    IMAGE_ID.pack_into(out, IMAGE_ID_OFFSET, magic, fmt, block_b, schema, version, build_id,
+                       len(out), 0)  # fmt: skip
+    struct.pack_into("<I", out, IMAGE_CRC_OFFSET, image_crc32(bytes(out)))
+    return bytes(out)
 
 
 def check_image(data: bytes, source: str = "image") -> FirmwareImage:
@@ -96,8 +167,10 @@ def check_image(data: bytes, source: str = "image") -> FirmwareImage:
     Raises
     ------
     ImageError
-        When the file is an ELF or HEX file, too small, too large, or its vector table does
-        not belong to an application linked at 0x08003000.
+        When the file is an ELF or HEX file, too small, too large, its vector table does
+        not belong to an application linked at 0x08003000, it has no valid id block (magic,
+        format, the length and CRC-32 the build stamped), or it was built from another
+        protocol schema.
     """
     if data[:4] == b"\x7fELF":
         raise ImageError(f"{source} is an ELF file; give the raw .bin (objcopy -O binary)")
@@ -136,6 +209,7 @@ def check_image(data: bytes, source: str = "image") -> FirmwareImage:
             f"(0x{code_start:08X}-0x{image_end:08X}){hint}; not linked for 0x08003000"
         )
     _check_vectors(data, source, code_start, image_end)
+    image_id = _check_image_id(data, source)
     payload = pad_to_word(data)
     return FirmwareImage(
         payload=payload,
@@ -143,8 +217,51 @@ def check_image(data: bytes, source: str = "image") -> FirmwareImage:
         initial_sp=initial_sp,
         reset_vector=reset_vector,
         checksum=checksum8(payload),
-        schema_hash_found=struct.pack("<I", SCHEMA_HASH) in data,
+        image_id=image_id,
     )
+
+
+def _check_image_id(data: bytes, source: str) -> ImageId:
+    """Refuse an image without a valid id block, or built from another protocol schema."""
+    where = f"0x{APP_BASE + IMAGE_ID_OFFSET:08X}"
+    if len(data) < IMAGE_ID_OFFSET + IMAGE_ID.size:
+        raise ImageError(f"{source}: no image id block (the image ends before {where})")
+    magic, fmt, block_b, schema, version, build_id, length, crc = IMAGE_ID.unpack_from(
+        data, IMAGE_ID_OFFSET
+    )
+    if magic != IMAGE_ID_MAGIC:
+        raise ImageError(
+            f"{source}: no image id block after the vector table (0x{magic:08X} at {where}, "
+            f"not 0x{IMAGE_ID_MAGIC:08X} 'UVID'): not a uavarm firmware, or one built before "
+            "the block"
+        )
+    if fmt != IMAGE_ID_FORMAT or block_b < IMAGE_ID.size:
+        raise ImageError(
+            f"{source}: image id block format {fmt} ({block_b} bytes); this host reads "
+            f"format {IMAGE_ID_FORMAT}: update the host"
+        )
+    if length == 0:
+        raise ImageError(
+            f"{source}: image id block never stamped (length 0): not built by the uavarm "
+            "PlatformIO platform's post-link step (`make firmware`)"
+        )
+    if length != len(data):
+        raise ImageError(
+            f"{source}: the image id block says {length} bytes, the file has {len(data)}: "
+            "truncated or extended"
+        )
+    actual = image_crc32(data)
+    if actual != crc:
+        raise ImageError(
+            f"{source}: image CRC-32 0x{actual:08X}, the id block says 0x{crc:08X}: the "
+            "image is damaged or was altered after the build"
+        )
+    if schema != SCHEMA_HASH:
+        raise ImageError(
+            f"{source}: built from another protocol schema (hash 0x{schema:08X}, this host "
+            f"0x{SCHEMA_HASH:08X}): the daemon would refuse it; rebuild with `make firmware`"
+        )
+    return ImageId(schema, (version[0], version[1], version[2]), build_id, length, crc)
 
 
 def _check_vectors(data: bytes, source: str, code_start: int, image_end: int) -> None:

@@ -53,8 +53,10 @@ TEST_CASE("app: HELLO with the right schema opens a session; a wrong one is refu
     CHECK(rig.view.last_nack.code == proto::NackCode::kNoSession);
     CHECK(rig.app.servos().torque_on());  // not executed: still holding from boot
 
+    rig.board.build = 0x2E535CE6u;  // what the image's id block says
     rig.open_session();
     CHECK(rig.view.last_hello.result == proto::HelloResult::kOk);
+    CHECK(rig.view.last_hello.build_id == 0x2E535CE6u);
     CHECK(rig.app.session().open());
     CHECK(rig.view.time_syncs > 0);
 }

@@ -41,6 +41,28 @@ def test_flash_command_refuses_a_foreign_image_and_sends_nothing(
     assert "refusing" in capsys.readouterr().err
 
 
+@pytest.mark.parametrize(
+    ("image", "why"),
+    [
+        (make_image(4096, id_block=False), "no image id block after the vector table"),
+        (make_image(4096, schema_hash=0x0BAD5EED), "built from another protocol schema"),
+        (make_image(4096)[:-8], "truncated or extended"),
+    ],
+    ids=["no-id-block", "other-schema", "truncated"],
+)
+def test_flash_command_refuses_an_image_without_a_valid_id_block_exit_2(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], image: bytes, why: str
+) -> None:
+    path = tmp_path / "firmware.bin"
+    path.write_bytes(image)
+    with FakeBoard(None) as board:
+        assert main(["flash", "--port", board.path, str(path)]) == 2
+        time.sleep(0.2)
+        assert bytes(board.received) == b""  # not even the reset request
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "uavarm flash: refusing" in err and why in err, err
+
+
 def test_flash_command_reports_a_missing_file(
     tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:

@@ -94,9 +94,7 @@ NackCode App::on_hello(const proto::Hello& h, Incoming& in) {
     r.schema_hash = proto::kSchemaHash;
     r.protocol_version = proto::kProtocolVersion;
     for (int i = 0; i < 3; ++i) r.fw_version[i] = kFwVersion[i];
-#ifdef UAVARM_BUILD_ID
-    r.build_id = UAVARM_BUILD_ID;
-#endif
+    r.build_id = board_.build_id();
 #if defined(UAVARM_TARGET_STM32)
     r.target = proto::Target::kBoard;
 #else

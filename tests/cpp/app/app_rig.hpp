@@ -89,6 +89,7 @@ public:
     hal::ParamStore& param_store() override { return store; }
     hal::Watchdog& watchdog() override { return dog; }
     hal::BootInfo boot_info() const override { return boot; }
+    uint32_t build_id() const override { return build; }
     void set_led_mode(uint8_t mode) override { led = mode; }
     bool stop_button_pressed() override {
         const bool p = button;
@@ -106,6 +107,7 @@ public:
     RamParamStore store;
     testfakes::FakeWatchdog dog;
     hal::BootInfo boot;  // what the board reports about the last reset
+    uint32_t build = 0;  // the build id of the image (the board: its id block)
     uint8_t led = 0;
     bool button = false;
     int bootloader_requests = 0;
