@@ -106,8 +106,9 @@ def sil_target(servos: bool = True) -> Iterator[str]:
         finally:
             firmware.stop()
         return
+    # -P: the installed uavarm even when run from a checkout, whose uavarm/ would shadow it.
     server = subprocess.Popen(
-        [sys.executable, "-m", "uavarm.sim.servos.serve", "--pty"],
+        [sys.executable, "-P", "-m", "uavarm", "sim", "servos", "--pty"],
         stdout=subprocess.PIPE, stdin=subprocess.DEVNULL, text=True,
     )  # fmt: skip
     try:
