@@ -454,3 +454,20 @@ def load_scenario(path: str | Path) -> Scenario:
         return scenario_from_table(table, p.stem)
     except ConfigError as exc:
         raise ConfigError(f"{p}: {exc}") from exc
+
+
+def with_profile(base: Scenario, profile: str) -> Scenario:
+    """Return the base flown with another ``[controller] profile`` (same name: blocks per profile).
+
+    The profile's own parameters stay as the base has them (defaults unless it sets them).
+
+    Raises
+    ------
+    uavarm.config.ConfigError
+        When the scenario cannot fly with that profile.
+    """
+    if profile == base.controller.profile:
+        return base
+    flown = replace(base, controller=replace(base.controller, profile=profile))
+    validate_scenario(flown)
+    return flown

@@ -2,7 +2,9 @@
 
 Each subcommand lives in ``uavarm.commands.<name>`` and provides
 ``add_arguments(parser)`` and ``run(args) -> int``. Modules are imported only when
-their subcommand runs, so a slow import (pymunk, matplotlib) never slows ``--help``.
+their subcommand runs, so a slow import (pymunk, matplotlib) never slows ``--help``. A
+command with actions (``uavarm arm fk``) adds them as sub-parsers; one whose module names a
+``DEFAULT_ACTION`` runs it when none is given (``uavarm sim`` is ``uavarm sim flight``).
 
 Every subcommand takes ``-v/--verbose`` and ``-q/--quiet``; bad input (a
 :class:`uavarm.cliutil.UsageError`, a :class:`uavarm.config.ConfigError`, an ``OSError`` about
@@ -78,18 +80,28 @@ def build_parser(argv: Sequence[str]) -> argparse.ArgumentParser:
     return parser
 
 
+def with_default_action(argv: Sequence[str]) -> list[str]:
+    """Insert a command's default action when none is named (``uavarm sim --config X``).
+
+    A command module with actions may name one ``DEFAULT_ACTION`` among its ``ACTIONS``;
+    ``uavarm sim --config X`` is then ``uavarm sim flight --config X``. A lone ``-h`` or
+    ``--help`` after the command still shows the command's own help (its actions).
+    """
+    args = list(argv)
+    if not args or not any(sub.name == args[0] for sub in SUBCOMMANDS):
+        return args
+    module = _load(args[0])
+    default = getattr(module, "DEFAULT_ACTION", None)
+    if default is None:
+        return args
+    rest = args[1:]
+    if rest in (["-h"], ["--help"]) or (rest and rest[0] in getattr(module, "ACTIONS", ())):
+        return args
+    return [args[0], default, *rest]
+
+
 def _main(argv: Sequence[str] | None) -> int:
-    args_list = list(sys.argv[1:] if argv is None else argv)
-    # A subcommand with parts of its own (``uavarm sim servos ...``) parses its arguments
-    # itself: it provides run_argv(argv) instead of add_arguments/run.
-    if args_list and not args_list[0].startswith("-"):
-        name = args_list[0]
-        if any(sub.name == name for sub in SUBCOMMANDS):
-            module = _load(name)
-            if module is not None and hasattr(module, "run_argv"):
-                run_argv = module.run_argv
-                rest = args_list[1:]
-                return run_guarded(name, lambda: int(run_argv(rest)))
+    args_list = with_default_action(sys.argv[1:] if argv is None else argv)
     parser = build_parser(args_list)
     args = parser.parse_args(args_list)
     if args.command is None:

@@ -28,7 +28,7 @@ from uavarm.host.ident import (
     save_model,
 )
 from uavarm.paths import configs_dir
-from uavarm.sim.config import Scenario, load_scenario
+from uavarm.sim.config import Scenario, load_scenario, with_profile
 from uavarm.sim.experiments.cache import RunCache, file_sha256, run_key
 from uavarm.sim.experiments.methods import MethodSpec
 from uavarm.sim.experiments.pool import PoolOptions, from_cache, run_all
@@ -161,8 +161,6 @@ def identify_model(
     """
     scenario = load_scenario(scenario_path)
     if profile is not None:
-        from uavarm.sim.experiments.variants import with_profile
-
         scenario = with_profile(scenario, profile)
     specs = ident_run_specs(scenario, ident_seeds(flights), cache, code_version)
     for s in specs:

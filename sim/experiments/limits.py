@@ -23,7 +23,7 @@ from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 
 from uavarm.paths import configs_dir
-from uavarm.sim.config import Scenario, load_scenario
+from uavarm.sim.config import Scenario, load_scenario, with_profile
 from uavarm.sim.experiments.aggregate import MethodSummary, summarize
 from uavarm.sim.experiments.compare import DEFAULT_SCENARIOS, load_scenarios
 from uavarm.sim.experiments.gyro import GyroSet, make_gyro_set
@@ -37,7 +37,6 @@ from uavarm.sim.experiments.variants import (
     with_move_time_scale,
     with_noise_factor,
     with_payload,
-    with_profile,
 )
 from uavarm.sim.params import DEFAULT_PROFILE, PROFILES
 

@@ -53,16 +53,6 @@ def with_move_time_scale(base: Scenario, scale: float) -> Scenario:
     )
 
 
-def with_profile(base: Scenario, profile: str) -> Scenario:
-    """Return the base flown with another ``[controller] profile`` (same name: blocks per profile).
-
-    The profile's own parameters stay as the base has them (defaults unless it sets them).
-    """
-    if profile == base.controller.profile:
-        return base
-    return _checked(replace(base, controller=replace(base.controller, profile=profile)))
-
-
 def with_noise_factor(base: Scenario, factor: float) -> Scenario:
     """Return the base with every sensor noise scaled.
 

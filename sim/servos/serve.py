@@ -1,25 +1,23 @@
-"""``uavarm sim servos --pty``: virtual XL-320s served in real time on a pseudo-terminal.
+"""Virtual XL-320s served in real time on a pseudo-terminal (``uavarm sim servos --pty``).
 
-The first line on stdout is the pty's slave path (flushed), so a script or any Dynamixel tool
-(DynamixelSDK, Dynamixel Wizard via socat, the native firmware) can open it. Servo dynamics
-advance with wall time; bytes are timed as on a 1 Mbps bus but reach the pty as soon as the
-bus says they have left the wire (the pty itself has no baud rate). Runs until SIGINT or
-SIGTERM; exit code 0.
+The pty's slave path is announced first, so a script or any Dynamixel tool (DynamixelSDK,
+Dynamixel Wizard via socat, the native firmware) can open it; the command prints it as the
+first line on stdout. Servo dynamics advance with wall time; bytes are timed as on a 1 Mbps
+bus but reach the pty as soon as the bus says they have left the wire (the pty itself has no
+baud rate). Runs until SIGINT or SIGTERM.
 """
 
 from __future__ import annotations
 
-import argparse
-import contextlib
 import errno
 import math
 import os
 import select
 import signal
-import sys
 import termios
 import time
 import tty
+from collections.abc import Callable, Sequence
 from types import FrameType
 
 from uavarm.sim.servos import control_table as ct
@@ -33,33 +31,10 @@ _IDLE_PERIOD_S = 0.001
 _MAX_STEP_S = 0.02
 # Highest supply the Present Voltage register can report (255 x 0.1 V).
 MAX_SUPPLY_V = 25.5
-
-
-def add_arguments(parser: argparse.ArgumentParser) -> None:
-    """Add the ``sim servos`` options."""
-    parser.add_argument(
-        "--pty", action="store_true", help="serve on a new pseudo-terminal (path on line 1)"
-    )
-    parser.add_argument(
-        "--ids",
-        type=int,
-        nargs="+",
-        default=[1, 2],
-        metavar="ID",
-        help="servo IDs on the bus (default: 1 2)",
-    )
-    parser.add_argument(
-        "--return-delay-us",
-        type=int,
-        default=None,
-        help="initial Return Delay Time in us (even, 0-508; default: the XL-320's 500)",
-    )
-    parser.add_argument(
-        "--supply-v", type=float, default=7.4, help="servo supply voltage (default 7.4 V)"
-    )
-    parser.add_argument(
-        "--duration", type=float, default=None, help="stop after this many seconds (default: run)"
-    )
+DEFAULT_SUPPLY_V = 7.4
+MAX_ID = 252
+# Return Delay Time is one byte of 2 us steps.
+MAX_RETURN_DELAY_US = 508
 
 
 class _Stop:
@@ -72,49 +47,59 @@ class _Stop:
         self.requested = True
 
 
-def _make_servos(args: argparse.Namespace) -> list[VirtualXL320] | str:
-    ids = list(args.ids)
+def make_servos(
+    ids: Sequence[int], return_delay_us: int | None = None, supply_v: float = DEFAULT_SUPPLY_V
+) -> list[VirtualXL320]:
+    """Return one virtual XL-320 per id on a bus of that supply.
+
+    ``return_delay_us``: the initial Return Delay Time (None: the XL-320's own default).
+
+    Raises
+    ------
+    ValueError
+        For duplicate ids or ids outside 0..252, a return delay outside 0..508 us, or a
+        supply the Present Voltage register cannot hold.
+    """
     if len(set(ids)) != len(ids):
-        return "duplicate servo IDs"
-    if any(not 0 <= i <= 252 for i in ids):
-        return "servo IDs must be 0..252"
-    if args.return_delay_us is not None and not 0 <= args.return_delay_us <= 508:
-        return "--return-delay-us must be 0..508"
-    # Present Voltage holds the supply in 0.1 V steps in one byte.
-    if not (math.isfinite(args.supply_v) and 0.0 < args.supply_v <= MAX_SUPPLY_V):
-        return f"--supply-v must be above 0 and at most {MAX_SUPPLY_V} V, got {args.supply_v:g}"
-    if args.duration is not None and not (math.isfinite(args.duration) and args.duration > 0.0):
-        return f"--duration must be a positive number of seconds, got {args.duration:g}"
-    params = XL320Params(supply_voltage_v=args.supply_v)
+        raise ValueError("duplicate servo IDs")
+    if any(not 0 <= i <= MAX_ID for i in ids):
+        raise ValueError(f"servo IDs must be 0..{MAX_ID}")
+    if return_delay_us is not None and not 0 <= return_delay_us <= MAX_RETURN_DELAY_US:
+        raise ValueError(f"the return delay must be 0..{MAX_RETURN_DELAY_US} us")
+    if not (math.isfinite(supply_v) and 0.0 < supply_v <= MAX_SUPPLY_V):
+        raise ValueError(f"the supply must be above 0 and at most {MAX_SUPPLY_V} V")
+    params = XL320Params(supply_voltage_v=supply_v)
     servos = []
     for servo_id in ids:
         servo = VirtualXL320(servo_id, params)
-        if args.return_delay_us is not None:
-            servo.table.set(ct.ADDR_RETURN_DELAY, args.return_delay_us // 2)
+        if return_delay_us is not None:
+            servo.table.set(ct.ADDR_RETURN_DELAY, return_delay_us // 2)
         servos.append(servo)
     return servos
 
 
-def run(args: argparse.Namespace) -> int:
-    """Serve the virtual servos until interrupted."""
-    if not args.pty:
-        print("uavarm sim servos: only --pty is supported", file=sys.stderr)
-        return 2
-    servos = _make_servos(args)
-    if isinstance(servos, str):
-        print(f"uavarm sim servos: {servos}", file=sys.stderr)
-        return 2
+def serve_pty(
+    servos: list[VirtualXL320],
+    duration_s: float | None = None,
+    announce: Callable[[str], None] | None = None,
+) -> int:
+    """Serve ``servos`` on a new pseudo-terminal until SIGINT or SIGTERM (or ``duration_s``).
+
+    ``announce`` is given the pty's slave path as soon as it exists (for a client to open);
+    returns the exit code, 0.
+    """
     master_fd, slave_fd = os.openpty()
     # Raw slave: no echo or newline translation before a client configures the port. We keep
     # our own slave descriptor open so a client closing the port does not end the session.
     tty.setraw(slave_fd, termios.TCSANOW)
     path = os.ttyname(slave_fd)
-    print(path, flush=True)
+    if announce is not None:
+        announce(path)
     stop = _Stop()
     signal.signal(signal.SIGINT, stop)
     signal.signal(signal.SIGTERM, stop)
     try:
-        return _serve(master_fd, servos, stop, args.duration)
+        return _serve(master_fd, servos, stop, duration_s)
     finally:
         os.close(master_fd)
         os.close(slave_fd)
@@ -176,9 +161,3 @@ def _write_all(fd: int, data: bytes) -> None:
             raise
         view = view[n:]
 
-
-if __name__ == "__main__":
-    _parser = argparse.ArgumentParser(prog="uavarm sim servos")
-    add_arguments(_parser)
-    with contextlib.suppress(KeyboardInterrupt):
-        sys.exit(run(_parser.parse_args()))

@@ -17,7 +17,6 @@ delayed state estimate. Only ``oracle`` is handed the true wrench (and says so).
 
 from __future__ import annotations
 
-import argparse
 import math
 import time
 from collections.abc import Callable
@@ -314,18 +313,3 @@ def fly(
         goal_write_errors=0, rejected_moves=mission.refused, rejected=tuple(mission.refusals),
     )
 
-
-def run_flight(scenario: Scenario, args: argparse.Namespace) -> FlightResult:
-    """Entry point used by ``uavarm sim`` (sim/flight_cli.py)."""
-    from uavarm.sim.wholestack.compensation import make_step_factory
-
-    model = getattr(args, "model", None)
-    factory = make_step_factory(args.compensation, Path(model) if model else None)
-    log_dir = getattr(args, "log_dir", None)
-    tlog = getattr(args, "tlog", None)
-    return fly(scenario, duration_s=args.duration, seed=args.seed,
-               compensation=args.compensation, eval_from_s=args.eval_from,
-               step_factory=factory, log_dir=Path(log_dir) if log_dir else None,
-               flight_stack=getattr(args, "flight_stack", "sim"),
-               mavlink_mode=getattr(args, "mavlink_mode", "proxy"),
-               tlog=Path(tlog) if tlog else None)

@@ -985,7 +985,7 @@ def test_the_firmware_s_own_hold_after_clear_faults_is_no_duplicated_execution()
     from uavarm.sim.wholestack.firmware_process import FirmwareProcess
 
     server = subprocess.Popen(
-        [sys.executable, "-m", "uavarm.sim.servos.serve", "--pty"],
+        [sys.executable, "-m", "uavarm", "sim", "servos", "--pty"],
         stdout=subprocess.PIPE, stdin=subprocess.DEVNULL, text=True,
     )  # fmt: skip
     try:

@@ -2,26 +2,20 @@
 
 from __future__ import annotations
 
-import argparse
 import csv
-import importlib.util
 import json
 from pathlib import Path
 
 import pytest
 
-from uavarm.cliutil import run_guarded
-from uavarm.sim import flight_cli
+from uavarm.cli import main
 from uavarm.sim.recorder import COLUMNS
 
 CONFIG = Path(__file__).resolve().parents[2] / "configs" / "thesis_x_swing.toml"
 
 
 def _run(argv: list[str]) -> int:
-    parser = argparse.ArgumentParser()
-    flight_cli.add_arguments(parser)
-    args = parser.parse_args(argv)
-    return run_guarded("sim", lambda: flight_cli.run(args), args, parser)
+    return main(["sim", *argv])
 
 
 def test_json_summary_is_deterministic(capsys: pytest.CaptureFixture[str]) -> None:
@@ -61,9 +55,11 @@ def test_bad_requests_fail_cleanly(tmp_path: Path, capsys: pytest.CaptureFixture
     assert "--config" in err and "not found" in err and "whole stack" in err
 
 
-@pytest.mark.skipif(
-    importlib.util.find_spec(flight_cli.WHOLE_STACK_MODULE) is not None,
-    reason="the whole-stack runner exists",
-)
-def test_whole_stack_mode_reports_missing_runner() -> None:
-    assert _run(["--config", str(CONFIG), "--duration", "1"]) == 3
+
+def test_flight_is_the_default_part(capsys: pytest.CaptureFixture[str]) -> None:
+    argv = ["--physics-only", "--config", str(CONFIG), "--duration", "1", "--json"]
+    assert _run(argv) == 0
+    default = json.loads(capsys.readouterr().out)
+    assert _run(["flight", *argv]) == 0
+    named = json.loads(capsys.readouterr().out)
+    assert default["errors"] == named["errors"]

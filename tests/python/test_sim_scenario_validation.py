@@ -326,7 +326,7 @@ def test_the_cli_refuses_a_scenario_that_cannot_fly_in_one_line(
 ) -> None:
     bad = _write(tmp_path / "bad.toml", sections, moves)
     done = _sim(bad, "--physics-only")
-    # 2 today (sim/flight_cli.py); the CLI's shared ConfigError handling also gives 2.
+    # 2: the CLI's shared ConfigError handling (uavarm/cli.py, run_guarded).
     assert done.returncode in (1, 2)
     assert "Traceback" not in done.stderr
     lines = done.stderr.strip().splitlines()

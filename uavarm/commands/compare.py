@@ -34,7 +34,7 @@ from uavarm.cliutil import (
     verbosity,
 )
 from uavarm.config import ConfigError
-from uavarm.sim.config import Scenario
+from uavarm.sim.config import Scenario, with_profile
 from uavarm.sim.experiments.cache import DEFAULT_CACHE_DIR, RunCache, code_version
 from uavarm.sim.experiments.compare import (
     DEFAULT_SCENARIOS,
@@ -58,7 +58,6 @@ from uavarm.sim.experiments.outputs import write_compare_figures, write_json
 from uavarm.sim.experiments.pool import PoolOptions, run_all
 from uavarm.sim.experiments.runs import RunOutcome, group_failures
 from uavarm.sim.experiments.tables import rich_tables
-from uavarm.sim.experiments.variants import with_profile
 from uavarm.sim.params import PROFILES
 from uavarm.sim.physics_only import PHYSICS_ONLY_COMPENSATIONS
 
