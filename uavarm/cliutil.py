@@ -41,6 +41,10 @@ _PATH_ERRORS = (PermissionError, IsADirectoryError, NotADirectoryError, FileNotF
                 FileExistsError)  # fmt: skip
 
 
+# A parser, or an argument group of one: where an option is added.
+Options = argparse._ActionsContainer
+
+
 class UsageError(ValueError):
     """Bad input to a command: the message names the flag or file and what is wrong."""
 
@@ -332,14 +336,177 @@ def verbosity(args: argparse.Namespace) -> Verbosity:
     return Verbosity(bool(getattr(args, "quiet", False)), bool(getattr(args, "verbose", False)))
 
 
-def add_json(parser: argparse.ArgumentParser, what: str = "the result") -> None:
-    """Add ``--json``: print one JSON object on stdout instead of tables."""
-    parser.add_argument("--json", action="store_true", help=f"print {what} as one JSON object")
+def add_json(
+    parser: Options, what: str = "the result", *, suppress: bool = False
+) -> None:
+    """Add ``--json``: print one JSON object on stdout instead of tables.
+
+    ``suppress``: as for :func:`add_verbosity`, for an action's parser whose command also
+    takes the option.
+    """
+    default: Any = argparse.SUPPRESS if suppress else False
+    parser.add_argument(
+        "--json", action="store_true", default=default, help=f"print {what} as one JSON object"
+    )
 
 
 def print_json(content: Mapping[str, Any]) -> None:
     """Print one JSON object on one line of stdout (NaN and infinities are refused)."""
     print(json.dumps(content, allow_nan=False, default=str))
+
+
+# ----------------------------------------------------------------------------- shared options
+#
+# An option more than one command takes is declared here, once, with one help text: the
+# command says what the option is for in its case (``purpose``).
+
+
+def add_port_option(parser: Options, purpose: str, *, default: str | None = None) -> None:
+    """Add ``--port``: the board's serial device, or ``auto`` (found by its USB id)."""
+    from uavarm.host.link.ports import BOARD_PID, BOARD_VID
+
+    shown = f" (default {default})" if default is not None else ""
+    parser.add_argument(
+        "--port", default=default, metavar="DEVICE|auto",
+        help=f"the board's serial port, or auto to find it by its USB id "
+        f"{BOARD_VID:04X}:{BOARD_PID:04X}: {purpose}{shown}",
+    )  # fmt: skip
+
+
+def add_config_option(
+    parser: Options,
+    purpose: str,
+    *,
+    required: bool = False,
+    repeatable: bool = False,
+    suppress: bool = False,
+    value_type: Callable[[str], Any] = Path,
+) -> None:
+    """Add ``--config FILE.toml``: a TOML config file (scenarios: configs/).
+
+    ``repeatable`` collects every ``--config`` in a list; ``suppress`` as for
+    :func:`add_verbosity`; ``value_type`` str for settings kept as text (the daemon's).
+    """
+    default: Any = argparse.SUPPRESS if suppress else None
+    parser.add_argument(
+        "--config", required=required, action="append" if repeatable else "store", type=value_type,
+        default=default, metavar="FILE.toml", help=f"TOML config file: {purpose}",
+    )  # fmt: skip
+
+
+def add_model_option(
+    parser: Options,
+    purpose: str,
+    *,
+    value_type: Callable[[str], Any] = Path,
+) -> None:
+    """Add ``--model model.json``: an identified model, read and validated before use."""
+    parser.add_argument(
+        "--model", type=value_type, default=None, metavar="model.json",
+        help=f"identified model (uavarm identify), checked before use: {purpose}",
+    )  # fmt: skip
+
+
+def add_out_option(
+    parser: Options,
+    purpose: str,
+    *,
+    metavar: str = "DIR",
+    default: Path | None = None,
+    default_text: str | None = None,
+) -> None:
+    """Add ``--out``: where a command writes, checked before any work starts.
+
+    ``default_text`` describes the default in the help (``default`` itself is a path).
+    """
+    shown = f" (default {default_text})" if default_text is not None else ""
+    parser.add_argument(
+        "--out", type=Path, default=default, metavar=metavar,
+        help=f"output, checked before any work: {purpose}{shown}",
+    )  # fmt: skip
+
+
+def add_log_dir_option(
+    parser: Options,
+    purpose: str,
+    *,
+    value_type: Callable[[str], Any] = Path,
+) -> None:
+    """Add ``--log-dir``: where the daemon writes its flight logs."""
+    parser.add_argument(
+        "--log-dir", dest="log_dir", type=value_type, default=None, metavar="DIR",
+        help=f"the daemon's flight logs (input for uavarm identify): {purpose}",
+    )  # fmt: skip
+
+
+def add_seed_option(parser: Options, purpose: str) -> None:
+    """Add ``--seed N`` (default 0): one run's random draws, the same for the same seed."""
+    parser.add_argument(
+        "--seed", type=int, default=0, metavar="N", help=f"seed of {purpose} (default 0)"
+    )
+
+
+def add_seeds_option(parser: Options, default: int | None, default_text: str) -> None:
+    """Add ``--seeds N``: the evaluation seeds 1..N of a comparison."""
+    parser.add_argument(
+        "--seeds", type=int, default=default, metavar="N",
+        help=f"evaluation seeds 1..N, each method on the same ones (default {default_text})",
+    )  # fmt: skip
+
+
+def add_profile_option(
+    parser: Options, purpose: str, *, default: str | None = None, allow_all: bool = False
+) -> None:
+    """Add ``--profile``: the simulated flight controller (docs/autopilots.md).
+
+    ``allow_all`` adds the choice ``all`` (one block per profile).
+    """
+    from uavarm.sim.params import PROFILES
+
+    choices = (*PROFILES, "all") if allow_all else PROFILES
+    parser.add_argument(
+        "--profile", choices=choices, default=default,
+        help=f"flight-controller profile ({', '.join(PROFILES)}; docs/autopilots.md): {purpose}",
+    )  # fmt: skip
+
+
+def add_flight_stack_option(parser: Options, purpose: str) -> None:
+    """Add ``--flight-stack sim|mavlink``: how the simulated daemon reaches the autopilot."""
+    parser.add_argument(
+        "--flight-stack", choices=("sim", "mavlink"), default="sim",
+        help="how the daemon reaches the simulated autopilot: sim (the in-process adder, "
+        "default) or mavlink (the vehicle as a PX4 / ArduPilot endpoint on loopback UDP, the "
+        f"daemon's MAVLink adapter): {purpose}",
+    )  # fmt: skip
+
+
+def add_experiment_options(parser: Options) -> None:
+    """Add the options of a sweep of cached runs (``compare``, ``limits``).
+
+    ``--methods``, ``--ident-flights``, and the pool's ``--jobs``, ``--cache``,
+    ``--resume``/``--no-resume`` and ``--no-progress``.
+    """
+    from uavarm.sim.experiments.cache import DEFAULT_CACHE_DIR
+    from uavarm.sim.experiments.identification import DEFAULT_IDENT_FLIGHTS
+    from uavarm.sim.experiments.methods import METHODS
+
+    parser.add_argument(
+        "--methods", default=",".join(METHODS), help=f"comma-separated ({','.join(METHODS)})"
+    )
+    parser.add_argument(
+        "--ident-flights", type=int, default=DEFAULT_IDENT_FLIGHTS, metavar="N",
+        help=f"identification flights ({DEFAULT_IDENT_FLIGHTS})",
+    )  # fmt: skip
+    parser.add_argument("--jobs", type=int, default=0, help="worker processes (0: every core)")
+    parser.add_argument(
+        "--cache", type=Path, default=DEFAULT_CACHE_DIR, metavar="DIR",
+        help=f"run cache ({DEFAULT_CACHE_DIR})",
+    )  # fmt: skip
+    parser.add_argument(
+        "--resume", action=argparse.BooleanOptionalAction, default=True,
+        help="reuse finished runs from the cache (default; --no-resume redoes them)",
+    )  # fmt: skip
+    parser.add_argument("--no-progress", action="store_true", help="no progress bar")
 
 
 # ----------------------------------------------------------------------------- progress

@@ -20,7 +20,6 @@ from uavarm.sim.wholestack.flight import StepFactory, fly
 from uavarm.sim.world import World
 
 MODES = ("whole-stack", "physics-only")
-FLIGHT_STACKS = ("sim", "mavlink")
 MAVLINK_MODES = ("proxy", "hold")
 
 

@@ -19,7 +19,7 @@ from typing import Any
 
 import numpy as np
 
-from uavarm.cliutil import add_verbosity
+from uavarm.cliutil import add_config_option, add_json, add_verbosity
 from uavarm.commands.arm_move import MOVE_ACTIONS, add_move_arguments, run_move
 from uavarm.config import ArmParams, ConfigError, load_arm_params
 from uavarm.host.arm import (
@@ -47,19 +47,8 @@ def _common(parser: argparse.ArgumentParser, suppress: bool) -> None:
     # parser does not see the option.
     if suppress:  # the outer parser has -v/-q from uavarm.cli
         add_verbosity(parser, suppress=True)
-    default: Any = argparse.SUPPRESS if suppress else None
-    parser.add_argument(
-        "--config",
-        metavar="FILE.toml",
-        default=default,
-        help="config file with an [arm] table (defaults when omitted)",
-    )
-    parser.add_argument(
-        "--json",
-        action="store_true",
-        default=argparse.SUPPRESS if suppress else False,
-        help="print one JSON object",
-    )
+    add_config_option(parser, "its [arm] table (defaults when omitted)", suppress=suppress)
+    add_json(parser, suppress=suppress)
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:

@@ -15,6 +15,8 @@ import math
 import sys
 from typing import Any
 
+from uavarm.cliutil import add_json
+
 MOVE_ACTIONS = ("move", "stop", "torque", "clear-faults", "status")
 EXIT_OK = 0
 EXIT_FAILED = 1
@@ -37,12 +39,7 @@ def _daemon_option(parser: argparse.ArgumentParser) -> None:
         default=10.0,
         help="how long to wait for the daemon's answer, s (default 10)",
     )
-    parser.add_argument(
-        "--json",
-        action="store_true",
-        default=argparse.SUPPRESS,
-        help="print the daemon's reply as one JSON object",
-    )
+    add_json(parser, "the daemon's reply", suppress=True)
 
 
 def add_move_arguments(subparsers: Any) -> None:

@@ -19,7 +19,7 @@ from typing import Any
 from rich.console import Console
 from rich.table import Table
 
-from uavarm.cliutil import verbosity
+from uavarm.cliutil import add_json, verbosity
 from uavarm.paths import require_checkout
 
 # name -> (file in bench/, function, what it measures)
@@ -40,7 +40,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Add the ``bench`` options."""
     parser.add_argument("--only", action="append", choices=sorted(BENCHMARKS),
                         help="run only this benchmark (repeatable)")
-    parser.add_argument("--json", action="store_true", help="print one JSON object")
+    add_json(parser)
 
 
 def _load(file_name: str) -> ModuleType:

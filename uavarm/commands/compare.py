@@ -21,13 +21,20 @@ from __future__ import annotations
 import argparse
 import json
 import sys
-from pathlib import Path
 
 from rich.console import Console
 from rich.markup import escape
 
 from uavarm.cliutil import (
     Verbosity,
+    add_config_option,
+    add_experiment_options,
+    add_flight_stack_option,
+    add_json,
+    add_model_option,
+    add_out_option,
+    add_profile_option,
+    add_seeds_option,
     check_input_file,
     check_model_file,
     check_output_dir,
@@ -35,7 +42,7 @@ from uavarm.cliutil import (
 )
 from uavarm.config import ConfigError
 from uavarm.sim.config import Scenario, with_profile
-from uavarm.sim.experiments.cache import DEFAULT_CACHE_DIR, RunCache, code_version
+from uavarm.sim.experiments.cache import RunCache, code_version
 from uavarm.sim.experiments.compare import (
     DEFAULT_SCENARIOS,
     DEFAULT_SEEDS,
@@ -47,13 +54,12 @@ from uavarm.sim.experiments.compare import (
     load_scenarios,
 )
 from uavarm.sim.experiments.identification import (
-    DEFAULT_IDENT_FLIGHTS,
     ModelInfo,
     ModelUnavailable,
     given_model,
     identify_model,
 )
-from uavarm.sim.experiments.methods import METHODS, MethodSpec, availability, parse_methods
+from uavarm.sim.experiments.methods import MethodSpec, availability, parse_methods
 from uavarm.sim.experiments.outputs import write_compare_figures, write_json
 from uavarm.sim.experiments.pool import PoolOptions, run_all
 from uavarm.sim.experiments.runs import RunOutcome, group_failures
@@ -68,56 +74,25 @@ EXIT_UNAVAILABLE = 3
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Add the ``compare`` options."""
-    parser.add_argument(
-        "--config", action="append", type=Path, metavar="FILE.toml",
-        help="scenario file (repeatable; default: " + ", ".join(p.name for p in DEFAULT_SCENARIOS)
-        + ")",
-    )  # fmt: skip
-    parser.add_argument(
-        "--seeds", type=int, default=DEFAULT_SEEDS, help=f"evaluation seeds 1..N ({DEFAULT_SEEDS})"
+    defaults = ", ".join(p.name for p in DEFAULT_SCENARIOS)
+    add_config_option(
+        parser, f"a scenario to fly (repeatable; default: {defaults})", repeatable=True
     )
-    parser.add_argument("--model", type=Path, help="model file (skips identification)")
-    parser.add_argument(
-        "--methods", default=",".join(METHODS), help=f"comma-separated ({','.join(METHODS)})"
-    )
-    parser.add_argument("--json", action="store_true", help="print one JSON object")
-    parser.add_argument(
-        "--out",
-        type=Path,
-        metavar="DIR",
-        help="write compare.json and error-over-time figures here",
-    )
-    parser.add_argument("--jobs", type=int, default=0, help="worker processes (0: every core)")
-    parser.add_argument(
-        "--cache", type=Path, default=DEFAULT_CACHE_DIR, help=f"run cache ({DEFAULT_CACHE_DIR})"
-    )
-    parser.add_argument(
-        "--resume", action=argparse.BooleanOptionalAction, default=True,
-        help="reuse finished runs from the cache (default; --no-resume redoes them)",
-    )  # fmt: skip
-    parser.add_argument(
-        "--ident-flights",
-        type=int,
-        default=DEFAULT_IDENT_FLIGHTS,
-        help=f"identification flights ({DEFAULT_IDENT_FLIGHTS})",
-    )
+    add_seeds_option(parser, DEFAULT_SEEDS, str(DEFAULT_SEEDS))
+    add_model_option(parser, "skips identification")
+    add_experiment_options(parser)
+    add_json(parser)
+    add_out_option(parser, "a directory for compare.json and the error-over-time figures")
     parser.add_argument(
         "--physics-only",
         action="store_true",
         help="no firmware or daemon (methods none and oracle only; fast)",
     )
-    parser.add_argument(
-        "--profile", choices=(*PROFILES, "all"), default=None,
-        help="flight-controller profile to fly (default: each scenario's own, px4 unless it "
-        "says otherwise); all: one block per profile, each with its own identified model",
+    add_profile_option(
+        parser, "default: each scenario's own, px4 unless it says otherwise; all: one block "
+        "per profile, each with its own identified model", allow_all=True,
     )  # fmt: skip
-    parser.add_argument(
-        "--flight-stack", choices=("sim", "mavlink"), default="sim",
-        help="how the daemon reaches the simulated autopilot: sim (in-process adder, default) "
-        "or mavlink (the vehicle as a MAVLink endpoint on loopback UDP, the daemon's MAVLink "
-        "adapter proxying the simulated offboard application)",
-    )  # fmt: skip
-    parser.add_argument("--no-progress", action="store_true", help="no progress bar")
+    add_flight_stack_option(parser, "mavlink proxies the simulated offboard application")
 
 
 def _model(

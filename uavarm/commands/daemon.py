@@ -9,14 +9,23 @@ from __future__ import annotations
 import argparse
 import sys
 
+from uavarm.cliutil import (
+    add_config_option,
+    add_log_dir_option,
+    add_model_option,
+    add_port_option,
+)
+
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Add the daemon's options (defaults come from the config file, then built-ins)."""
-    parser.add_argument("--config", default=None, help="daemon TOML file ([daemon], [link], ...)")
-    parser.add_argument("--port", default=None, help="auto (find the board by USB id) or DEVICE")
-    parser.add_argument(
-        "--model", default=None, help="identified model (model.json); checked at start"
-    )
+    # The daemon's settings are text, as a config file holds them (value_type=str).
+    add_config_option(
+        parser, "the daemon's settings ([daemon], [link], [correction]...; "
+        "configs/daemon.example.toml)", value_type=str,
+    )  # fmt: skip
+    add_port_option(parser, "the firmware link (default: the config file's, else auto)")
+    add_model_option(parser, "the correction's disturbance model", value_type=str)
     parser.add_argument(
         "--flight-stack",
         dest="flight_stack",
@@ -33,7 +42,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         default=None,
         help="let --flight-stack bind an address other than the loopback (see docs)",
     )
-    parser.add_argument("--log-dir", dest="log_dir", default=None, help="where flight logs go")
+    add_log_dir_option(
+        parser, "where they go (default: the config file's, else flight-logs)", value_type=str
+    )
     parser.add_argument("--rate-hz", dest="rate_hz", type=float, default=None, help="loop rate")
     parser.add_argument(
         "--on-stop",

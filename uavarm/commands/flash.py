@@ -12,7 +12,7 @@ import argparse
 import sys
 from pathlib import Path
 
-from uavarm.cliutil import check_input_file, verbosity
+from uavarm.cliutil import add_port_option, check_input_file, verbosity
 
 DEFAULT_IMAGE = Path(".pio/build/opencm904/firmware.bin")
 
@@ -27,11 +27,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         metavar="FILE.bin",
         help=f"raw firmware image (default {DEFAULT_IMAGE})",
     )
-    parser.add_argument(
-        "--port",
-        default="auto",
-        help="serial device, or 'auto' to find the board by USB VID:PID FFF1:FF48 (default)",
-    )
+    add_port_option(parser, "the board to flash", default="auto")
     parser.add_argument(
         "--in-bootloader",
         action="store_true",

@@ -17,6 +17,8 @@ from typing import Any
 
 from uavarm.cliutil import (
     Steps,
+    add_json,
+    add_out_option,
     check_input_file,
     check_output_dir,
     check_output_file,
@@ -44,7 +46,7 @@ EXIT_BAD_INPUT = 2
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Add the ``identify`` options."""
     parser.add_argument("logs", nargs="*", metavar="LOG_DIR", help="flight log directories")
-    parser.add_argument("--out", type=Path, help="model file to write (JSON; required)")
+    add_out_option(parser, "the model file to write (JSON; required)", metavar="model.json")
     parser.add_argument(
         "--uav-log", action="append", type=Path, metavar="FILE.ulg|FILE.bin",
         help="the autopilot's own log of the same flight (PX4 ULog or ArduPilot DataFlash), one "
@@ -57,7 +59,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "no --out)",
     )  # fmt: skip
     parser.add_argument("--figures", type=Path, metavar="DIR", help="write figures (PNG) here")
-    parser.add_argument("--json", action="store_true", help="print one JSON object")
+    add_json(parser)
     parser.add_argument("--ts", type=float, default=0.01, help="sample period in s (0.01)")
     parser.add_argument(
         "--wrench-source",

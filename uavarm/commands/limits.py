@@ -25,10 +25,21 @@ from pathlib import Path
 from rich.console import Console
 from rich.markup import escape
 
-from uavarm.cliutil import check_model_file, check_output_dir, check_output_file, verbosity
+from uavarm.cliutil import (
+    add_experiment_options,
+    add_json,
+    add_model_option,
+    add_out_option,
+    add_profile_option,
+    add_seeds_option,
+    check_model_file,
+    check_output_dir,
+    check_output_file,
+    verbosity,
+)
 from uavarm.config import ConfigError
 from uavarm.paths import work_dir
-from uavarm.sim.experiments.cache import DEFAULT_CACHE_DIR, RunCache, code_version
+from uavarm.sim.experiments.cache import RunCache, code_version
 from uavarm.sim.experiments.compare import eval_seeds
 from uavarm.sim.experiments.identification import (
     DEFAULT_IDENT_FLIGHTS,
@@ -42,7 +53,7 @@ from uavarm.sim.experiments.limits_run import doc_paths, run_limits
 from uavarm.sim.experiments.methods import METHODS, parse_methods
 from uavarm.sim.experiments.pool import PoolOptions
 from uavarm.sim.experiments.runs import group_failures
-from uavarm.sim.params import DEFAULT_PROFILE, PROFILES
+from uavarm.sim.params import DEFAULT_PROFILE
 
 # Not docs/results.md: a plain run must never overwrite the tracked document.
 DEFAULT_OUT = work_dir() / "out" / "results.md"
@@ -52,40 +63,24 @@ QUICK_SEEDS = 1
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Add the ``limits`` options."""
-    parser.add_argument(
-        "--out", type=Path, default=DEFAULT_OUT, metavar="FILE.md|DIR",
-        help="results document (figures go next to it in figures/); default out/results.md "
-        "(the tracked document: --out docs/results.md)",
-    )  # fmt: skip
-    parser.add_argument("--jobs", type=int, default=0, help="worker processes (0: every core)")
-    parser.add_argument(
-        "--resume", action=argparse.BooleanOptionalAction, default=True,
-        help="reuse finished runs from the cache (default; --no-resume redoes them)",
+    add_out_option(
+        parser, "the results document, a .md file or a directory (figures go next to it in "
+        "figures/; the tracked document: --out docs/results.md)", metavar="FILE.md|DIR",
+        default=DEFAULT_OUT, default_text="out/results.md",
     )  # fmt: skip
     parser.add_argument("--quick", action="store_true", help="fewer sweep points, one seed")
-    parser.add_argument("--seeds", type=int, help=f"evaluation seeds 1..N ({FULL_SEEDS}; quick 1)")
-    parser.add_argument("--model", type=Path, help="model file (skips identification)")
-    parser.add_argument(
-        "--methods", default=",".join(METHODS), help=f"comma-separated ({','.join(METHODS)})"
-    )
-    parser.add_argument(
-        "--cache", type=Path, default=DEFAULT_CACHE_DIR, help=f"run cache ({DEFAULT_CACHE_DIR})"
-    )
-    parser.add_argument(
-        "--ident-flights", type=int, default=DEFAULT_IDENT_FLIGHTS,
-        help=f"identification flights ({DEFAULT_IDENT_FLIGHTS})",
-    )  # fmt: skip
-    parser.add_argument("--json", action="store_true", help="print a JSON summary")
+    add_seeds_option(parser, None, f"{FULL_SEEDS}; quick {QUICK_SEEDS}")
+    add_model_option(parser, "skips identification")
+    add_experiment_options(parser)
+    add_json(parser, "a summary")
     parser.add_argument(
         "--allow-failures", action="store_true",
         help="write the document even when runs failed (they are listed in it)",
     )  # fmt: skip
-    parser.add_argument(
-        "--profile", choices=PROFILES, default=DEFAULT_PROFILE,
-        help=f"flight-controller profile of every section ({DEFAULT_PROFILE}); the comparison "
-        "is flown again on the other profiles as comparison blocks",
+    add_profile_option(
+        parser, f"of every section (default {DEFAULT_PROFILE}); the comparison is flown again "
+        "on the other profiles as comparison blocks", default=DEFAULT_PROFILE,
     )  # fmt: skip
-    parser.add_argument("--no-progress", action="store_true", help="no progress bar")
 
 
 def _command(args: argparse.Namespace, seeds: int) -> str:

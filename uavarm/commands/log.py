@@ -16,6 +16,7 @@ from pathlib import Path
 from uavarm.cliutil import (
     EXIT_USAGE,
     add_json,
+    add_out_option,
     add_verbosity,
     check_output_file,
     print_json,
@@ -32,10 +33,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     add_verbosity(info, suppress=True)
     plot = sub.add_parser("plot", help="plot position, attitude, wrench, joints, correction")
     plot.add_argument("log", type=Path, help="flight log directory, PX4 .ulg or ArduPilot .bin")
-    plot.add_argument(
-        "--out", type=Path, default=None,
-        help="image file, its type from the name: .png, .pdf, .svg... (default LOG/log.png; "
-        "for an autopilot log NAME.png in the current directory)",
+    add_out_option(
+        plot, "the image file, its type from the name: .png, .pdf, .svg...",
+        metavar="FILE", default_text="LOG/log.png; for an autopilot log NAME.png in the "
+        "current directory",
     )  # fmt: skip
     add_verbosity(plot, suppress=True)
 

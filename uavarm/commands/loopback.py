@@ -27,6 +27,9 @@ from uavarm.cliutil import (
     EXIT_UNAVAILABLE,
     Steps,
     UsageError,
+    add_json,
+    add_port_option,
+    add_seed_option,
     check_positive,
     verbosity,
 )
@@ -42,7 +45,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         action="store_true",
         help="start the native firmware (with virtual servos) on a pty",
     )
-    target.add_argument("--port", help="a real board: DEVICE, or auto (found by USB id)")
+    add_port_option(target, "a real board instead of --sil")
     parser.add_argument(
         "--no-servos",
         action="store_true",
@@ -56,7 +59,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         metavar="RATE",
         help="fraction of wire bytes damaged, e.g. 0.001 (default 0)",
     )
-    parser.add_argument("--seed", type=int, default=0, help="seed of commands and damage")
+    add_seed_option(parser, "the commands and the damage")
     parser.add_argument("--window", type=int, default=8, help="commands in flight (1..12)")
     parser.add_argument(
         "--clean-rx",
@@ -87,7 +90,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         metavar="S",
         help="seconds to wait for the handshake (default 10)",
     )
-    parser.add_argument("--json", action="store_true", help="print one JSON object")
+    add_json(parser)
 
 
 @contextlib.contextmanager

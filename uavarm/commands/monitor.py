@@ -16,7 +16,14 @@ from collections import deque
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from uavarm.cliutil import EXIT_REFUSED, UsageError, add_json, check_positive, print_json
+from uavarm.cliutil import (
+    EXIT_REFUSED,
+    UsageError,
+    add_json,
+    add_port_option,
+    check_positive,
+    print_json,
+)
 
 if TYPE_CHECKING:
     from uavarm.host.daemon.monitor import MonitorView
@@ -25,7 +32,7 @@ if TYPE_CHECKING:
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Add the monitor's options."""
     src = parser.add_mutually_exclusive_group()
-    src.add_argument("--port", default=None, help="auto or DEVICE: talk to the firmware directly")
+    add_port_option(src, "talk to the firmware directly (no daemon may have the port open)")
     src.add_argument(
         "--log", type=Path, default=None, help="flight log (or log directory) of a running daemon"
     )

@@ -27,6 +27,14 @@ from uavarm.cliutil import (
     EXIT_UNAVAILABLE,
     Steps,
     UsageError,
+    add_config_option,
+    add_flight_stack_option,
+    add_json,
+    add_log_dir_option,
+    add_model_option,
+    add_out_option,
+    add_profile_option,
+    add_seed_option,
     add_verbosity,
     check_input_file,
     check_model_file,
@@ -81,10 +89,12 @@ def run(args: argparse.Namespace) -> int:
 
 def add_flight_arguments(parser: argparse.ArgumentParser) -> None:
     """Add the options of a simulated flight."""
-    from uavarm.sim.params import PROFILES
-    from uavarm.sim.wholestack.run import FLIGHT_STACKS, MAVLINK_MODES, MODES
+    from uavarm.sim.wholestack.run import MAVLINK_MODES, MODES
 
-    parser.add_argument("--config", required=True, help="scenario TOML file (see configs/)")
+    add_config_option(
+        parser, "the scenario to fly ([arm], [uav], [controller], [[maneuver]]...; configs/)",
+        required=True,
+    )  # fmt: skip
     parser.add_argument("--mode", choices=MODES, default="whole-stack", help="what runs")
     parser.add_argument(
         "--physics-only",
@@ -95,28 +105,15 @@ def add_flight_arguments(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument("--compensation", choices=COMPENSATIONS, default="none")
     parser.add_argument("--duration", type=float, default=None, help="simulated seconds")
-    parser.add_argument("--seed", type=int, default=0, help="seed of every random draw")
+    add_seed_option(parser, "every random draw of the flight")
     parser.add_argument(
         "--eval-from", type=float, default=0.0, help="summarise errors from this time (s)"
     )
-    parser.add_argument("--out", type=Path, default=None, help="write flight.csv + summary.json")
-    parser.add_argument(
-        "--model", type=Path, default=None,
-        help="identified model (uavarm identify) for thesis, mirrored and feedforward",
-    )  # fmt: skip
-    parser.add_argument(
-        "--log-dir", type=Path, default=None,
-        help="whole stack: keep the daemon's flight log here (input for uavarm identify)",
-    )  # fmt: skip
-    parser.add_argument(
-        "--profile", choices=PROFILES, default=None,
-        help="flight-controller profile (default: the scenario's own, px4 unless it says)",
-    )  # fmt: skip
-    parser.add_argument(
-        "--flight-stack", choices=FLIGHT_STACKS, default="sim",
-        help="whole stack: the in-process adder (sim, default) or MAVLink over loopback UDP "
-        "(the vehicle as a PX4 / ArduPilot endpoint, the daemon's MAVLink adapter)",
-    )  # fmt: skip
+    add_out_option(parser, "a directory for flight.csv (every signal at 100 Hz) and summary.json")
+    add_model_option(parser, "for thesis, mirrored and feedforward")
+    add_log_dir_option(parser, "whole stack: a new directory for this flight's log")
+    add_profile_option(parser, "default: the scenario's own, px4 unless it says")
+    add_flight_stack_option(parser, "whole stack")
     parser.add_argument(
         "--mavlink-mode", choices=MAVLINK_MODES, default="proxy",
         help="with --flight-stack mavlink: proxy the simulated offboard application (default) "
@@ -126,7 +123,7 @@ def add_flight_arguments(parser: argparse.ArgumentParser) -> None:
         "--tlog", type=Path, default=None,
         help="with --flight-stack mavlink: record the vehicle's MAVLink traffic (tlog)",
     )  # fmt: skip
-    parser.add_argument("--json", action="store_true", help="print the summary as JSON")
+    add_json(parser, "the summary")
 
 
 def _check_paths(args: argparse.Namespace) -> None:
