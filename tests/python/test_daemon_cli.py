@@ -9,10 +9,10 @@ import time
 from pathlib import Path
 
 import pytest
+from fakepeer import FakeFirmware
 
 from uavarm.host.cycle import AttitudeSetpoint, UavStateEstimate
 from uavarm.host.flightstack import CorrectionOutput, wire
-from uavarm.host.link.fakepeer import FakeFirmware
 from uavarm.host.log import read_log
 from uavarm.protocol.messages import SCHEMA_HASH, Stop, Torque
 

@@ -17,6 +17,7 @@ from pathlib import Path
 from typing import Any
 
 import pytest
+from fakepeer import FakeFirmware
 
 from uavarm.host.daemon.app import build_loop, close_loop
 from uavarm.host.daemon.config import DaemonConfig
@@ -35,7 +36,6 @@ from uavarm.host.daemon.control_client import (
 from uavarm.host.daemon.loop import DaemonLoop
 from uavarm.host.daemon.runner import run_realtime
 from uavarm.host.flightstack import SimFlightStack
-from uavarm.host.link.fakepeer import FakeFirmware
 from uavarm.host.link.ports import serial_opener
 from uavarm.host.log import read_log
 from uavarm.protocol.messages import (

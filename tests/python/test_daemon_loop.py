@@ -6,6 +6,7 @@ from collections.abc import Callable, Iterator
 from pathlib import Path
 
 import pytest
+from fakepeer import FakeFirmware
 
 from uavarm.host.cycle import (
     AttitudeSetpoint,
@@ -19,7 +20,6 @@ from uavarm.host.daemon.app import build_loop, close_loop
 from uavarm.host.daemon.config import DaemonConfig
 from uavarm.host.daemon.loop import CycleResult, DaemonLoop
 from uavarm.host.flightstack import SimFlightStack
-from uavarm.host.link.fakepeer import FakeFirmware
 from uavarm.host.link.ports import serial_opener
 from uavarm.host.log import read_log
 

@@ -22,12 +22,12 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import pytest
+from fakepeer import FakeFirmware
 
 from uavarm.host.cycle import AttitudeSetpoint, CorrectionFlags, UavStateEstimate
 from uavarm.host.flightstack import CorrectionOutput, wire
 from uavarm.host.ident import save_model
 from uavarm.host.ident.synthetic import truth_model
-from uavarm.host.link.fakepeer import FakeFirmware
 from uavarm.host.log import read_log
 
 REPO = Path(__file__).resolve().parents[2]

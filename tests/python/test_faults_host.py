@@ -454,7 +454,7 @@ time.sleep(60)
 @pytest.fixture
 def held_port(tmp_path: Path):  # type: ignore[no-untyped-def]
     """A fake firmware's pty, held by another process (as a running daemon holds it)."""
-    from uavarm.host.link.fakepeer import FakeFirmware
+    from fakepeer import FakeFirmware
 
     with FakeFirmware(tmp_path) as fw:
         holder = subprocess.Popen([sys.executable, "-c", HOLDER, str(fw.port_path)],
@@ -495,7 +495,8 @@ def test_monitor_and_loopback_on_a_held_port_stop_with_one_line(
 
 
 def test_the_port_is_free_again_when_its_holder_closes_it(tmp_path: Path) -> None:
-    from uavarm.host.link.fakepeer import FakeFirmware
+    from fakepeer import FakeFirmware
+
     from uavarm.host.link.transport import SerialTransport
 
     with FakeFirmware(tmp_path) as fw:

@@ -8,6 +8,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import pytest
+from fakepeer import FakeFirmware
 
 from uavarm.host.link import (
     Link,
@@ -20,7 +21,6 @@ from uavarm.host.link import (
     serial_opener,
 )
 from uavarm.host.link.commands import CommandResult
-from uavarm.host.link.fakepeer import FakeFirmware
 from uavarm.host.link.session import NO_SESSION_NOT_RUN, Received
 from uavarm.host.link.transport import ByteTransport, TransportError
 from uavarm.protocol.framing import Frame, StreamDecoder, encode_frame

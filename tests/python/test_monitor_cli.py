@@ -5,12 +5,13 @@ import sys
 import threading
 from pathlib import Path
 
+from fakepeer import FakeFirmware
+
 from uavarm.host.cycle import Correction, CorrectionStatus, Snapshot
 from uavarm.host.daemon.app import build_loop, close_loop
 from uavarm.host.daemon.config import DaemonConfig
 from uavarm.host.daemon.runner import run_realtime
 from uavarm.host.flightstack import SimFlightStack
-from uavarm.host.link.fakepeer import FakeFirmware
 from uavarm.host.link.ports import serial_opener
 from uavarm.protocol.messages import SCHEMA_HASH
 

@@ -21,9 +21,9 @@ import time
 from pathlib import Path
 
 import pytest
+from fakepeer import FakeFirmware
 
 from uavarm.host.daemon.sdnotify import SystemdNotifier, notify_address, watchdog_interval_us
-from uavarm.host.link.fakepeer import FakeFirmware
 
 REPO = Path(__file__).resolve().parents[2]
 UNIT = REPO / "tools" / "systemd" / "uavarm-daemon.service"

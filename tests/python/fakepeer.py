@@ -1,6 +1,8 @@
-"""A firmware stand-in that speaks the real protocol on a pseudo-terminal.
+"""A firmware stand-in that speaks the real protocol on a pseudo-terminal (a test double).
 
-For tests and demos of the host side without the native firmware build: it answers HELLO
+For the host side's tests without the native firmware build (``from fakepeer import
+FakeFirmware``; pytest puts this directory on the path); it is not part of the package. It
+answers HELLO
 (comparing schema hashes), HEARTBEAT (TIME_SYNC with its own drifting µs clock), executes
 commands once per sequence and acknowledges every copy, streams JOINT_STATE, WRENCH,
 WRENCH_PREVIEW and STATUS while a session is open. Scripted misbehaviour (withheld ACKs,
