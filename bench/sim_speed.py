@@ -14,9 +14,9 @@ import time
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
-from uavarm.sim.config import load_scenario
-from uavarm.sim.physics_only import attach_goal_driver
-from uavarm.sim.world import World
+from uavarm.sim.flight.physics_only import attach_goal_driver
+from uavarm.sim.flight.world import World
+from uavarm.sim.scenario.config import load_scenario
 
 DEFAULT_SCENARIO = Path(__file__).resolve().parents[1] / "configs" / "thesis_x_swing.toml"
 TARGET_REALTIME_FACTOR = 50.0

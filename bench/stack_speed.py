@@ -21,7 +21,7 @@ from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 from unittest import mock
 
-from uavarm.sim.config import load_scenario
+from uavarm.sim.scenario.config import load_scenario
 from uavarm.sim.wholestack import flight
 from uavarm.sim.wholestack.stack import LockstepStack
 

@@ -2,8 +2,9 @@
 
 Issue 8 item 3: ``feedforward`` must cut the RMS UAV error in x, y and yaw by >= 75 % each
 against ``none`` without settling longer, also on scenarios it was not tuned on. The variants
-are built here from the default scenarios with :func:`uavarm.sim.config.scenario_from_table`
-(other payloads, link lengths and move timings), next to the ``configs/exp_*_variant.toml``
+are built here from the default scenarios with
+:func:`uavarm.sim.scenario.config.scenario_from_table` (other payloads, link lengths and move
+timings), next to the ``configs/exp_*_variant.toml``
 files of the experiments. Metrics are those of ``uavarm compare`` (sim/experiments/metrics.py:
 window from the first move to 3 s after the motion end, settling into a 2 cm band).
 
@@ -74,7 +75,7 @@ VARIANTS: tuple[tuple[str, str, tuple[Callable[[dict], None], ...]], ...] = (
 
 def scenarios(only: set[str] | None = None) -> list[Any]:
     """Every scenario of the check (defaults, the experiments' variants, ours)."""
-    from uavarm.sim.config import load_scenario, scenario_from_table
+    from uavarm.sim.scenario.config import load_scenario, scenario_from_table
 
     out = []
     for name in (*DEFAULTS, *EXPERIMENT_VARIANTS):

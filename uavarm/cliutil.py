@@ -30,11 +30,12 @@ from typing import Any
 
 from uavarm.config import ConfigError
 
-EXIT_OK = 0
-EXIT_FAILED = 1  # the operation ran and failed: a run failed, the link did not come up
-EXIT_USAGE = 2  # usage or input error: bad flag value, unreadable input, unwritable output
-EXIT_UNAVAILABLE = 3  # a part is not available here
-EXIT_REFUSED = 4  # daemon, monitor: refused to operate (the firmware speaks another schema)
+# Re-exported: the commands take the exit codes from here with the rest of the CLI helpers.
+from uavarm.exitcodes import EXIT_FAILED as EXIT_FAILED
+from uavarm.exitcodes import EXIT_OK as EXIT_OK
+from uavarm.exitcodes import EXIT_REFUSED as EXIT_REFUSED
+from uavarm.exitcodes import EXIT_UNAVAILABLE as EXIT_UNAVAILABLE
+from uavarm.exitcodes import EXIT_USAGE as EXIT_USAGE
 
 # OSError kinds that, about a path the user gave, are input errors rather than bugs.
 _PATH_ERRORS = (PermissionError, IsADirectoryError, NotADirectoryError, FileNotFoundError,
@@ -461,7 +462,7 @@ def add_profile_option(
 
     ``allow_all`` adds the choice ``all`` (one block per profile).
     """
-    from uavarm.sim.params import PROFILES
+    from uavarm.sim.scenario.params import PROFILES
 
     choices = (*PROFILES, "all") if allow_all else PROFILES
     parser.add_argument(

@@ -10,8 +10,8 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
-from uavarm.cliutil import EXIT_FAILED, EXIT_REFUSED, EXIT_USAGE
 from uavarm.config import ConfigError, arm_params_from_table
+from uavarm.exitcodes import EXIT_FAILED, EXIT_REFUSED, EXIT_USAGE
 from uavarm.host.cycle import CorrectionStep
 from uavarm.host.daemon.config import DaemonConfig
 from uavarm.host.daemon.control import ControlServer, default_control_socket

@@ -8,7 +8,7 @@ daemon through the flight-stack adapter, or the simulator's 'oracle').
 from __future__ import annotations
 
 from uavarm.sim.control.types import AttitudeCommand, Correction
-from uavarm.sim.rotation import wrap_pi
+from uavarm.sim.physics.rotation import wrap_pi
 
 
 class Adder:

@@ -34,7 +34,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from uavarm.sim.params import UavParams
+from uavarm.sim.scenario.params import UavParams
 
 EPS = 1e-7
 MINIMUM_YAW_MARGIN = 0.15  # PX4 ControlAllocationSequentialDesaturation

@@ -1,7 +1,7 @@
 """ArduCopter 4.5 flight control: position controller, attitude controller, rate PIDs, mixer.
 
 The structure of ArduPilot's libraries in the project's ENU / FLU frames, with the defaults of
-:class:`uavarm.sim.params.ArduPilotParams`:
+:class:`uavarm.sim.scenario.params.ArduPilotParams`:
 
 **Position** (``AC_PosControl``): horizontal position error -> velocity target by the sqrt
 controller (PSC_POSXY_P, acceleration WPNAV_ACCEL) plus the reference velocity; velocity PID
@@ -37,8 +37,8 @@ from uavarm.sim.control.allocation import ArduPilotMixer, airframe
 from uavarm.sim.control.base import check_mass
 from uavarm.sim.control.filters import Butterworth2, LowPass, lowpass_alpha
 from uavarm.sim.control.types import AttitudeCommand, Reference, Vec3
-from uavarm.sim.params import G_MPS2, ArduPilotParams, UavParams
-from uavarm.sim.rotation import wrap_pi
+from uavarm.sim.physics.rotation import wrap_pi
+from uavarm.sim.scenario.params import G_MPS2, ArduPilotParams, UavParams
 
 THST_HOVER_TC_S = 10.0  # AP_MOTORS_THST_HOVER_TC
 THST_HOVER_MIN = 0.125

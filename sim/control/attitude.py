@@ -10,8 +10,8 @@ arm, so the arm's inertia slows the real response (as it would in flight).
 from __future__ import annotations
 
 from uavarm.sim.control.types import AttitudeCommand, Vec3
-from uavarm.sim.params import ControllerParams
-from uavarm.sim.rotation import rot_zyx
+from uavarm.sim.physics.rotation import rot_zyx
+from uavarm.sim.scenario.params import ControllerParams
 
 
 class AttitudeController:

@@ -11,8 +11,8 @@ from __future__ import annotations
 import math
 
 from uavarm.sim.control.types import AttitudeCommand, Reference, Vec3
-from uavarm.sim.params import G_MPS2, ControllerParams
-from uavarm.sim.rotation import euler_zyx, rot_zyx
+from uavarm.sim.physics.rotation import euler_zyx, rot_zyx
+from uavarm.sim.scenario.params import G_MPS2, ControllerParams
 
 
 class PositionController:

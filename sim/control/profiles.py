@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from uavarm.sim.control.base import FlightController
-from uavarm.sim.params import PROFILES, ControllerParams, UavParams, rotor_torque_limits
+from uavarm.sim.scenario.params import PROFILES, ControllerParams, UavParams, rotor_torque_limits
 
 
 def make_flight_controller(

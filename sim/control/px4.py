@@ -2,7 +2,7 @@
 
 The structure of PX4's modules, in the project's ENU / FLU frames (PX4 flies NED / FRD; the
 gains are the same per axis, only signs flip), with the defaults of
-:class:`uavarm.sim.params.Px4Params`:
+:class:`uavarm.sim.scenario.params.Px4Params`:
 
 **Position and velocity** (``mc_pos_control``, ``PositionControl``):
 ``v_sp = v_ref + MPC_XY_P (p_ref - p)`` (z: MPC_Z_P; speeds limited by MPC_XY_VEL_MAX,
@@ -45,8 +45,8 @@ from uavarm.sim.control.allocation import Px4Allocation, airframe
 from uavarm.sim.control.base import check_mass
 from uavarm.sim.control.filters import Butterworth2, LowPass
 from uavarm.sim.control.types import AttitudeCommand, Reference, Vec3
-from uavarm.sim.params import G_MPS2, Px4Params, UavParams
-from uavarm.sim.rotation import euler_zyx
+from uavarm.sim.physics.rotation import euler_zyx
+from uavarm.sim.scenario.params import G_MPS2, Px4Params, UavParams
 
 I_FACTOR_RATE_RAD_S = math.radians(400.0)  # RateControl::updateIntegral
 HTE_ACC_VAR_INIT = 5.0  # ZeroOrderHoverThrustEkf: _acc_var

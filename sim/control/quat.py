@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import math
 
-from uavarm.sim.estimator import Quat, quat_from_euler, quat_to_matrix
-from uavarm.sim.rotation import Vec3
+from uavarm.sim.control.estimator import Quat, quat_from_euler, quat_to_matrix
+from uavarm.sim.physics.rotation import Vec3
 
 __all__ = [
     "Quat",

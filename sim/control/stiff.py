@@ -12,7 +12,7 @@ from __future__ import annotations
 from uavarm.sim.control.attitude import AttitudeController
 from uavarm.sim.control.position import PositionController
 from uavarm.sim.control.types import AttitudeCommand, Reference, Vec3
-from uavarm.sim.params import ControllerParams
+from uavarm.sim.scenario.params import ControllerParams
 
 
 class StiffFlightController:

@@ -10,7 +10,7 @@ from __future__ import annotations
 import math
 
 from uavarm.sim.control.types import Reference, Vec3
-from uavarm.sim.rotation import wrap_pi
+from uavarm.sim.physics.rotation import wrap_pi
 
 
 class Tracker:

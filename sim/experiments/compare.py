@@ -14,13 +14,13 @@ from pathlib import Path
 from typing import Any
 
 from uavarm.paths import configs_dir
-from uavarm.sim.config import Scenario, load_scenario
 from uavarm.sim.experiments import metrics as mdef
 from uavarm.sim.experiments.aggregate import MethodSummary, summarize
 from uavarm.sim.experiments.identification import ModelInfo
 from uavarm.sim.experiments.methods import MethodSpec
 from uavarm.sim.experiments.runs import RunOutcome, RunSpec
 from uavarm.sim.experiments.window import AFTER_MANEUVER_S, SETTLE_HORIZON_S
+from uavarm.sim.scenario.config import Scenario, load_scenario
 
 # The default maneuver set: the thesis's x swing (0.5 kg joint-2 swings), its joint-1 sweep
 # for yaw and y, and a combined move of both joints with a Cartesian reach.

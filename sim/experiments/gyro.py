@@ -19,12 +19,12 @@ import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 
-from uavarm.sim.config import Scenario
 from uavarm.sim.experiments.compare import CompareResult, collect, compare_specs
 from uavarm.sim.experiments.identification import ModelInfo
 from uavarm.sim.experiments.methods import MethodSpec
 from uavarm.sim.experiments.runs import RunOutcome, RunSpec
 from uavarm.sim.experiments.variants import with_gyro_noise_factor
+from uavarm.sim.scenario.config import Scenario
 
 # rad/s/sqrt(Hz): gazebo_imu_plugin's default gyroscope noise density (PX4 SITL, RotorS).
 PX4_GAZEBO_GYRO_DENSITY = 0.000339198

@@ -28,11 +28,11 @@ from uavarm.host.ident import (
     save_model,
 )
 from uavarm.paths import configs_dir
-from uavarm.sim.config import Scenario, load_scenario, with_profile
 from uavarm.sim.experiments.cache import RunCache, file_sha256, run_key
 from uavarm.sim.experiments.methods import MethodSpec
 from uavarm.sim.experiments.pool import PoolOptions, from_cache, run_all
 from uavarm.sim.experiments.runs import RunSpec
+from uavarm.sim.scenario.config import Scenario, load_scenario, with_profile
 
 IDENT_SCENARIO = configs_dir() / "ident_random.toml"
 IDENT_SEED_BASE = 100_000

@@ -23,7 +23,6 @@ from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 
 from uavarm.paths import configs_dir
-from uavarm.sim.config import Scenario, load_scenario, with_profile
 from uavarm.sim.experiments.aggregate import MethodSummary, summarize
 from uavarm.sim.experiments.compare import DEFAULT_SCENARIOS, load_scenarios
 from uavarm.sim.experiments.gyro import GyroSet, make_gyro_set
@@ -38,7 +37,8 @@ from uavarm.sim.experiments.variants import (
     with_noise_factor,
     with_payload,
 )
-from uavarm.sim.params import DEFAULT_PROFILE, PROFILES
+from uavarm.sim.scenario.config import Scenario, load_scenario, with_profile
+from uavarm.sim.scenario.params import DEFAULT_PROFILE, PROFILES
 
 SWEEP_BASE = configs_dir() / "exp_combined.toml"
 PICKUP_SCENARIO = configs_dir() / "exp_pickup.toml"

@@ -22,9 +22,9 @@ from pathlib import Path
 from typing import Any
 
 from uavarm.host.cycle import Correction, CorrectionStep, Snapshot
-from uavarm.sim.config import Scenario
+from uavarm.sim.flight.world import World
+from uavarm.sim.scenario.config import Scenario
 from uavarm.sim.wholestack.flight import StepFactory
-from uavarm.sim.world import World
 
 METHODS = ("none", "thesis", "mirrored", "feedforward", "oracle")
 NEEDS_MODEL = ("thesis", "mirrored", "feedforward")

@@ -34,7 +34,7 @@ from typing import Any
 import numpy as np
 
 from uavarm.config import ArmParams
-from uavarm.sim.physics import horn_to_joint_rad
+from uavarm.sim.physics.step import horn_to_joint_rad
 from uavarm.sim.servos.xl320 import TICK_RAD
 
 FloatArray = np.ndarray
@@ -86,7 +86,7 @@ def peak(x: FloatArray) -> float:
 
 
 def _rotations(roll: FloatArray, pitch: FloatArray, yaw: FloatArray) -> FloatArray:
-    """(n, 3, 3) body -> world rotations for ZYX Euler angles (sim/rotation.py convention)."""
+    """(n, 3, 3) body -> world rotations for ZYX Euler angles (sim/physics/rotation.py's)."""
     cr, sr = np.cos(roll), np.sin(roll)
     cp, sp = np.cos(pitch), np.sin(pitch)
     cy, sy = np.cos(yaw), np.sin(yaw)

@@ -35,7 +35,7 @@ import numpy as np
 
 from uavarm.sim.control.px4 import Px4FlightController
 from uavarm.sim.control.types import AttitudeCommand, Reference, Vec3
-from uavarm.sim.params import Px4Params, UavParams
+from uavarm.sim.scenario.params import Px4Params, UavParams
 
 FloatArray = np.ndarray
 RESAMPLE_HZ = 100.0
@@ -278,8 +278,8 @@ def chirp_setpoint(t_s: float, amplitude_rad: float = math.radians(3.0)) -> tupl
 def simulated_tracking(duration_s: float = 22.0, seed: int = 1) -> tuple[Tracking, Tracking]:
     """Fly the px4 profile on :func:`chirp_setpoint`; roll and pitch tracking of its estimate."""
     from uavarm.config import ArmParams
-    from uavarm.sim.config import Scenario
-    from uavarm.sim.world import World
+    from uavarm.sim.flight.world import World
+    from uavarm.sim.scenario.config import Scenario
 
     w = World(Scenario(arm=ArmParams(m3_kg=0.0)), seed=seed)
     w.flight_controller = SetpointPlayback(w.flight_controller, chirp_setpoint)

@@ -12,7 +12,6 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
-from uavarm.sim.config import Scenario
 from uavarm.sim.experiments.aggregate import MethodSummary
 from uavarm.sim.experiments.compare import CompareResult, definitions
 from uavarm.sim.experiments.gyro import PX4_GAZEBO_GYRO_DENSITY, GyroPoint
@@ -20,7 +19,8 @@ from uavarm.sim.experiments.identification import ModelInfo
 from uavarm.sim.experiments.limits import PickupResult, SweepResult
 from uavarm.sim.experiments.metrics import SETTLE_Z_M
 from uavarm.sim.experiments.tables import UNITS, markdown_summary, markdown_table
-from uavarm.sim.maneuvers import CartesianMove, JointMove, PayloadEvent
+from uavarm.sim.scenario.config import Scenario
+from uavarm.sim.scenario.maneuvers import CartesianMove, JointMove, PayloadEvent
 
 # The thesis's published results (section 8.3.2, 8.2.1, 8.4), quoted for comparison.
 THESIS_CLAIMS = (

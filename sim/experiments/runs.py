@@ -18,11 +18,11 @@ from typing import Any
 
 import numpy as np
 
-from uavarm.sim.config import Scenario
 from uavarm.sim.experiments.cache import run_key
 from uavarm.sim.experiments.methods import MethodSpec, MethodUnavailable, step_factory
 from uavarm.sim.experiments.metrics import RunMetrics, run_metrics, traces
 from uavarm.sim.experiments.window import AFTER_MANEUVER_S, flight_duration_s, maneuver_timing
+from uavarm.sim.scenario.config import Scenario
 
 # whole-stack-mavlink: the same whole stack with the daemon and the vehicle on MAVLink UDP
 # (proxy mode: the simulated offboard application's setpoints, corrected by the daemon).
@@ -105,7 +105,7 @@ def fly_series(spec: RunSpec) -> tuple[dict[str, np.ndarray], int]:
     """Fly ``spec`` and return the recorder's series and the count of refused moves."""
     duration = spec.flight_s
     if spec.mode == "physics-only":
-        from uavarm.sim.physics_only import run_physics_only
+        from uavarm.sim.flight.physics_only import run_physics_only
 
         r = run_physics_only(spec.scenario, duration, spec.seed, spec.method.method)
         return r.series, r.rejected_moves

@@ -9,8 +9,8 @@ from __future__ import annotations
 
 from dataclasses import replace
 
-from uavarm.sim.config import Scenario, validate_scenario
-from uavarm.sim.maneuvers import CartesianMove, JointMove, Maneuver
+from uavarm.sim.scenario.config import Scenario, validate_scenario
+from uavarm.sim.scenario.maneuvers import CartesianMove, JointMove, Maneuver
 
 # Firmware joint limits for the speed sweep: the XL-320's no-load speed at joint 2
 # (11.9 rad/s through the 8:3 stage = 4.5 rad/s) and a generous acceleration, so that the

@@ -12,9 +12,9 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from uavarm.sim.config import Scenario
-from uavarm.sim.goal_driver import make_profile
-from uavarm.sim.maneuvers import (
+from uavarm.sim.flight.goal_driver import make_profile
+from uavarm.sim.scenario.config import Scenario
+from uavarm.sim.scenario.maneuvers import (
     CartesianMove,
     JointMove,
     PayloadEvent,

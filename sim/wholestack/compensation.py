@@ -30,10 +30,10 @@ from uavarm.host.cycle import (
     WrenchPreview,
     WrenchSample,
 )
-from uavarm.sim.config import Scenario
 from uavarm.sim.control.allocation import ardupilot_torque_units, px4_torque_units
+from uavarm.sim.flight.world import World
+from uavarm.sim.scenario.config import Scenario
 from uavarm.sim.wholestack.flight import DAEMON_PERIOD_US
-from uavarm.sim.world import World
 
 StepFactory = Callable[[World, Scenario], CorrectionStep]
 # The rehearsed future the oracle sees: as far ahead as the firmware's preview reaches (its

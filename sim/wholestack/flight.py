@@ -33,13 +33,13 @@ from uavarm.host.flightstack.sim import SimFlightStack
 from uavarm.host.link.commands import Outcome
 from uavarm.host.link.transport import SerialTransport
 from uavarm.protocol import messages as m
-from uavarm.sim.config import Scenario
-from uavarm.sim.maneuvers import CartesianMove, JointMove, PayloadEvent
-from uavarm.sim.physics_only import FlightResult, joint_moves
-from uavarm.sim.recorder import Recorder, summarize
+from uavarm.sim.flight.physics_only import FlightResult, joint_moves
+from uavarm.sim.flight.recorder import Recorder, summarize
+from uavarm.sim.flight.world import World
+from uavarm.sim.scenario.config import Scenario
+from uavarm.sim.scenario.maneuvers import CartesianMove, JointMove, PayloadEvent
 from uavarm.sim.wholestack.firmware_process import FirmwareProcess
 from uavarm.sim.wholestack.stack import LockstepStack
-from uavarm.sim.world import World
 
 DAEMON_PERIOD_US = 10_000  # the daemon's 100 Hz loop
 SESSION_TIMEOUT_US = 5_000_000

@@ -1,11 +1,11 @@
 """The whole stack through real sockets: daemon <-> simulated vehicle over MAVLink UDP.
 
 ``fly(..., flight_stack="mavlink")`` replaces the in-process adder with
-:class:`MavlinkRig`: the world becomes a MAVLink vehicle (:mod:`uavarm.sim.mavlink_vehicle`),
-the daemon runs the real MAVLink adapter (``mavlink://udpin:127.0.0.1:0?...``, as a user
-would start it), and either the simulated offboard application streams the scenario's
-reference to the daemon's proxy port (``proxy``) or the daemon holds position itself
-(``hold``). Per 10 ms the runner
+:class:`MavlinkRig`: the world becomes a MAVLink vehicle
+(:mod:`uavarm.sim.wholestack.mavlink_vehicle`), the daemon runs the real MAVLink adapter
+(``mavlink://udpin:127.0.0.1:0?...``, as a user would start it), and either the simulated
+offboard application streams the scenario's reference to the daemon's proxy port
+(``proxy``) or the daemon holds position itself (``hold``). Per 10 ms the runner
 
 1. advances the world (its control cycle sends the vehicle's state messages) and lets the
    application send the setpoint for the next control cycle,
@@ -26,7 +26,7 @@ from typing import Any
 from uavarm.host.flightstack.mavlink import MavlinkFlightStack
 from uavarm.host.flightstack.mavlink_spec import parse_mavlink_spec
 from uavarm.host.flightstack.types import CorrectionOutput
-from uavarm.sim.mavlink_vehicle import (
+from uavarm.sim.wholestack.mavlink_vehicle import (
     RECEIVE_TIMEOUT_S,
     MavlinkVehicle,
     OffboardApplication,

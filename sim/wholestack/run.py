@@ -2,7 +2,7 @@
 
 The command line (``uavarm/commands/sim.py``) checks the user's input and turns it into a
 :class:`FlightOptions`; :func:`run_flight` flies with them and returns the
-:class:`~uavarm.sim.physics_only.FlightResult`. Nothing here parses or prints: a caller
+:class:`~uavarm.sim.flight.physics_only.FlightResult`. Nothing here parses or prints: a caller
 that wants progress passes :attr:`FlightOptions.progress`.
 """
 
@@ -13,11 +13,11 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from uavarm.host.cycle import CorrectionStep
-from uavarm.sim.config import Scenario, with_profile
-from uavarm.sim.physics_only import FlightResult, run_physics_only
+from uavarm.sim.flight.physics_only import FlightResult, run_physics_only
+from uavarm.sim.flight.world import World
+from uavarm.sim.scenario.config import Scenario, with_profile
 from uavarm.sim.wholestack.compensation import make_step_factory
 from uavarm.sim.wholestack.flight import StepFactory, fly
-from uavarm.sim.world import World
 
 MODES = ("whole-stack", "physics-only")
 MAVLINK_MODES = ("proxy", "hold")

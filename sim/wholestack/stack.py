@@ -28,6 +28,7 @@ import os
 from collections.abc import Callable
 from dataclasses import dataclass
 
+from uavarm.sim.flight.world import World
 from uavarm.sim.wholestack.firmware_process import FirmwareProcess
 from uavarm.sim.wholestack.lockstep import (
     MAX_FUTURE_BYTES,
@@ -36,7 +37,6 @@ from uavarm.sim.wholestack.lockstep import (
     LockstepError,
     Yield,
 )
-from uavarm.sim.world import World
 
 _getcpu: Callable[[], int] | None
 try:  # glibc's sched_getcpu (a vDSO read on Linux)

@@ -9,8 +9,7 @@ import numpy as np
 import pytest
 
 from uavarm.config import ArmParams
-from uavarm.sim.config import Scenario
-from uavarm.sim.estimator import AttitudeEstimator
+from uavarm.sim.control.estimator import AttitudeEstimator
 from uavarm.sim.experiments.px4log import (
     angle_law_check,
     flying_mask,
@@ -18,7 +17,8 @@ from uavarm.sim.experiments.px4log import (
     read_px4_log,
     tracking,
 )
-from uavarm.sim.world import World
+from uavarm.sim.flight.world import World
+from uavarm.sim.scenario.config import Scenario
 
 LOG = Path(__file__).resolve().parents[3] / "shared" / "px4-logs" / "px4-quad-sample.ulg"
 

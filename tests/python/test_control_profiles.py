@@ -13,7 +13,6 @@ from uavarm.config import ArmParams
 from uavarm.host.correct.attitude_loop import attitude_loop_from_config
 from uavarm.host.correct.config import correction_config_from_table
 from uavarm.host.correct.coupling import modelled_response_time_s
-from uavarm.sim.config import Scenario
 from uavarm.sim.control.allocation import (
     ArduPilotMixer,
     Px4Allocation,
@@ -24,9 +23,16 @@ from uavarm.sim.control.allocation import (
 from uavarm.sim.control.ardupilot import ArduPilotFlightController, sqrt_controller
 from uavarm.sim.control.px4 import Px4FlightController
 from uavarm.sim.control.types import AttitudeCommand, Reference
-from uavarm.sim.params import ArduPilotParams, ControllerParams, Px4Params, SensorParams, UavParams
+from uavarm.sim.flight.world import World
+from uavarm.sim.scenario.config import Scenario
+from uavarm.sim.scenario.params import (
+    ArduPilotParams,
+    ControllerParams,
+    Px4Params,
+    SensorParams,
+    UavParams,
+)
 from uavarm.sim.wholestack.compensation import correction_options
-from uavarm.sim.world import World
 
 UAV = UavParams()
 QUIET = SensorParams(

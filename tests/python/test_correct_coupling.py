@@ -24,12 +24,12 @@ from uavarm.host.cycle import (
     WrenchPreview,
     WrenchSample,
 )
-from uavarm.sim.armdyn import ArmModel, arm_masses
-from uavarm.sim.config import load_scenario
 from uavarm.sim.control.attitude import AttitudeController
 from uavarm.sim.control.types import AttitudeCommand
-from uavarm.sim.params import ControllerParams, UavParams
-from uavarm.sim.rotation import rot_zyx
+from uavarm.sim.physics.armdyn import ArmModel, arm_masses
+from uavarm.sim.physics.rotation import rot_zyx
+from uavarm.sim.scenario.config import load_scenario
+from uavarm.sim.scenario.params import ControllerParams, UavParams
 from uavarm.sim.wholestack.compensation import correction_options
 
 REPO = Path(__file__).resolve().parents[2]

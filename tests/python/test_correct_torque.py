@@ -26,7 +26,7 @@ from uavarm.host.cycle import (
 from uavarm.host.ident.arrays import FloatArray
 from uavarm.sim.control.attitude import AttitudeController
 from uavarm.sim.control.types import AttitudeCommand
-from uavarm.sim.params import ControllerParams
+from uavarm.sim.scenario.params import ControllerParams
 
 STEP_US = 10_000
 FZ = -6.0
@@ -344,8 +344,8 @@ def test_the_yaw_torque_of_a_sweep_counts_the_uavs_recoil() -> None:
     from uavarm.config import ArmParams
     from uavarm.host.arm.dynamics import JointState, arm_wrench
     from uavarm.host.correct.frames import G_MPS2, yaw_torque_of_effective_gravity
-    from uavarm.sim.armdyn import ArmModel, arm_masses
-    from uavarm.sim.rotation import rot_zyx
+    from uavarm.sim.physics.armdyn import ArmModel, arm_masses
+    from uavarm.sim.physics.rotation import rot_zyx
 
     arm = ArmParams(m3_kg=0.5)
     uav_kg = 2.6

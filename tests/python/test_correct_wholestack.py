@@ -11,7 +11,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from uavarm.sim.config import load_scenario
+from uavarm.sim.scenario.config import load_scenario
 from uavarm.sim.wholestack.compensation import correction_options, make_step_factory
 from uavarm.sim.wholestack.flight import fly
 

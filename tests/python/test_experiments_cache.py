@@ -7,13 +7,13 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from uavarm.sim.config import scenario_from_table
 from uavarm.sim.experiments import pool as pool_mod
 from uavarm.sim.experiments.cache import RunCache, code_version, run_key
 from uavarm.sim.experiments.methods import MethodSpec
 from uavarm.sim.experiments.pool import PoolOptions, run_all
 from uavarm.sim.experiments.runs import RunSpec, group_failures
 from uavarm.sim.experiments.variants import with_noise_factor, with_payload
+from uavarm.sim.scenario.config import scenario_from_table
 
 # A short flight: one joint-2 swing; the physics-only mode keeps each run well under a second.
 SHORT = scenario_from_table(

@@ -10,7 +10,6 @@ import pytest
 
 from uavarm.cli import main
 from uavarm.host.cycle import Correction, CorrectionStatus
-from uavarm.sim.config import scenario_from_table
 from uavarm.sim.experiments.compare import collect
 from uavarm.sim.experiments.limits import (
     PickupResult,
@@ -26,6 +25,7 @@ from uavarm.sim.experiments.methods import (
 from uavarm.sim.experiments.report import ReportInputs, render
 from uavarm.sim.experiments.runs import RunOutcome, RunSpec, execute
 from uavarm.sim.experiments.tables import markdown_summary, rich_tables, summary_rows
+from uavarm.sim.scenario.config import scenario_from_table
 
 REPO = Path(__file__).resolve().parents[2]
 PROGRAM = REPO / ".pio" / "build" / "native" / "program"

@@ -6,7 +6,6 @@ import math
 import pytest
 from test_experiments_compare import synthetic
 
-from uavarm.sim.config import scenario_from_table
 from uavarm.sim.experiments.compare import collect
 from uavarm.sim.experiments.gyro import (
     PX4_GAZEBO_GYRO_DENSITY,
@@ -18,6 +17,7 @@ from uavarm.sim.experiments.gyro import (
 )
 from uavarm.sim.experiments.methods import MethodSpec
 from uavarm.sim.experiments.variants import with_gyro_noise_factor
+from uavarm.sim.scenario.config import scenario_from_table
 
 
 def test_only_the_gyro_noise_is_scaled() -> None:

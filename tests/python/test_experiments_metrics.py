@@ -6,7 +6,6 @@ import numpy as np
 import pytest
 
 from uavarm.config import ArmParams
-from uavarm.sim.config import scenario_from_table
 from uavarm.sim.experiments.aggregate import summarize, summarize_method, with_ratios
 from uavarm.sim.experiments.metrics import (
     RunMetrics,
@@ -17,8 +16,9 @@ from uavarm.sim.experiments.metrics import (
     settling_time_s,
 )
 from uavarm.sim.experiments.window import flight_duration_s, maneuver_timing
-from uavarm.sim.physics import joint_to_horn_rad
-from uavarm.sim.recorder import COLUMNS
+from uavarm.sim.flight.recorder import COLUMNS
+from uavarm.sim.physics.step import joint_to_horn_rad
+from uavarm.sim.scenario.config import scenario_from_table
 from uavarm.sim.servos.xl320 import TICK_RAD
 
 ARM = ArmParams()

@@ -866,7 +866,7 @@ class Bursts:
 def _fly(tmp_path: Path, kind: str):  # type: ignore[no-untyped-def]
     from uavarm.host.correct.config import correction_config_from_table
     from uavarm.host.log import read_log
-    from uavarm.sim.config import load_scenario
+    from uavarm.sim.scenario.config import load_scenario
     from uavarm.sim.wholestack.compensation import correction_options
     from uavarm.sim.wholestack.flight import fly
 

@@ -85,8 +85,9 @@ def _run(bin_dir: Path, *args: str, cwd: Path) -> subprocess.CompletedProcess[st
 def test_the_wheel_holds_the_mapped_packages(installed: Path, tmp_path: Path) -> None:
     shown = subprocess.run(
         [str(installed / "python"), "-c",
-         "import uavarm.host.daemon.loop as a, uavarm.sim.world as b, uavarm.protocol.messages"
-         " as c, uavarm.paths as p; print(a.__file__, b.__file__, c.__file__,"
+         "import uavarm.host.daemon.loop as a, uavarm.sim.flight.world as b,"
+         " uavarm.protocol.messages as c, uavarm.paths as p;"
+         " print(a.__file__, b.__file__, c.__file__,"
          " p.configs_dir() / 'thesis_x_swing.toml', p.checkout_root())"],
         cwd=tmp_path, capture_output=True, text=True, check=True,
     ).stdout.split()  # fmt: skip

@@ -1,4 +1,4 @@
-"""The simulator's own multibody model of the arm (sim/armdyn.py)."""
+"""The simulator's own multibody model of the arm (sim/physics/armdyn.py)."""
 
 from __future__ import annotations
 
@@ -9,8 +9,8 @@ import random
 import pytest
 
 from uavarm.config import ArmParams
-from uavarm.sim.armdyn import ArmModel, arm_masses, planar_loads, predict
-from uavarm.sim.rotation import rot_zyx
+from uavarm.sim.physics.armdyn import ArmModel, arm_masses, planar_loads, predict
+from uavarm.sim.physics.rotation import rot_zyx
 
 G = 9.81
 J_UAV = (0.03, 0.031, 0.055)

@@ -9,7 +9,7 @@ from pathlib import Path
 import pytest
 
 from uavarm.cli import main
-from uavarm.sim.recorder import COLUMNS
+from uavarm.sim.flight.recorder import COLUMNS
 
 CONFIG = Path(__file__).resolve().parents[2] / "configs" / "thesis_x_swing.toml"
 

@@ -8,8 +8,8 @@ from pathlib import Path
 import pytest
 
 from uavarm.config import ArmParams, ConfigError
-from uavarm.sim.config import load_scenario, scenario_from_table
-from uavarm.sim.maneuvers import (
+from uavarm.sim.scenario.config import load_scenario, scenario_from_table
+from uavarm.sim.scenario.maneuvers import (
     CartesianMove,
     JointMove,
     PayloadEvent,

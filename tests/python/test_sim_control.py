@@ -8,14 +8,14 @@ import numpy as np
 import pytest
 
 from uavarm.config import ArmParams
-from uavarm.sim.config import Scenario
 from uavarm.sim.control.adder import Adder
 from uavarm.sim.control.attitude import AttitudeController
 from uavarm.sim.control.position import PositionController
 from uavarm.sim.control.tracker import Tracker
 from uavarm.sim.control.types import AttitudeCommand, Reference
-from uavarm.sim.params import ControllerParams, SensorParams, UavParams
-from uavarm.sim.world import World
+from uavarm.sim.flight.world import World
+from uavarm.sim.scenario.config import Scenario
+from uavarm.sim.scenario.params import ControllerParams, SensorParams, UavParams
 
 QUIET = SensorParams(
     position_noise_m=0.0,
@@ -135,7 +135,7 @@ def test_wrong_mass_parameter_slows_the_altitude_settling() -> None:
 
 
 def test_rotation_helpers_round_trip() -> None:
-    from uavarm.sim.rotation import euler_rates, euler_zyx, mul_mtv, mul_mv, rot_zyx
+    from uavarm.sim.physics.rotation import euler_rates, euler_zyx, mul_mtv, mul_mv, rot_zyx
 
     r = rot_zyx(0.1, -0.2, 2.5)
     assert euler_zyx(r) == pytest.approx((0.1, -0.2, 2.5))

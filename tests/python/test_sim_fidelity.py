@@ -10,16 +10,16 @@ import numpy as np
 import pytest
 
 from uavarm.config import ArmParams
-from uavarm.sim.armdyn import ArmModel
-from uavarm.sim.config import load_scenario
-from uavarm.sim.goal_driver import GoalDriver
-from uavarm.sim.maneuvers import JointMove
-from uavarm.sim.params import UavParams
-from uavarm.sim.physics import Physics
-from uavarm.sim.physics_only import run_physics_only
+from uavarm.sim.flight.goal_driver import GoalDriver
+from uavarm.sim.flight.physics_only import run_physics_only
+from uavarm.sim.flight.world import World
+from uavarm.sim.physics.armdyn import ArmModel
+from uavarm.sim.physics.step import Physics
+from uavarm.sim.scenario.config import load_scenario
+from uavarm.sim.scenario.maneuvers import JointMove
+from uavarm.sim.scenario.params import UavParams
 from uavarm.sim.servos.servo import VirtualXL320
 from uavarm.sim.servos.xl320 import XL320Params
-from uavarm.sim.world import World
 
 DT = 0.002
 CONFIGS = __import__("pathlib").Path(__file__).resolve().parents[2] / "configs"
@@ -186,7 +186,7 @@ def _pymunk_arm_reaction(
 def test_pymunk_and_numeric_wrench_agree_on_a_planar_swing() -> None:
     scenario = load_scenario(CONFIGS / "thesis_x_swing.toml")
     world = World(scenario, seed=1)
-    from uavarm.sim.physics_only import attach_goal_driver
+    from uavarm.sim.flight.physics_only import attach_goal_driver
 
     attach_goal_driver(world, 1)
     ph = world.physics

@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from uavarm.sim.config import load_scenario
+from uavarm.sim.scenario.config import load_scenario
 from uavarm.sim.servos import control_table as ct
 from uavarm.sim.servos import protocol2 as p2
 from uavarm.sim.servos.bus import ServoBus

@@ -17,8 +17,8 @@ from typing import Any
 import pytest
 
 from uavarm.config import ConfigError
-from uavarm.sim.config import load_scenario, scenario_from_table
-from uavarm.sim.physics_only import run_physics_only
+from uavarm.sim.flight.physics_only import run_physics_only
+from uavarm.sim.scenario.config import load_scenario, scenario_from_table
 
 REPO = Path(__file__).resolve().parents[2]
 CONFIGS = REPO / "configs"

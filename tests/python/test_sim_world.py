@@ -7,11 +7,11 @@ import math
 import numpy as np
 import pytest
 
-from uavarm.sim.config import Scenario, scenario_from_table
-from uavarm.sim.params import ControllerParams, SensorParams
-from uavarm.sim.physics_only import attach_goal_driver, run_physics_only
+from uavarm.sim.flight.physics_only import attach_goal_driver, run_physics_only
+from uavarm.sim.flight.world import SimulationDiverged, World
+from uavarm.sim.scenario.config import Scenario, scenario_from_table
+from uavarm.sim.scenario.params import ControllerParams, SensorParams
 from uavarm.sim.servos import protocol2 as p2
-from uavarm.sim.world import SimulationDiverged, World
 
 
 def test_advance_runs_whole_steps_and_control_at_100_hz() -> None:

@@ -10,7 +10,7 @@ import subprocess
 import sys
 from pathlib import Path
 
-from uavarm.sim.config import load_scenario
+from uavarm.sim.scenario.config import load_scenario
 from uavarm.sim.wholestack.compensation import make_step_factory
 from uavarm.sim.wholestack.flight import fly
 

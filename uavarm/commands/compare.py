@@ -41,7 +41,6 @@ from uavarm.cliutil import (
     verbosity,
 )
 from uavarm.config import ConfigError
-from uavarm.sim.config import Scenario, with_profile
 from uavarm.sim.experiments.cache import RunCache, code_version
 from uavarm.sim.experiments.compare import (
     DEFAULT_SCENARIOS,
@@ -64,8 +63,9 @@ from uavarm.sim.experiments.outputs import write_compare_figures, write_json
 from uavarm.sim.experiments.pool import PoolOptions, run_all
 from uavarm.sim.experiments.runs import RunOutcome, group_failures
 from uavarm.sim.experiments.tables import rich_tables
-from uavarm.sim.params import PROFILES
-from uavarm.sim.physics_only import PHYSICS_ONLY_COMPENSATIONS
+from uavarm.sim.flight.physics_only import PHYSICS_ONLY_COMPENSATIONS
+from uavarm.sim.scenario.config import Scenario, with_profile
+from uavarm.sim.scenario.params import PROFILES
 
 EXIT_FAILED = 1
 EXIT_BAD_INPUT = 2

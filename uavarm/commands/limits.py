@@ -53,7 +53,7 @@ from uavarm.sim.experiments.limits_run import doc_paths, run_limits
 from uavarm.sim.experiments.methods import METHODS, parse_methods
 from uavarm.sim.experiments.pool import PoolOptions
 from uavarm.sim.experiments.runs import group_failures
-from uavarm.sim.params import DEFAULT_PROFILE
+from uavarm.sim.scenario.params import DEFAULT_PROFILE
 
 # Not docs/results.md: a plain run must never overwrite the tracked document.
 DEFAULT_OUT = work_dir() / "out" / "results.md"

@@ -45,8 +45,8 @@ from uavarm.cliutil import (
 )
 
 if TYPE_CHECKING:
-    from uavarm.sim.config import Scenario
-    from uavarm.sim.physics_only import FlightResult
+    from uavarm.sim.flight.physics_only import FlightResult
+    from uavarm.sim.scenario.config import Scenario
     from uavarm.sim.wholestack.run import FlightOptions
 
 # ``uavarm sim --config ...`` is ``uavarm sim flight --config ...`` (uavarm/cli.py).
@@ -157,7 +157,7 @@ def _options(args: argparse.Namespace) -> FlightOptions:
 
 def _check(options: FlightOptions, scenario: Scenario) -> None:
     """Refuse values the flight cannot take, naming the flag (UsageError)."""
-    from uavarm.sim.physics_only import PHYSICS_ONLY_COMPENSATIONS
+    from uavarm.sim.flight.physics_only import PHYSICS_ONLY_COMPENSATIONS
 
     duration = options.duration_s
     if duration is not None and not (math.isfinite(duration) and duration > 0):
@@ -180,7 +180,7 @@ def _check(options: FlightOptions, scenario: Scenario) -> None:
 
 def run_flight(args: argparse.Namespace) -> int:
     """Fly; 0 on success, 1 for a move refused in flight, 2 on bad input, 3: no firmware."""
-    from uavarm.sim.config import load_scenario
+    from uavarm.sim.scenario.config import load_scenario
     from uavarm.sim.wholestack.run import run_flight as fly
 
     _check_paths(args)
@@ -228,7 +228,7 @@ def _fly_with_progress(
 
 def report(result: FlightResult, out: Path | None, as_json: bool) -> int:
     """Write and print a flight's outcome (both modes); 1 when the firmware refused a move."""
-    from uavarm.sim.recorder import write_csv
+    from uavarm.sim.flight.recorder import write_csv
 
     summary = result.summary_dict()
     if out is not None:

@@ -10,11 +10,11 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from uavarm.sim.rotation import wrap_pi
+from uavarm.sim.physics.rotation import wrap_pi
 from uavarm.sim.servos import control_table as ct
 
 if TYPE_CHECKING:  # world.py does not import this module; keep it that way at run time
-    from uavarm.sim.world import World
+    from uavarm.sim.flight.world import World
 
 COLUMNS = (
     "t_s",

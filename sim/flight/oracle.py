@@ -19,11 +19,11 @@ from __future__ import annotations
 import math
 from typing import TYPE_CHECKING
 
-from uavarm.sim.params import G_MPS2
-from uavarm.sim.rotation import mul_mv, rot_zyx
+from uavarm.sim.physics.rotation import mul_mv, rot_zyx
+from uavarm.sim.scenario.params import G_MPS2
 
 if TYPE_CHECKING:
-    from uavarm.sim.world import World
+    from uavarm.sim.flight.world import World
 
 
 class OracleCompensation:

@@ -1,9 +1,9 @@
 """Physics-only flights: no firmware process, joint goals straight into the servos' registers.
 
-:func:`run_physics_only` builds a :class:`~uavarm.sim.world.World`, adds the
-:class:`~uavarm.sim.goal_driver.GoalDriver` (the firmware's stand-in) for the scenario's joint,
-Cartesian and random moves, the chosen compensation and a 100 Hz recorder, runs the scenario
-and returns a :class:`FlightResult`.
+:func:`run_physics_only` builds a :class:`~uavarm.sim.flight.world.World`, adds the
+:class:`~uavarm.sim.flight.goal_driver.GoalDriver` (the firmware's stand-in) for the
+scenario's joint, Cartesian and random moves, the chosen compensation and a 100 Hz recorder,
+runs the scenario and returns a :class:`FlightResult`.
 """
 
 from __future__ import annotations
@@ -14,12 +14,17 @@ from typing import Any
 
 import numpy as np
 
-from uavarm.sim.config import Scenario
-from uavarm.sim.goal_driver import GoalDriver
-from uavarm.sim.maneuvers import CartesianMove, JointMove, RandomExcitation, inverse_kinematics
-from uavarm.sim.oracle import OracleCompensation
-from uavarm.sim.recorder import ErrorSummary, Recorder, summarize
-from uavarm.sim.world import World
+from uavarm.sim.flight.goal_driver import GoalDriver
+from uavarm.sim.flight.oracle import OracleCompensation
+from uavarm.sim.flight.recorder import ErrorSummary, Recorder, summarize
+from uavarm.sim.flight.world import World
+from uavarm.sim.scenario.config import Scenario
+from uavarm.sim.scenario.maneuvers import (
+    CartesianMove,
+    JointMove,
+    RandomExcitation,
+    inverse_kinematics,
+)
 
 # Compensations the physics-only mode implements (the others need the daemon).
 PHYSICS_ONLY_COMPENSATIONS = ("none", "oracle")

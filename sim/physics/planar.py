@@ -12,7 +12,7 @@ points along its local +Y axis; straight down at ``theta2 = pi``). The bodies:
   attached and released mid-flight; the gear makes it turn with the link).
 
 Joint 2 is driven by the servo: its motor torque is applied to the link and, reversed, to the
-UAV (see :class:`uavarm.sim.physics.Physics`).
+UAV (see :class:`uavarm.sim.physics.step.Physics`).
 """
 
 from __future__ import annotations
@@ -23,7 +23,7 @@ from typing import Any
 
 import pymunk
 
-from uavarm.sim.armdyn import ArmMasses
+from uavarm.sim.physics.armdyn import ArmMasses
 
 try:  # Chipmunk's C functions, as pymunk's own properties call them
     from pymunk._chipmunk import lib as _cp

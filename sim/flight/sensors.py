@@ -15,8 +15,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from uavarm.sim.params import SensorParams
-from uavarm.sim.rotation import Vec3
+from uavarm.sim.physics.rotation import Vec3
+from uavarm.sim.scenario.params import SensorParams
 
 # One physics-step snapshot: x, y, z, vx, vy, vz, roll, pitch, yaw.
 Snapshot = tuple[float, float, float, float, float, float, float, float, float]

@@ -27,7 +27,7 @@ import math
 from dataclasses import dataclass
 
 from uavarm.config import ArmParams
-from uavarm.sim.rotation import Mat3, Vec3
+from uavarm.sim.physics.rotation import Mat3, Vec3
 
 # A symmetric 3x3 tensor as (xx, yy, zz, xy, xz, yz).
 Sym3 = tuple[float, float, float, float, float, float]

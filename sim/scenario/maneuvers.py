@@ -17,7 +17,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from uavarm.config import ArmParams, JointParams
-from uavarm.sim.rotation import Vec3
+from uavarm.sim.physics.rotation import Vec3
 
 
 @dataclass(frozen=True)

@@ -3,7 +3,8 @@
 SI units. The default vehicle is a hexacopter of the thesis's class (an F550-like frame with
 battery and onboard computer, 2.6 kg without the arm); its inertia is computed from the
 dimensions below, not typed in. Every default is stated here once and parsed from the
-``[uav]``, ``[controller]``, ``[sensors]`` and ``[sim]`` tables by :mod:`uavarm.sim.config`.
+``[uav]``, ``[controller]``, ``[sensors]`` and ``[sim]`` tables by
+:mod:`uavarm.sim.scenario.config`.
 """
 
 from __future__ import annotations
@@ -309,9 +310,9 @@ class ControllerParams:
     rate_integral_limit_nm: float = 1.0
     max_rate_rad_s: float = 3.0
     max_yaw_rate_rad_s: float = 1.5
-    # The attitude the inner loop flies on: "estimate" (sim/estimator.py) or "truth". The stiff
-    # profile keeps the truth (and an unbiased gyro), as it always had, so its figures stay
-    # comparable; px4 and ardupilot default to the estimate.
+    # The attitude the inner loop flies on: "estimate" (sim/control/estimator.py) or "truth".
+    # The stiff profile keeps the truth (and an unbiased gyro), as it always had, so its
+    # figures stay comparable; px4 and ardupilot default to the estimate.
     attitude_source: str = ""
     # The attitude estimator (a nonlinear complementary filter, PX4's attitude_estimator_q:
     # src/modules/attitude_estimator_q/attitude_estimator_q_params.c): ATT_W_ACC 0.2,
@@ -378,7 +379,7 @@ class SensorParams:
     # Angular-rate noise of the gyro, per sample at 250 Hz (density 4.5e-4 rad/s/sqrt(Hz));
     # sampled faster it is scaled to the same density.
     gyro_noise_rad_s: float = 0.005
-    # The IMU and heading aid of the onboard attitude estimator (sim/estimator.py; profiles
+    # The IMU and heading aid of the onboard attitude estimator (sim/control/estimator.py; profiles
     # flying on the estimate only). A per-run gyro bias (sigma per axis; a calibrated MEMS
     # gyro's 0.2 deg/s), the accelerometer's white noise per estimator sample, and a heading
     # aid (motion capture, vision or dual-antenna GNSS heading) with white noise and a per-run

@@ -21,7 +21,7 @@ from __future__ import annotations
 
 import math
 
-from uavarm.sim.rotation import Vec3, euler_zyx, wrap_pi
+from uavarm.sim.physics.rotation import Vec3, euler_zyx, wrap_pi
 
 Quat = tuple[float, float, float, float]
 

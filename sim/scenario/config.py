@@ -4,7 +4,7 @@
 name = "thesis x swing"         # optional
 [arm]                            # uavarm.config (shared with `uavarm arm`)
 m3_kg = 0.3                      # each key's default: protocol/schema.toml
-[uav]                            # UavParams fields (sim/params.py)
+[uav]                            # UavParams fields (sim/scenario/params.py)
 mass_kg = 2.6
 [controller]                     # ControllerParams fields; profile = "px4" | "ardupilot" | "stiff"
 profile = "px4"
@@ -45,7 +45,7 @@ from pathlib import Path
 from typing import Any
 
 from uavarm.config import ArmParams, ConfigError, arm_params_from_table, load_toml
-from uavarm.sim.maneuvers import (
+from uavarm.sim.scenario.maneuvers import (
     CartesianMove,
     JointMove,
     Maneuver,
@@ -54,7 +54,7 @@ from uavarm.sim.maneuvers import (
     UavGoal,
     joint_limit_problems,
 )
-from uavarm.sim.params import (
+from uavarm.sim.scenario.params import (
     G_MPS2,
     PROFILES,
     ControllerParams,

@@ -1,6 +1,6 @@
 """The simulated UAV as a MAVLink vehicle, and the offboard application that flies it.
 
-:class:`MavlinkVehicle` wraps a :class:`~uavarm.sim.world.World` behind a MAVLink endpoint on
+:class:`MavlinkVehicle` wraps a :class:`~uavarm.sim.flight.world.World` behind a MAVLink endpoint on
 a loopback UDP socket (pymavlink does the framing), with PX4 offboard semantics or
 ArduPilot Guided semantics:
 
@@ -58,8 +58,8 @@ from uavarm.host.flightstack.mavlink_frames import (
     wrap_pi,
 )
 from uavarm.sim.control.types import AttitudeCommand, Reference, Vec3
-from uavarm.sim.maneuvers import UavGoal
-from uavarm.sim.params import G_MPS2
+from uavarm.sim.scenario.maneuvers import UavGoal
+from uavarm.sim.scenario.params import G_MPS2
 
 COM_OF_LOSS_T_S = 1.0  # PX4 commander_params: offboard connection loss timeout, default
 OFFBOARD_STREAM_S = 1.0  # PX4 takes offboard only after the setpoint stream ran this long

@@ -5,7 +5,7 @@ One fixed step ``dt`` (``[sim] physics_rate_hz``, default 500 Hz) does, in order
 1. rotors: first-order lag from the commanded thrust and body torques to the applied ones;
 2. servos: each XL-320 controller reads its horn (from the joint state through the joint's
    gear stage) and returns its motor torque (``VirtualXL320.step_driven``);
-3. numeric part (:func:`uavarm.sim.armdyn.predict`): the floating-base rigid-body
+3. numeric part (:func:`uavarm.sim.physics.armdyn.predict`): the floating-base rigid-body
    equations of the UAV with the arm (thesis eq. 16-19 / 21-24, with the arm's loads from
    the simulator's own multibody model) give every acceleration of this step; y, roll, yaw
    and joint 1 are integrated from them;
@@ -26,10 +26,10 @@ import math
 from dataclasses import dataclass
 
 from uavarm.config import ArmParams, JointParams
-from uavarm.sim.armdyn import ArmLoads, ArmModel, arm_masses, planar_loads, predict_values
-from uavarm.sim.params import G_MPS2, UavParams
-from uavarm.sim.planar import BodyState, PlanarPhysics, space_stepper
-from uavarm.sim.rotation import Mat3, Vec3, mul_mtv, mul_mv, rot_zyx
+from uavarm.sim.physics.armdyn import ArmLoads, ArmModel, arm_masses, planar_loads, predict_values
+from uavarm.sim.physics.planar import BodyState, PlanarPhysics, space_stepper
+from uavarm.sim.physics.rotation import Mat3, Vec3, mul_mtv, mul_mv, rot_zyx
+from uavarm.sim.scenario.params import G_MPS2, UavParams
 from uavarm.sim.servos.servo import VirtualXL320
 from uavarm.sim.servos.xl320 import CENTER_TICK, tick_to_rad
 

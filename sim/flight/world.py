@@ -8,7 +8,7 @@ API (what the whole-stack runner drives)
     onboard attitude estimator and the pipeline (tracker -> the ``[controller] profile``'s
     position stage -> adder -> its attitude and rate loops, ``sim/control``). The
     scenario's payload events and UAV goals are scheduled; joint moves are NOT (they are the
-    firmware's job; physics-only runs add :class:`~uavarm.sim.goal_driver.GoalDriver`).
+    firmware's job; physics-only runs add :class:`~uavarm.sim.flight.goal_driver.GoalDriver`).
 ``advance_to(t_s)``
     Runs whole physics steps until ``t_s`` (the last step ends at or before ``t_s``).
     ``step()`` runs one. ``t_s`` / ``t_us`` is the simulated time, ``dt_s`` the step.
@@ -38,7 +38,7 @@ API (what the whole-stack runner drives)
 Control cycles (100 Hz) run at the start of the physics step due at their time: payload and
 goal events, then the estimate sample, the hooks, tracker, the profile's position stage and
 the adder. The profile's angle loop runs at its attitude rate, after the onboard estimator
-(``sim/estimator.py``) has taken the gyro samples since its last run, the accelerometer and
+(``sim/control/estimator.py``) has taken the gyro samples since its last run, the accelerometer and
 the heading aid; it flies on the estimate the sensors' delay ago. The rate loop runs at its own
 rate on the bias-corrected gyro and returns what the rotors give (the profile's allocation).
 The ``stiff`` profile flies on the true attitude as it always did. A non-finite state or a tilt
@@ -54,19 +54,19 @@ from collections.abc import Callable
 
 import numpy as np
 
-from uavarm.sim.config import Scenario
 from uavarm.sim.control.adder import Adder
 from uavarm.sim.control.base import FlightController
+from uavarm.sim.control.estimator import AttitudeEstimator
 from uavarm.sim.control.filters import LowPass
 from uavarm.sim.control.profiles import make_flight_controller
 from uavarm.sim.control.tracker import Tracker
 from uavarm.sim.control.types import AttitudeCommand, Reference
-from uavarm.sim.estimator import AttitudeEstimator
-from uavarm.sim.maneuvers import PayloadEvent, UavGoal
-from uavarm.sim.params import G_MPS2, rotor_torque_limits
-from uavarm.sim.physics import Physics, TrueState, TrueWrench
-from uavarm.sim.rotation import Vec3, mul_mtv, rot_zyx
-from uavarm.sim.sensors import Sensors, StateEstimate
+from uavarm.sim.flight.sensors import Sensors, StateEstimate
+from uavarm.sim.physics.rotation import Vec3, mul_mtv, rot_zyx
+from uavarm.sim.physics.step import Physics, TrueState, TrueWrench
+from uavarm.sim.scenario.config import Scenario
+from uavarm.sim.scenario.maneuvers import PayloadEvent, UavGoal
+from uavarm.sim.scenario.params import G_MPS2, rotor_torque_limits
 from uavarm.sim.servos.bus import ServoBus
 from uavarm.sim.servos.servo import VirtualXL320
 

@@ -15,8 +15,8 @@ import math
 from dataclasses import dataclass
 
 from uavarm.config import ArmParams, JointParams
-from uavarm.sim.maneuvers import CartesianMove, JointMove, inverse_kinematics
-from uavarm.sim.physics import joint_to_horn_rad
+from uavarm.sim.physics.step import joint_to_horn_rad
+from uavarm.sim.scenario.maneuvers import CartesianMove, JointMove, inverse_kinematics
 from uavarm.sim.servos import control_table as ct
 from uavarm.sim.servos.servo import VirtualXL320
 from uavarm.sim.servos.xl320 import rad_to_tick
