@@ -36,10 +36,10 @@ void run_for(Rig& rig, ServoManager& m, uint64_t us, uint32_t step_us = 100) {
     }
 }
 
-// Boots and returns once ready (or after 50 ms of simulated time).
+// Boots and returns once ready (or after 500 ms of simulated time).
 bool boot(Rig& rig, ServoManager& m) {
     m.begin(rig.clock.t_us);
-    for (int i = 0; i < 500 && !m.ready(); ++i) run_for(rig, m, 100);
+    for (int i = 0; i < 5000 && !m.ready(); ++i) run_for(rig, m, 100);
     return m.ready();
 }
 
@@ -136,23 +136,86 @@ TEST_CASE("dxl manager: servos powered 3 s after the board: pings back off 10 ms
     CHECK(m.measured().joint[0].valid && m.measured().joint[1].valid);
 }
 
-TEST_CASE("dxl manager: one missed read at boot is retried, not latched; 3 in a row latch") {
-    {
-        Rig rig;
-        rig.s2.drop_reads = 2;  // the first read and the master's resend of it
-        ServoManager m(rig.bus, default_servo_config());
-        REQUIRE(boot(rig, m));
-        CHECK_EQ(m.faults(), 0u);
-        CHECK_EQ(m.boot_report().servo[1].return_delay_reg, 5);
+TEST_CASE("dxl manager: one missed read at boot is retried, not latched") {
+    Rig rig;
+    rig.s2.drop_reads = 2;  // the first read and the master's resend of it
+    ServoManager m(rig.bus, default_servo_config());
+    REQUIRE(boot(rig, m));
+    CHECK_EQ(m.faults(), 0u);
+    CHECK_EQ(m.boot_report().servo[1].return_delay_reg, 5);
+    CHECK_EQ(m.boot_inspect_retries(), 0u);
+}
+
+TEST_CASE("dxl manager: a servo silent to every read is configured only after 3 rounds") {
+    // Answers pings, never a read (a dead read path): taken for Status Return Level 0 after
+    // three rounds with an answered ping each, configured, and the verify read latches.
+    Rig rig;
+    rig.s2.drop_reads = 100000;
+    ServoManager m(rig.bus, default_servo_config());
+    m.begin(rig.clock.t_us);
+    run_for(rig, m, 20000);
+    CHECK(!m.ready());
+    CHECK_EQ(rig.s2.torque_off_writes, 0u);  // not yet: one round may still be a slow bus
+    for (int i = 0; i < 5000 && !m.ready(); ++i) run_for(rig, m, 100);
+    REQUIRE(m.ready());
+    CHECK(m.faults() & servo_fault(1, kFaultConfig));
+    CHECK(!(m.faults() & servo_fault(0, kFaultConfig)));
+    CHECK_EQ(m.boot_inspect_retries(), 2u);
+}
+
+TEST_CASE("dxl manager: a servo at Status Return Level 0 is found and configured") {
+    Rig rig;
+    rig.s1.set8(5, 5);   // configured at an earlier boot
+    rig.s2.set8(17, 0);  // answers pings only
+    ServoManager m(rig.bus, default_servo_config());
+    REQUIRE(boot(rig, m));
+    CHECK_EQ(m.faults(), 0u);
+    CHECK_EQ(rig.s2.get8(17), 2);
+    CHECK_EQ(rig.s2.get8(5), 5);
+    CHECK(m.boot_report().servo[1].configured);
+    CHECK(!m.boot_report().servo[0].configured);
+}
+
+TEST_CASE("dxl manager: a slow servo holding the arm at boot is never torqued off") {
+    // A board reset in flight on a loaded bus: the configured servo, torque on, misses its
+    // first two rounds of reads (late replies) and the ping of the first round. The boot
+    // backs off and reads again; the arm keeps its torque and no fault is raised.
+    Rig rig;
+    FakeXl320* servos[2] = {&rig.s1, &rig.s2};
+    for (FakeXl320* s : servos) {
+        s->set8(5, 5);
+        s->set8(17, 2);
+        s->set8(24, 1);
     }
-    {
-        Rig rig;
-        rig.s2.drop_reads = 1000;  // answers pings, never a read
-        ServoManager m(rig.bus, default_servo_config());
-        REQUIRE(boot(rig, m));
-        CHECK(m.faults() & servo_fault(1, kFaultConfig));
-        CHECK(!(m.faults() & servo_fault(0, kFaultConfig)));
-    }
+    rig.s2.drop_reads = 2 * 3 * 2;  // two rounds of 3 reads, each with the master's resend
+    ServoManager m(rig.bus, default_servo_config());
+    REQUIRE(boot(rig, m));
+    CHECK_EQ(m.faults(), 0u);
+    CHECK_EQ(rig.s2.torque_off_writes, 0u);
+    CHECK_EQ(rig.s2.get8(24), 1);
+    CHECK(!m.boot_report().servo[1].configured);
+    CHECK(m.boot_report().servo[1].torque_on);
+    CHECK_EQ(m.boot_inspect_retries(), 2u);
+}
+
+TEST_CASE("dxl manager: a servo gone while inspected is reported missing, not configured") {
+    Rig rig;
+    ServoManager m(rig.bus, default_servo_config());
+    m.begin(rig.clock.t_us);
+    // Let the pings pass, then silence servo 2 entirely.
+    for (int i = 0; i < 100 && m.boot_report().servo[1].answered == false; ++i)
+        run_for(rig, m, 100);
+    REQUIRE(m.boot_report().servo[1].answered);
+    rig.s2.no_reply = true;
+    run_for(rig, m, 300000);
+    CHECK(!m.ready());
+    CHECK(m.pending_faults() & servo_fault(1, kFaultMissing));
+    CHECK_EQ(rig.s2.torque_off_writes, 0u);
+    rig.s2.no_reply = false;  // back: the boot goes on where it was
+    for (int i = 0; i < 10000 && !m.ready(); ++i) run_for(rig, m, 100);
+    REQUIRE(m.ready());
+    CHECK_EQ(m.faults(), 0u);
+    CHECK_EQ(m.pending_faults(), 0u);
 }
 
 TEST_CASE("dxl manager: boot leaves the torque of configured servos alone") {

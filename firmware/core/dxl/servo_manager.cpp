@@ -57,6 +57,10 @@ void ServoManager::reconfigure(const ServoManagerConfig& config) {
     config_mask_ = 0;
     boot_retries_ = 0;
     retry_delay_us_ = 0;
+    inspect_ping_ = false;
+    inspect_unheard_ = false;
+    silent_rounds_ = 0;
+    inspect_retries_ = 0;
     for (auto& t : goal_tick_) t = 0;
     goals_dirty_ = false;
     torque_on_ = false;
@@ -74,6 +78,13 @@ uint32_t ServoManager::severe_mask() const {
 }
 
 uint32_t ServoManager::pending_faults() const {
+    // A servo that answered the boot pings, then fell silent while it was inspected.
+    if (phase_ == Phase::kInspect && inspect_unheard_) {
+        uint8_t ids[kMaxServos];
+        uint8_t index[kMaxServos];
+        const uint8_t n = present_ids(ids, index);
+        return sub_ < n ? servo_fault(index[sub_], kFaultMissing) : 0;
+    }
     // Only once a whole round went unanswered, and only while the boot is still pinging.
     if (phase_ != Phase::kPing || boot_retries_ == 0 || retry_delay_us_ == 0) return 0;
     uint32_t f = 0;
@@ -112,7 +123,9 @@ uint8_t ServoManager::present_ids(uint8_t* ids, uint8_t* index) const {
 // arm; only a servo whose settings differ (factory defaults, a replaced servo) gets torque off
 // (the EEPROM is locked while torque is on), the writes and a verify read. Then one sync read
 // probes whether the servos answer sync reads. Every boot read is tried boot_read_attempts
-// times before it counts as failed.
+// times before it counts as failed. A servo whose inspect reads fail is not configured at
+// once: a slow reply is no reason to turn a holding servo's torque off (see
+// ServoManagerConfig::boot_silent_rounds).
 
 void ServoManager::begin(uint64_t now_us) {
     faults_ = 0;
@@ -144,6 +157,9 @@ void ServoManager::start_boot(uint64_t now_us) {
     reaction_pending_ = false;
     config_mask_ = 0;
     retry_delay_us_ = 0;
+    inspect_ping_ = false;
+    inspect_unheard_ = false;
+    silent_rounds_ = 0;
     // Until the servos are known to be configured they may answer after their default 500 us.
     master_.set_return_delay_us(config_.master.return_delay_us);
     phase_ = reboot_mask_ ? Phase::kReboot : Phase::kPing;
@@ -185,6 +201,28 @@ bool ServoManager::boot_read_exhausted() {
     return true;
 }
 
+void ServoManager::back_off(uint64_t now_us) {
+    retry_delay_us_ = retry_delay_us_ == 0 ? config_.boot_retry_first_us : 2u * retry_delay_us_;
+    if (retry_delay_us_ > config_.boot_retry_max_us) retry_delay_us_ = config_.boot_retry_max_us;
+    next_cycle_us_ = now_us + retry_delay_us_;
+}
+
+void ServoManager::finish_inspect_ping(uint8_t servo, bool answered, uint64_t now_us) {
+    inspect_ping_ = false;
+    inspect_unheard_ = !answered;
+    // Silent to reads while answering a ping: one more sign of Status Return Level 0. Silent
+    // to both: a slow bus or a servo gone, never a reason to configure it.
+    if (answered && ++silent_rounds_ >= config_.boot_silent_rounds) {
+        config_mask_ = static_cast<uint8_t>(config_mask_ | (1u << servo));
+        silent_rounds_ = 0;
+        retry_delay_us_ = 0;
+        ++sub_;
+        return;
+    }
+    inspect_retries_++;
+    back_off(now_us);
+}
+
 void ServoManager::take_settings(uint8_t servo, const Reply& rep) {
     BootServo& s = boot_.servo[servo];
     s.return_delay_reg = rep.data[0];
@@ -216,11 +254,7 @@ bool ServoManager::issue_boot(uint64_t now_us) {
             if (!all) {
                 // Not powered yet, or not connected: ping the missing ones again later.
                 boot_retries_++;
-                retry_delay_us_ = retry_delay_us_ == 0 ? config_.boot_retry_first_us
-                                                        : 2u * retry_delay_us_;
-                if (retry_delay_us_ > config_.boot_retry_max_us)
-                    retry_delay_us_ = config_.boot_retry_max_us;
-                next_cycle_us_ = now_us + retry_delay_us_;
+                back_off(now_us);
                 sub_ = 0;
                 return false;
             }
@@ -231,6 +265,8 @@ bool ServoManager::issue_boot(uint64_t now_us) {
             return issue_boot(now_us);
         }
         case Phase::kInspect:
+            if (now_us < next_cycle_us_) return false;  // backing off a silent servo
+            if (sub_ < n && inspect_ping_) return master_.ping(ids[sub_], now_us);
             if (sub_ < n) return master_.read(ids[sub_], kVerifyAddr, kVerifyLen, now_us);
             phase_ = config_mask_ != 0 ? Phase::kConfigure : Phase::kProbe;
             sub_ = 0;
@@ -294,7 +330,9 @@ void ServoManager::finish_boot_txn(uint64_t now_us) {
         case Phase::kInspect: {
             const uint8_t servo = index[sub_];
             const Reply& rep = master_.reply(0);
-            if (r == TxnResult::kOk && rep.len == kVerifyLen) {
+            if (inspect_ping_) {
+                finish_inspect_ping(servo, r == TxnResult::kOk && rep.len == 3, now_us);
+            } else if (r == TxnResult::kOk && rep.len == kVerifyLen) {
                 take_settings(servo, rep);
                 BootServo& s = boot_.servo[servo];
                 s.torque_on = rep.data[xl320::kAddrTorqueEnable - kVerifyAddr] != 0;
@@ -302,10 +340,11 @@ void ServoManager::finish_boot_txn(uint64_t now_us) {
                     config_mask_ = static_cast<uint8_t>(config_mask_ | (1u << servo));
                 ++sub_;
                 attempts_ = 0;
+                silent_rounds_ = 0;
+                retry_delay_us_ = 0;
+                inspect_unheard_ = false;
             } else if (boot_read_exhausted()) {
-                // No answer to reads (Status Return Level 0 answers pings only): configure it.
-                config_mask_ = static_cast<uint8_t>(config_mask_ | (1u << servo));
-                ++sub_;
+                inspect_ping_ = true;  // silent to reads: is it still there?
             }
             break;
         }

@@ -42,6 +42,14 @@ struct ServoManagerConfig {
     // A boot read (inspect, verify, probe) is tried this often (each try with the master's own
     // resend) before it counts as failed: one lost reply is not a fault.
     uint8_t boot_read_attempts = 3;
+    // A servo that answers pings but no inspect read is either at Status Return Level 0
+    // (answers pings only: it must be configured, torque off first) or just slow (a loaded
+    // bus, a late reply). Configuring a slow servo would drop a holding arm, so after the
+    // reads fail the servo is pinged: a round whose ping is answered counts toward SRL 0,
+    // one whose ping fails too is a slow bus and does not. Rounds back off like the pings
+    // (boot_retry_first_us doubling to boot_retry_max_us); the servo is taken for SRL 0 only
+    // after this many counted rounds.
+    uint8_t boot_silent_rounds = 3;
     // Ping rounds while a servo does not answer (not powered yet): the first retry after
     // this long, each next one after twice the last, at most boot_retry_max_us apart.
     uint32_t boot_retry_first_us = 10000;
@@ -155,6 +163,9 @@ public:
     // next round (0 while no retry is pending).
     uint32_t boot_retries() const { return boot_retries_; }
     uint32_t boot_retry_delay_us() const { return retry_delay_us_; }
+    // Inspect rounds retried because a servo did not answer its reads (see
+    // ServoManagerConfig::boot_silent_rounds), since reconfigure().
+    uint32_t boot_inspect_retries() const { return inspect_retries_; }
     const Measured& measured() const { return measured_; }
     const BootReport& boot_report() const { return boot_; }
     const ManagerStats& stats() const { return stats_; }
@@ -190,6 +201,10 @@ private:
     bool write_byte_config(uint16_t address, uint8_t value, uint64_t now_us);
     // A boot read failed: true once it has failed boot_read_attempts times in a row.
     bool boot_read_exhausted();
+    // The next boot round waits retry_delay_us_ (first, then doubling to the maximum).
+    void back_off(uint64_t now_us);
+    // The inspected servo's reads failed, then its ping ended (answered or not).
+    void finish_inspect_ping(uint8_t servo, bool answered, uint64_t now_us);
     // Takes the settings block of an inspect or verify read into the boot report.
     void take_settings(uint8_t servo, const Reply& rep);
     void take_state(size_t servo, const Reply& r);
@@ -218,6 +233,10 @@ private:
     uint8_t config_mask_ = 0;  // servos whose settings must be written at this boot
     uint32_t boot_retries_ = 0;
     uint32_t retry_delay_us_ = 0;
+    bool inspect_ping_ = false;     // the inspected servo's reads failed: ping it
+    bool inspect_unheard_ = false;  // ... and that ping failed too (pending kFaultMissing)
+    uint8_t silent_rounds_ = 0;     // counted rounds of the inspected servo (pings answered)
+    uint32_t inspect_retries_ = 0;
 
     uint16_t goal_tick_[kMaxServos] = {};
     bool goals_dirty_ = false;

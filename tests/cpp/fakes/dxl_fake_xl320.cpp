@@ -168,6 +168,7 @@ size_t FakeXl320::handle(const uint8_t* packet, size_t len, uint8_t* out, size_t
         }
         case 0x02: {  // read
             if (broadcast || np != 4) return 0;
+            if (table_[17] == 0) return 0;  // Status Return Level 0: pings only
             if (drop_reads > 0) {
                 --drop_reads;
                 return 0;
@@ -189,7 +190,7 @@ size_t FakeXl320::handle(const uint8_t* packet, size_t len, uint8_t* out, size_t
             power_on();
             return broadcast ? 0 : status(0, nullptr, 0, out, cap);
         case 0x82: {  // sync read
-            if (sync_read_unsupported || np < 5) return 0;
+            if (sync_read_unsupported || np < 5 || table_[17] == 0) return 0;
             sync_reads++;
             const uint16_t addr = static_cast<uint16_t>(p[0] | (p[1] << 8));
             const uint16_t n = static_cast<uint16_t>(p[2] | (p[3] << 8));
