@@ -32,8 +32,10 @@ names the key; :func:`load_scenario` puts the file in front). The daemon's table
 Scenarios that cannot fly are refused at load as well: a joint target or random range beyond
 the joint's limits (the firmware would refuse the move in flight), and a vehicle whose rotors
 cannot lift its heaviest state (UAV + arm + the heaviest payload of the flight) with the
-tilt reserve of :func:`lift_reserve_problem`. Cartesian targets are only checked to be
-finite numbers here; what is out of reach is the goal driver's and the firmware's business.
+tilt reserve of :func:`lift_reserve_problem`, and a Cartesian target the firmware would
+refuse (off the reach sphere by more than its 1 mm, above the joint-2 plane, or without a
+joint solution inside the limits: :func:`~uavarm.sim.scenario.maneuvers.reach_problems`
+names the distance and the nearest reachable point). Such a target is refused, not projected.
 """
 
 from __future__ import annotations
@@ -53,6 +55,7 @@ from uavarm.sim.scenario.maneuvers import (
     RandomExcitation,
     UavGoal,
     joint_limit_problems,
+    reach_problems,
 )
 from uavarm.sim.scenario.params import (
     G_MPS2,
@@ -370,7 +373,7 @@ def validate_scenario(s: Scenario) -> None:
     if not 0.0 < c.max_tilt_deg < 90.0:
         raise ConfigError(f"[controller] max_tilt_deg must be in (0, 90), got {c.max_tilt_deg:g}")
     for i, maneuver in enumerate(s.maneuvers):
-        problems = joint_limit_problems(s.arm, maneuver)
+        problems = joint_limit_problems(s.arm, maneuver) + reach_problems(s.arm, maneuver)
         if problems:
             raise ConfigError(f"{_maneuver_where(i, maneuver)}: {'; '.join(problems)}")
     lift = lift_reserve_problem(s)

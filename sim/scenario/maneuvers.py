@@ -6,7 +6,9 @@ for identification.
 Joint angles follow the thesis (eq. 3): joint 2 at pi (180 deg) hangs straight down, smaller
 angles swing the end-effector toward +x_M (at joint 1 = 0). Cartesian targets are
 end-effector positions in frame M, resolved with the simulator's own inverse kinematics
-(thesis eq. 5-6) when the move starts.
+(thesis eq. 5-6) when the move starts. The arm reaches only the lower half of the sphere of
+radius ``l2_m`` about joint 2; :func:`reach_problems` says why a target is not on it (the
+firmware would refuse the move), with the distance and the nearest point that is.
 """
 
 from __future__ import annotations
@@ -15,9 +17,15 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+import numpy.typing as npt
 
 from uavarm.config import ArmParams, JointParams
+from uavarm.host.arm.kinematics import IkError, inverse_kinematics_m
 from uavarm.sim.physics.rotation import Vec3
+
+#: How far off the reach sphere (and above its equator) the firmware still takes a Cartesian
+#: target: the default of its inverse kinematics (firmware/core/arm/kinematics.hpp).
+REACH_TOLERANCE_M = 1.0e-3
 
 
 @dataclass(frozen=True)
@@ -165,6 +173,120 @@ def joint_limit_problems(arm: ArmParams, maneuver: Maneuver) -> list[str]:
                     f"its {_limits_deg(joints[k])}"
                 )
     return problems
+
+
+def nearest_reachable_m(arm: ArmParams, target_m_m: Vec3) -> Vec3:
+    """Return the reachable point nearest ``target_m_m`` (frame M, metres).
+
+    Reachable: the end-effector position (eq. 3) of joint angles inside both joints' limits
+    and not above the joint-2 plane, a part of the sphere of radius ``l2_m`` (with the default
+    limits a cap reaching 56.25 deg from straight down). A target below the plane whose
+    direction is reachable is moved along it onto the sphere; any other is found by a search
+    over the joint angles, a coarse grid and then a fine one around its best point (to well
+    under 0.1 mm).
+    """
+    x, y, z = target_m_m
+    radius_m = math.sqrt(x * x + y * y + z * z)
+    if radius_m > 0.0 and z <= 0.0:
+        k = arm.l2_m / radius_m
+        radial = (x * k, y * k, z * k)
+        try:
+            ik = inverse_kinematics_m(arm, radial, REACH_TOLERANCE_M)
+            if any(sol.within_limits for sol in ik.solutions):
+                return radial
+        except IkError:
+            pass
+    target = np.asarray(target_m_m, dtype=np.float64)
+    lo2 = max(arm.joint2.min_rad, 0.5 * math.pi)
+    hi2 = min(arm.joint2.max_rad, 1.5 * math.pi)
+    lo1, hi1 = arm.joint1.min_rad, arm.joint1.max_rad
+    t1 = np.linspace(lo1, hi1, 361)
+    t2 = np.linspace(lo2, hi2, 181)
+    best = _nearest_on_grid(arm, target, t1, t2)
+    d1 = (hi1 - lo1) / 360.0
+    d2 = (hi2 - lo2) / 180.0
+    fine1 = np.linspace(max(lo1, best[0] - d1), min(hi1, best[0] + d1), 81)
+    fine2 = np.linspace(max(lo2, best[1] - d2), min(hi2, best[1] + d2), 81)
+    a1, a2 = _nearest_on_grid(arm, target, fine1, fine2)
+    s2 = math.sin(a2)
+    return (arm.l2_m * math.cos(a1) * s2, arm.l2_m * math.sin(a1) * s2, arm.l2_m * math.cos(a2))
+
+
+def _nearest_on_grid(
+    arm: ArmParams, target: npt.NDArray[np.float64], t1: npt.NDArray[np.float64],
+    t2: npt.NDArray[np.float64],
+) -> tuple[float, float]:
+    g1, g2 = np.meshgrid(t1, t2, indexing="ij")
+    s2 = np.sin(g2)
+    d = (
+        (arm.l2_m * np.cos(g1) * s2 - target[0]) ** 2
+        + (arm.l2_m * np.sin(g1) * s2 - target[1]) ** 2
+        + (arm.l2_m * np.cos(g2) - target[2]) ** 2
+    )
+    k = np.unravel_index(int(np.argmin(d)), d.shape)
+    return float(g1[k]), float(g2[k])
+
+
+def reach_problems(arm: ArmParams, maneuver: Maneuver) -> list[str]:
+    """Describe why the Cartesian target of ``maneuver`` is one the firmware would refuse.
+
+    The firmware takes a target within :data:`REACH_TOLERANCE_M` of the sphere of radius
+    ``l2_m`` about joint 2 and not above its equator, with an inverse-kinematics solution
+    inside the joint limits (the same check as :func:`uavarm.host.arm.kinematics.
+    inverse_kinematics_m`, the firmware's twin). Such a move is refused at scenario load, not
+    projected: a scenario flies the points it names or none.
+
+    Parameters
+    ----------
+    arm
+        The arm whose link length and joint limits apply.
+    maneuver
+        Any maneuver; only Cartesian moves name a point.
+
+    Returns
+    -------
+    list of str
+        One sentence (empty when the target is reachable), for example ``target (0, 0.18,
+        -0.17) m is 0.2476 m from joint 2, 2.4 mm inside the reach sphere (l2_m = 0.25 m,
+        +-1 mm): nearest reachable point (0, 0.1818, -0.1717) m``.
+    """
+    if not isinstance(maneuver, CartesianMove):
+        return []
+    target = maneuver.target_m_m
+    try:
+        result = inverse_kinematics_m(arm, target, REACH_TOLERANCE_M)
+    except IkError as exc:
+        x, y, z = target
+        radius_m = math.sqrt(x * x + y * y + z * z)
+        nearest = _point(nearest_reachable_m(arm, target))
+        tolerance = f"+-{REACH_TOLERANCE_M * 1e3:g} mm"
+        if exc.status == "off_sphere":
+            off_mm = (radius_m - arm.l2_m) * 1e3
+            where = "outside" if off_mm > 0.0 else "inside"
+            return [
+                f"target {_point(target)} m is {radius_m:.4f} m from joint 2, "
+                f"{abs(off_mm):.1f} mm {where} the reach sphere (l2_m = {arm.l2_m:g} m, "
+                f"{tolerance}): nearest reachable point {nearest} m"
+            ]
+        if exc.status == "upper_hemisphere":
+            return [
+                f"target {_point(target)} m is {z * 1e3:.1f} mm above the joint-2 plane; the "
+                f"arm reaches only below it ({tolerance}): nearest reachable point {nearest} m"
+            ]
+        return [f"target {_point(target)} m: {exc}"]
+    if not any(s.within_limits for s in result.solutions):
+        nearest = _point(nearest_reachable_m(arm, target))
+        return [
+            f"target {_point(target)} m is on the reach sphere but neither joint solution is "
+            f"inside the joint limits (joint 1 {_limits_deg(arm.joint1)}, joint 2 "
+            f"{_limits_deg(arm.joint2)}): nearest reachable point {nearest} m"
+        ]
+    return []
+
+
+def _point(p: Vec3) -> str:
+    """Format a point in metres to 4 significant digits (rounded to the micrometre first)."""
+    return "(" + ", ".join(f"{round(v, 6) + 0.0:.4g}" for v in p) + ")"
 
 
 def _nearest_limit_rad(joint: JointParams, angle_rad: float) -> float:

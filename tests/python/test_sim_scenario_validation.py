@@ -16,9 +16,12 @@ from typing import Any
 
 import pytest
 
-from uavarm.config import ConfigError
+from uavarm.cli import main
+from uavarm.config import ArmParams, ConfigError
 from uavarm.sim.flight.physics_only import run_physics_only
+from uavarm.sim.scenario import config as scenario_config
 from uavarm.sim.scenario.config import load_scenario, scenario_from_table
+from uavarm.sim.scenario.maneuvers import CartesianMove, nearest_reachable_m, reach_problems
 
 REPO = Path(__file__).resolve().parents[2]
 CONFIGS = REPO / "configs"
@@ -134,10 +137,66 @@ def test_a_cartesian_target_must_be_finite(target: list[float]) -> None:
     assert "[[maneuver]] 1 (cartesian)" in message and "target_m" in message
 
 
-def test_cartesian_targets_off_the_reach_sphere_still_load() -> None:
-    # |target| = 0.247 m, not l2 = 0.25 m: projecting it is another issue's business.
-    move = {"kind": "cartesian", "t": 1.0, "target_m": [-0.12, 0.12, -0.18]}
+def test_a_cartesian_target_off_the_reach_sphere_is_refused_with_the_distance(
+    tmp_path: Path,
+) -> None:
+    # |target| = 0.2474 m, l2 = 0.25 m: 2.6 mm inside, more than the firmware's 1 mm.
+    moves = [
+        {"kind": "joint", "t": 0.5, "theta2_deg": 150.0},
+        {"kind": "cartesian", "t": 4.0, "target_m": [-0.12, 0.12, -0.18]},
+    ]
+    message = _refusal(_write(tmp_path / "short.toml", {}, moves))
+    assert "[[maneuver]] 2 (cartesian at t = 4 s)" in message
+    assert "is 0.2474 m from joint 2, 2.6 mm inside the reach sphere" in message
+    assert "(l2_m = 0.25 m, +-1 mm)" in message
+    assert "nearest reachable point (-0.1213, 0.1213, -0.1819) m" in message
+
+
+def test_a_target_beyond_the_sphere_and_one_above_the_joint_plane_are_refused() -> None:
+    far = {"kind": "cartesian", "t": 1.0, "target_m": [0.3, 0.0, -0.3]}
+    message = _table_refusal({"maneuver": [far]})
+    assert "174.3 mm outside the reach sphere" in message
+    assert "nearest reachable point (0.1768, 0, -0.1768) m" in message
+    above = {"kind": "cartesian", "t": 1.0, "target_m": [0.2, 0.0, 0.15]}  # on the sphere
+    message = _table_refusal({"maneuver": [above]})
+    assert "150.0 mm above the joint-2 plane" in message
+    # Joint 2 reaches 56.25 deg from straight down: the cap's rim is the nearest point.
+    assert "nearest reachable point (0.2079, 0, -0.1389) m" in message
+
+
+def test_a_target_on_the_sphere_beyond_the_joint_limits_is_refused() -> None:
+    side = {"kind": "cartesian", "t": 1.0, "target_m": [0.0, 0.2165, -0.125]}  # 60 deg out
+    message = _table_refusal({"maneuver": [side]})
+    assert "neither joint solution is inside the joint limits" in message
+    assert "nearest reachable point (0, 0.2079, -0.1389) m" in message
+
+
+def test_the_reach_follows_the_configured_link_length() -> None:
+    move = {"kind": "cartesian", "t": 1.0, "target_m": [0.0, 0.0, -0.25]}
+    message = _table_refusal({"arm": {"l2_m": 0.28}, "maneuver": [move]})
+    assert "30.0 mm inside the reach sphere (l2_m = 0.28 m" in message
+    assert "nearest reachable point (0, 0, -0.28) m" in message
+
+
+@pytest.mark.parametrize(
+    "target",
+    [[0.0, 0.0, -0.25], [0.0, 0.0, -0.2509], [0.0, 0.0, -0.2491], [0.1021, -0.1021, -0.2041]],
+    ids=["on", "0.9mm-out", "0.9mm-in", "on-aside"],
+)
+def test_targets_within_the_firmwares_tolerance_load(target: list[float]) -> None:
+    move = {"kind": "cartesian", "t": 1.0, "target_m": target}
     assert len(scenario_from_table({"maneuver": [move]}).maneuvers) == 1
+
+
+def test_the_nearest_reachable_point_is_reachable() -> None:
+    arm = ArmParams()
+    for target in ((0.1, -0.2, -0.3), (0.01, 0.02, 0.2), (0.0, 0.0, 0.0), (-0.3, 0.1, 0.1)):
+        point = nearest_reachable_m(arm, target)
+        assert reach_problems(arm, CartesianMove(1.0, point)) == []
+    # Inside the cap the nearest point is the radial projection.
+    x, y, z = nearest_reachable_m(arm, (0.1, -0.05, -0.2))
+    k = 0.25 / math.sqrt(0.1**2 + 0.05**2 + 0.2**2)
+    assert (x, y, z) == pytest.approx((0.1 * k, -0.05 * k, -0.2 * k), abs=1e-4)
 
 
 # -- what the airframe can lift ---------------------------------------------------------------
@@ -318,8 +377,13 @@ def _sim(config: Path, *extra: str) -> subprocess.CompletedProcess[str]:
         ({}, [{"kind": "payload", "t": 1.0, "mass_kg": 50.0}], "needs 517.8 N to hover"),
         ({"uav": {"mass_kg": "heavy"}}, [], "mass_kg"),
         ({"bogus": {"a": 1}}, [], "[bogus]"),
+        (
+            {},
+            [{"kind": "cartesian", "t": 1.0, "target_m": [0.0, 0.18, -0.17]}],
+            "2.4 mm inside the reach sphere",
+        ),
     ],
-    ids=["joint-limit", "too-heavy", "wrong-type", "unknown-section"],
+    ids=["joint-limit", "too-heavy", "wrong-type", "unknown-section", "off-sphere"],
 )
 def test_the_cli_refuses_a_scenario_that_cannot_fly_in_one_line(
     tmp_path: Path, sections: dict[str, dict[str, Any]], moves: list[dict[str, Any]], expect: str
@@ -338,13 +402,28 @@ def test_the_cli_refuses_a_scenario_that_cannot_fly_in_one_line(
 # -- moves refused in flight ------------------------------------------------------------------
 
 # Above frame M: no joint solution inside the limits, so both the physics-only goal driver
-# and the firmware refuse it when it is due.
+# and the firmware refuse it when it is due. Load refuses it first; these tests switch that
+# check off to reach the in-flight path (a refusal load cannot foresee, such as a firmware
+# configured otherwise, ends the same way).
 UNREACHABLE = [
     {"kind": "joint", "t": 0.5, "theta2_deg": 160.0, "duration": 0.5},
     {"kind": "cartesian", "t": 1.0, "target_m": [0.2, 0.0, 0.05], "duration": 0.5},
 ]
 
 
+@pytest.fixture
+def reach_unchecked(monkeypatch: pytest.MonkeyPatch) -> None:
+    """Load scenarios without the reach check (the firmware still refuses such a target)."""
+    monkeypatch.setattr(scenario_config, "reach_problems", lambda arm, maneuver: [])
+
+
+def test_the_unreachable_move_is_refused_at_load() -> None:
+    message = _table_refusal({"sim": {"duration_s": 1.5}, "maneuver": UNREACHABLE})
+    assert "[[maneuver]] 2 (cartesian at t = 1 s)" in message
+    assert "43.8 mm inside the reach sphere" in message
+
+
+@pytest.mark.usefixtures("reach_unchecked")
 def test_a_move_refused_in_flight_is_named_in_the_result() -> None:
     s = scenario_from_table({"sim": {"duration_s": 1.5}, "maneuver": UNREACHABLE})
     result = run_physics_only(s)
@@ -360,23 +439,37 @@ def test_a_flight_without_refusals_names_none() -> None:
     assert result.rejected_moves == 0 and result.rejected == ()
 
 
-def test_the_cli_fails_a_physics_only_flight_with_a_refused_move(tmp_path: Path) -> None:
+def _sim_in_process(config: Path, capsys: pytest.CaptureFixture[str], *extra: str) -> tuple[
+    int, str, str
+]:
+    code = main(["sim", "--config", str(config), *extra])
+    out = capsys.readouterr()
+    return code, out.out, out.err
+
+
+@pytest.mark.usefixtures("reach_unchecked")
+def test_the_cli_fails_a_physics_only_flight_with_a_refused_move(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
     config = _write(tmp_path / "up.toml", {"sim": {"duration_s": 1.5}}, UNREACHABLE)
-    done = _sim(config, "--physics-only", "--json")
-    assert done.returncode == 1
-    assert '"rejected_moves": 1' in done.stdout  # the summary is still printed
-    assert "Traceback" not in done.stderr
-    lines = done.stderr.strip().splitlines()
+    code, out, err = _sim_in_process(config, capsys, "--physics-only", "--json")
+    assert code == 1
+    assert '"rejected_moves": 1' in out  # the summary is still printed
+    assert "Traceback" not in err
+    lines = err.strip().splitlines()
     assert len(lines) == 1 and "refused in flight" in lines[0]
     assert "cartesian move at t = 1 s" in lines[0]
 
 
 @pytest.mark.skipif(not NATIVE_FIRMWARE.exists(), reason="native firmware not built")
-def test_the_cli_fails_a_whole_stack_flight_with_a_nacked_move(tmp_path: Path) -> None:
+@pytest.mark.usefixtures("reach_unchecked")
+def test_the_cli_fails_a_whole_stack_flight_with_a_nacked_move(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
     config = _write(tmp_path / "up.toml", {"sim": {"duration_s": 1.5}}, UNREACHABLE)
-    done = _sim(config, "--json")
-    assert done.returncode == 1
-    assert "Traceback" not in done.stderr
-    lines = done.stderr.strip().splitlines()
+    code, _out, err = _sim_in_process(config, capsys, "--json")
+    assert code == 1
+    assert "Traceback" not in err
+    lines = err.strip().splitlines()
     assert len(lines) == 1 and "refused in flight" in lines[0]
     assert "SET_CARTESIAN_TARGET ([0.2, 0, 0.05] m)" in lines[0] and "NACKED" in lines[0]
