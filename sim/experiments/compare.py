@@ -107,13 +107,22 @@ class CompareResult:
             "profile": self.profile,
             "model": None if self.model is None else self.model.to_dict(),
             "unavailable": self.unavailable,
-            "failed": [
-                {"scenario": o.spec.scenario.name, "method": o.spec.method.name,
-                 "seed": o.spec.seed, "error": o.error}
-                for o in self.failed
-            ],
+            "failed": [failed_entry(o) for o in self.failed],
             "definitions": definitions(),
         }  # fmt: skip
+
+
+def failed_entry(outcome: RunOutcome) -> dict[str, Any]:
+    """Return one failed run for ``--json``: where, why, and the maneuvers refused in flight."""
+    s = outcome.spec
+    entry: dict[str, Any] = {
+        "scenario": s.scenario.name, "method": s.method.name, "seed": s.seed,
+        "error": outcome.error, "rejected_moves": outcome.rejected_moves,
+        "refused": list(outcome.refused),
+    }  # fmt: skip
+    if s.group:
+        entry["group"] = s.group
+    return entry
 
 
 def definitions() -> dict[str, str]:

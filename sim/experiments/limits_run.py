@@ -25,6 +25,7 @@ from uavarm.sim.experiments.compare import (
     CompareResult,
     collect,
     compare_specs,
+    failed_entry,
 )
 from uavarm.sim.experiments.figures import altitude_figure, shrink_png, sweep_figure
 from uavarm.sim.experiments.gyro import GyroPoint, collect_gyro, gyro_specs
@@ -116,6 +117,7 @@ class LimitsOutput:
             "flights": len(self.outcomes),
             "cached": sum(o.cached for o in self.outcomes),
             "failed": sum(not o.ok for o in self.outcomes),
+            "failed_runs": [failed_entry(o) for o in self.outcomes if not o.ok],
         }
 
 

@@ -67,14 +67,13 @@ def from_cache(spec: RunSpec, key: str, cache: RunCache) -> RunOutcome | None:
     data = cache.load(key)
     if data is None or not isinstance(data.get("metrics"), dict):
         return None
+    if data.get("rejected_moves"):
+        return None  # stored before a refused maneuver failed the run: fly it again
     try:
         metrics = RunMetrics.from_dict(data["metrics"])
     except (KeyError, TypeError, ValueError):
         return None  # an older or damaged entry: redo the run
-    return RunOutcome(
-        spec, key, metrics, wall_s=float(data.get("wall_s", 0.0)), cached=True,
-        rejected_moves=int(data.get("rejected_moves", 0)),
-    )  # fmt: skip
+    return RunOutcome(spec, key, metrics, wall_s=float(data.get("wall_s", 0.0)), cached=True)
 
 
 @dataclass(frozen=True)

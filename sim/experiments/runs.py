@@ -3,8 +3,10 @@
 :func:`execute` is the worker a process pool calls: it flies the run (whole stack, or
 physics-only for the fast test path), computes the metrics from the recorder's ground truth
 and returns a picklable :class:`RunOutcome`. Failures (the stack did not come up, the physics
-diverged, a method that cannot be built) come back as outcomes with ``error`` set, so one
-bad run never stops a sweep.
+diverged, a method that cannot be built, a maneuver the firmware or the goal driver refused)
+come back as outcomes with ``error`` set, so one bad run never stops a sweep. A flight with a
+refused maneuver did not fly what its scenario says: it is a failed run (no metrics), its
+refusals named in ``error`` and ``refused``.
 """
 
 from __future__ import annotations
@@ -80,6 +82,7 @@ class RunOutcome:
     error: str = ""
     cached: bool = False
     rejected_moves: int = 0
+    refused: tuple[str, ...] = ()  # one line per maneuver refused in flight
 
     @property
     def ok(self) -> bool:
@@ -97,18 +100,34 @@ class RunOutcome:
             "flight_s": s.flight_s,
             "wall_s": self.wall_s,
             "rejected_moves": self.rejected_moves,
+            "refused": list(self.refused),
             "metrics": None if self.metrics is None else self.metrics.to_dict(),
         }
 
 
-def fly_series(spec: RunSpec) -> tuple[dict[str, np.ndarray], int]:
-    """Fly ``spec`` and return the recorder's series and the count of refused moves."""
+@dataclass(frozen=True)
+class FlownSeries:
+    """What a flight recorded and which of its maneuvers were refused in flight."""
+
+    series: dict[str, np.ndarray]
+    rejected_moves: int
+    refused: tuple[str, ...] = ()
+
+
+def refusal_error(rejected_moves: int, refused: Sequence[str]) -> str:
+    """Return the failed run's message for ``rejected_moves`` maneuvers refused in flight."""
+    which = "; ".join(refused) if refused else "not named"
+    return f"{rejected_moves} maneuver(s) refused in flight, the run does not count: {which}"
+
+
+def fly_series(spec: RunSpec) -> FlownSeries:
+    """Fly ``spec`` and return the recorder's series and the refused moves."""
     duration = spec.flight_s
     if spec.mode == "physics-only":
         from uavarm.sim.flight.physics_only import run_physics_only
 
         r = run_physics_only(spec.scenario, duration, spec.seed, spec.method.method)
-        return r.series, r.rejected_moves
+        return FlownSeries(r.series, r.rejected_moves, tuple(r.rejected))
     if spec.mode not in ("whole-stack", "whole-stack-mavlink"):
         raise ValueError(f"unknown mode {spec.mode!r}; modes: {', '.join(MODES)}")
     from uavarm.sim.wholestack.flight import fly
@@ -119,27 +138,35 @@ def fly_series(spec: RunSpec) -> tuple[dict[str, np.ndarray], int]:
         spec.scenario, duration_s=duration, seed=spec.seed, compensation=spec.method.name,
         step_factory=factory, log_dir=spec.log_dir, flight_stack=stack,
     )  # fmt: skip
-    return r.series, r.rejected_moves
+    return FlownSeries(r.series, r.rejected_moves, tuple(r.rejected))
 
 
 def execute(spec: RunSpec, key: str) -> RunOutcome:
-    """Fly one run and measure it (the pool's worker; never raises for a failed flight)."""
+    """Fly one run and measure it (the pool's worker; never raises for a failed flight).
+
+    A flight in which a maneuver was refused comes back failed (no metrics, the refusals in
+    ``error`` and ``refused``): its evaluation window would assume moves that never happened.
+    """
     t0 = time.perf_counter()
     try:
         timing = maneuver_timing(spec.scenario)
-        series, rejected = fly_series(spec)
+        flown = fly_series(spec)
+        if flown.rejected_moves:
+            return RunOutcome(
+                spec, key, None, wall_s=time.perf_counter() - t0,
+                error=refusal_error(flown.rejected_moves, flown.refused),
+                rejected_moves=flown.rejected_moves, refused=flown.refused,
+            )  # fmt: skip
         metrics = run_metrics(
-            series, spec.scenario.arm, timing.start_s, timing.end_s, AFTER_MANEUVER_S
+            flown.series, spec.scenario.arm, timing.start_s, timing.end_s, AFTER_MANEUVER_S
         )
-        tr = traces(series, spec.scenario.arm)
+        tr = traces(flown.series, spec.scenario.arm)
     except MethodUnavailable as exc:
         return RunOutcome(spec, key, None, wall_s=time.perf_counter() - t0, error=str(exc))
     except Exception as exc:  # a failed flight is reported with its run, never fatal
         tb = traceback.format_exception_only(type(exc), exc)[-1].strip()
         return RunOutcome(spec, key, None, wall_s=time.perf_counter() - t0, error=tb)
-    return RunOutcome(
-        spec, key, metrics, tr, wall_s=time.perf_counter() - t0, rejected_moves=rejected
-    )
+    return RunOutcome(spec, key, metrics, tr, wall_s=time.perf_counter() - t0)
 
 
 @dataclass(frozen=True)

@@ -60,7 +60,13 @@ def maneuver_timing(scenario: Scenario) -> ManeuverTiming:
             end = max(end, m.until_s + m.max_interval_s + m.max_hold_s)
             continue
         if isinstance(m, CartesianMove):
-            new = list(inverse_kinematics(scenario.arm, m.target_m_m, (target[0], target[1])))
+            try:
+                new = list(inverse_kinematics(scenario.arm, m.target_m_m, (target[0], target[1])))
+            except ValueError:
+                # Unreachable: refused when due (load refuses it first; a scenario built
+                # without that check fails its run). It moves nothing.
+                end = max(end, m.t_s)
+                continue
         else:
             assert isinstance(m, JointMove)
             new = [

@@ -4,13 +4,14 @@ flight, and the shape of the tables, the JSON and the results document."""
 import dataclasses
 import json
 import math
+import tomllib
 from pathlib import Path
 
 import pytest
 
 from uavarm.cli import main
 from uavarm.host.cycle import Correction, CorrectionStatus
-from uavarm.sim.experiments.compare import collect
+from uavarm.sim.experiments.compare import collect, failed_entry
 from uavarm.sim.experiments.limits import (
     PickupResult,
     Sweep,
@@ -25,6 +26,7 @@ from uavarm.sim.experiments.methods import (
 from uavarm.sim.experiments.report import ReportInputs, render
 from uavarm.sim.experiments.runs import RunOutcome, RunSpec, execute
 from uavarm.sim.experiments.tables import markdown_summary, rich_tables, summary_rows
+from uavarm.sim.scenario import config as scenario_config
 from uavarm.sim.scenario.config import scenario_from_table
 
 REPO = Path(__file__).resolve().parents[2]
@@ -130,6 +132,71 @@ def test_short_whole_stack_flight_agrees_with_physics_only() -> None:
     assert ws.metrics.ee_rms_m == pytest.approx(po.metrics.ee_rms_m, rel=0.25)
     assert ws.metrics.joint_speed_peak_rad_s[1] > 0.5
     assert ws.rejected_moves == 0
+
+
+# Above frame M: the goal driver and the firmware refuse it in flight. Load refuses it first;
+# the tests below switch that check off to reach the in-flight path.
+REFUSED_REACH = """
+name = "refused_reach"
+[sim]
+duration_s = 2.0
+[[maneuver]]
+kind = "joint"
+t = 0.3
+theta2_deg = 160.0
+duration = 0.4
+[[maneuver]]
+kind = "cartesian"
+t = 0.8
+target_m = [0.2, 0.0, 0.05]
+duration = 0.4
+"""
+
+
+@pytest.fixture
+def reach_unchecked(monkeypatch: pytest.MonkeyPatch) -> None:
+    """Load scenarios without the reach check (the flight still refuses such a target)."""
+    monkeypatch.setattr(scenario_config, "reach_problems", lambda arm, maneuver: [])
+
+
+@pytest.mark.usefixtures("reach_unchecked")
+def test_a_refused_maneuver_fails_the_run_in_compare(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    cfg = tmp_path / "refused.toml"
+    cfg.write_text(REFUSED_REACH)
+    argv = [
+        "compare", "--physics-only", "--methods", "none,oracle", "--config", str(cfg),
+        "--seeds", "1", "--jobs", "1", "--cache", str(tmp_path / "cache"), "--json",
+        "--no-progress",
+    ]  # fmt: skip
+    assert main(argv) == 1
+    data = json.loads(capsys.readouterr().out)
+    # Not pooled as if the move had happened: no method has a run to summarise.
+    assert all(m.get("runs", 0) == 0 for m in data["methods"].values())
+    failed = {f["method"]: f for f in data["failed"]}
+    assert set(failed) == {"none", "oracle"}
+    for f in failed.values():
+        assert f["rejected_moves"] == 1 and len(f["refused"]) == 1
+        assert "cartesian move at t = 0.8 s" in f["refused"][0]
+        assert "1 maneuver(s) refused in flight" in f["error"]
+    # Text: the same runs reported failed, with the refusal; never cached as finished.
+    assert main([a for a in argv if a != "--json"]) == 1
+    out = capsys.readouterr().out
+    assert "failed:" in out and "refused in flight" in out and "cartesian move" in out
+
+
+@pytest.mark.skipif(not PROGRAM.is_file(), reason="native firmware not built (make native)")
+@pytest.mark.usefixtures("reach_unchecked")
+def test_a_maneuver_the_firmware_nacks_fails_the_whole_stack_run() -> None:
+    sc = scenario_from_table(tomllib.loads(REFUSED_REACH))
+    out = execute(RunSpec(sc, MethodSpec("none"), 1, duration_s=2.0), "k")
+    assert not out.ok and out.metrics is None
+    assert out.rejected_moves == 1
+    assert "SET_CARTESIAN_TARGET" in out.refused[0] and "NACKED" in out.refused[0]
+    entry = failed_entry(out)
+    assert entry["rejected_moves"] == 1 and entry["refused"] == list(out.refused)
+    assert out.summary()["refused"] == list(out.refused)
 
 
 def synthetic(
