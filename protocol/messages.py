@@ -29,7 +29,7 @@ from .runtime.prelude import param_defaults as param_defaults
 from .runtime.prelude import param_values as param_values
 
 PROTOCOL_VERSION: Final = 1
-SCHEMA_HASH: Final = 0x6A58154F
+SCHEMA_HASH: Final = 0xDB5A3AFA
 HEADER_BYTES: Final = 4
 CRC_BYTES: Final = 4
 MAX_BODY_BYTES: Final = 496
@@ -44,6 +44,7 @@ LOG_TEXT_BYTES: Final = 64  # text bytes in one LOG frame
 JOINT_COUNT: Final = 2  # joints of the arm
 TASK_COUNT: Final = 8  # scheduler tasks reported in STATUS
 PARAM_ID_ALL: Final = 65535  # GET_PARAM id asking for every parameter
+PAYLOAD_MAX_PENDING: Final = 4  # PAYLOAD_EVENTs the firmware holds until their time (one more is refused BUSY)
 
 
 class Mode(OpenEnum):
@@ -183,6 +184,40 @@ class ParamType(OpenEnum):
     F32 = 4  # 32-bit float
 
 
+class PayloadEventKind(OpenEnum):
+    """What a PAYLOAD_EVENT does (and PAYLOAD.last_event_kind reports)."""
+
+    NONE = 0  # no event has taken effect yet (telemetry only; refused in PAYLOAD_EVENT)
+    PICK_UP = 1  # the gripper takes a payload: mass_kg > 0
+    RELEASE = 2  # the payload is let go: mass_kg = 0
+    CHANGE = 3  # the payload becomes mass_kg otherwise (a partial release, a corrected mass)
+    CANCEL = 4  # drops every pending event; the other fields are ignored
+
+
+class PayloadTiming(OpenEnum):
+    """How PAYLOAD_EVENT.t_us is meant."""
+
+    AT_TIME = 0  # t_us is the firmware clock, modulo 2^32 (the host maps its own through TIME_SYNC)
+    AFTER_DELAY = 1  # t_us is a delay after the command arrives
+
+
+class PayloadSource(OpenEnum):
+    """Which payload mass the wrench model and the preview use (parameter payload_source)."""
+
+    CONFIGURED = 0  # m3_kg, as PAYLOAD_EVENTs replace it at their times
+    ESTIMATED = 1  # the online estimate from the joint-2 holding torque (the configured payload is its prior)
+    ESTIMATED_WHEN_CONFIDENT = 2  # the estimate while it is confident; otherwise the last one adopted (at first the configured payload)
+
+
+class PayloadEstimateState(OpenEnum):
+    """What the payload estimator is doing (PAYLOAD.estimate_state)."""
+
+    OFF = 0  # torque off or servos not ready: no holding torque to read
+    MOVING = 1  # the arm moves or is settling: the estimate is held
+    NOT_OBSERVABLE = 2  # holding, but the link hangs within 10 deg of straight down: gravity loads joint 2 too little
+    UPDATING = 3  # holding still off the vertical: the estimate follows the holding torque
+
+
 class MsgId(enum.IntEnum):
     """Message ids."""
 
@@ -197,6 +232,7 @@ class MsgId(enum.IntEnum):
     PARAMS_STORE = 0x09  # Saves, reloads or resets the parameter set
     CLEAR_FAULTS = 0x0A  # Clears latched fault bits whose cause has gone; leaves FAULT mode when none remain
     ENTER_BOOTLOADER = 0x0B  # Torque off, ACK, then restart into the ROBOTIS bootloader
+    PAYLOAD_EVENT = 0x0C  # Schedules a change of the payload (a pick-up or release the host commands) at a firmware time: the wrench, the preview and the estimator switch there; taken in every mode, also while moving
     HELLO_REPLY = 0x81  # Answer to HELLO (layout frozen forever): who the firmware is and whether the session opened
     STATUS = 0x82  # Health: mode, faults, link counters per reject reason, loop timing (at status_hz)
     JOINT_STATE = 0x83  # Measured and planned joint state (at joint_state_hz)
@@ -207,6 +243,7 @@ class MsgId(enum.IntEnum):
     PARAM_VALUE = 0x88  # One parameter's current value (after SET_PARAM or GET_PARAM)
     LOG = 0x89  # One short text line (rate-limited to log_max_per_s)
     TIME_SYNC = 0x8A  # Answer to HEARTBEAT with the four NTP timestamps' firmware half
+    PAYLOAD = 0x8B  # The payload: the mass the wrench model uses, its scheduled changes, and the online estimate from the joint-2 holding torque (at payload_hz)
 
 
 @dataclass(frozen=True)
@@ -538,6 +575,42 @@ class EnterBootloader(Message):
 
 
 @dataclass(frozen=True)
+class PayloadEvent(Message):
+    """Schedules a change of the payload (a pick-up or release the host commands) at a firmware time: the wrench, the preview and the estimator switch there; taken in every mode, also while moving (PAYLOAD_EVENT, id 0x0C, host_to_fw)."""
+
+    MSG_ID: ClassVar[int] = 0x0C
+    NAME: ClassVar[str] = 'PAYLOAD_EVENT'
+    DIRECTION: ClassVar[Direction] = Direction.HOST_TO_FW
+    REPLY: ClassVar[str | None] = 'ACK'
+    BODY_BYTES: ClassVar[int] = 14
+    _STRUCT: ClassVar[struct.Struct] = struct.Struct('<IBBff')
+    FIELDS: ClassVar[tuple[FieldSpec, ...]] = (
+        FieldSpec('t_us', 'u32', 0, 'us', 'when: the firmware clock modulo 2^32 (AT_TIME) or a delay after arrival (AFTER_DELAY); at most 60 s ahead, at most 1 s late (taken at once)', None, None, False, 0),
+        FieldSpec('timing', 'u8', 0, '', 'how t_us is meant', 'PayloadTiming', None, False, 4),
+        FieldSpec('kind', 'u8', 0, '', 'pick-up, release, change or cancel', 'PayloadEventKind', None, False, 5),
+        FieldSpec('mass_kg', 'f32', 0, 'kg', "payload mass after the event (within m3_kg's limits)", None, None, False, 6),
+        FieldSpec('radius_m', 'f32', 0, 'm', "payload radius after the event (within payload_radius_m's limits): 0 a point mass", None, None, False, 10),
+    )
+
+    t_us: int = 0  # when: the firmware clock modulo 2^32 (AT_TIME) or a delay after arrival (AFTER_DELAY); at most 60 s ahead, at most 1 s late (taken at once) [us]
+    timing: PayloadTiming = PayloadTiming.AT_TIME  # how t_us is meant (PayloadTiming)
+    kind: PayloadEventKind = PayloadEventKind.NONE  # pick-up, release, change or cancel (PayloadEventKind)
+    mass_kg: float = 0.0  # payload mass after the event (within m3_kg's limits) [kg]
+    radius_m: float = 0.0  # payload radius after the event (within payload_radius_m's limits): 0 a point mass [m]
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, 'timing', PayloadTiming(self.timing))
+        object.__setattr__(self, 'kind', PayloadEventKind(self.kind))
+
+    def _flat(self) -> tuple[Any, ...]:
+        return (self.t_us, self.timing, self.kind, self.mass_kg, self.radius_m)
+
+    @classmethod
+    def _from_values(cls, v: tuple[Any, ...]) -> Self:
+        return cls(t_us=v[0], timing=v[1], kind=v[2], mass_kg=v[3], radius_m=v[4])
+
+
+@dataclass(frozen=True)
 class HelloReply(Message):
     """Answer to HELLO (layout frozen forever): who the firmware is and whether the session opened (HELLO_REPLY, id 0x81, fw_to_host)."""
 
@@ -749,29 +822,37 @@ class Wrench(Message):
     NAME: ClassVar[str] = 'WRENCH'
     DIRECTION: ClassVar[Direction] = Direction.FW_TO_HOST
     REPLY: ClassVar[str | None] = None
-    BODY_BYTES: ClassVar[int] = 197
-    _STRUCT: ClassVar[struct.Struct] = struct.Struct('<I3f3f3f3f6f6f3f3f3f3f6f6fB')
+    BODY_BYTES: ClassVar[int] = 207
+    _STRUCT: ClassVar[struct.Struct] = struct.Struct('<I3f3f3f3f6f6f3f3f3f3f6f6fBfHHH')
     FIELDS: ClassVar[tuple[FieldSpec, ...]] = (
         FieldSpec('t_us', 'u32', 0, 'us', 'firmware time of the joint state used, modulo 2^32', None, None, False, 0),
         FieldSpec('planned', '', 0, '', 'from the planned state at t_us', None, None, False, 4, 'WrenchState'),
         FieldSpec('measured', '', 0, '', 'from the measured state (zeros until both servos have answered)', None, None, False, 100, 'WrenchState'),
         FieldSpec('model', 'u8', 0, '', 'wrench model used', 'WrenchModel', None, False, 196),
+        FieldSpec('payload_kg', 'f32', 0, 'kg', 'payload mass both halves were computed with (the one in use at t_us)', None, None, False, 197),
+        FieldSpec('payload_rev', 'u16', 0, '', 'payload schedule in force at t_us (compare a preview of the same payload_rev only)', None, None, False, 201),
+        FieldSpec('payload_changes', 'u16', 0, '', 'changes of the payload in use that took effect by t_us', None, None, False, 203),
+        FieldSpec('payload_events', 'u16', 0, '', 'of them, PAYLOAD_EVENTs (announced ahead, in the previews before they took effect); the others are m3_kg set or an estimate adopted', None, None, False, 205),
     )
 
     t_us: int = 0  # firmware time of the joint state used, modulo 2^32 [us]
     planned: WrenchState = dataclasses.field(default_factory=WrenchState)  # from the planned state at t_us
     measured: WrenchState = dataclasses.field(default_factory=WrenchState)  # from the measured state (zeros until both servos have answered)
     model: WrenchModel = WrenchModel.EXACT  # wrench model used (WrenchModel)
+    payload_kg: float = 0.0  # payload mass both halves were computed with (the one in use at t_us) [kg]
+    payload_rev: int = 0  # payload schedule in force at t_us (compare a preview of the same payload_rev only)
+    payload_changes: int = 0  # changes of the payload in use that took effect by t_us
+    payload_events: int = 0  # of them, PAYLOAD_EVENTs (announced ahead, in the previews before they took effect); the others are m3_kg set or an estimate adopted
 
     def __post_init__(self) -> None:
         object.__setattr__(self, 'model', WrenchModel(self.model))
 
     def _flat(self) -> tuple[Any, ...]:
-        return (self.t_us, *self.planned._flat(), *self.measured._flat(), self.model)
+        return (self.t_us, *self.planned._flat(), *self.measured._flat(), self.model, self.payload_kg, self.payload_rev, self.payload_changes, self.payload_events)
 
     @classmethod
     def _from_values(cls, v: tuple[Any, ...]) -> Self:
-        return cls(t_us=v[0], planned=WrenchState._from_values(v, 1), measured=WrenchState._from_values(v, 25), model=v[49])
+        return cls(t_us=v[0], planned=WrenchState._from_values(v, 1), measured=WrenchState._from_values(v, 25), model=v[49], payload_kg=v[50], payload_rev=v[51], payload_changes=v[52], payload_events=v[53])
 
 
 @dataclass(frozen=True)
@@ -782,8 +863,8 @@ class WrenchPreview(Message):
     NAME: ClassVar[str] = 'WRENCH_PREVIEW'
     DIRECTION: ClassVar[Direction] = Direction.FW_TO_HOST
     REPLY: ClassVar[str | None] = None
-    BODY_BYTES: ClassVar[int] = 401
-    _STRUCT: ClassVar[struct.Struct] = struct.Struct('<HHIIHHB48f48f')
+    BODY_BYTES: ClassVar[int] = 403
+    _STRUCT: ClassVar[struct.Struct] = struct.Struct('<HHIIHHB48f48fH')
     FIELDS: ClassVar[tuple[FieldSpec, ...]] = (
         FieldSpec('preview_id', 'u16', 0, '', 'increments per preview; all its chunks share it', None, None, False, 0),
         FieldSpec('trajectory_id', 'u16', 0, '', 'trajectory the preview was computed from', None, None, False, 2),
@@ -794,6 +875,7 @@ class WrenchPreview(Message):
         FieldSpec('count', 'u8', 0, '', 'valid samples in this chunk (<= PREVIEW_CHUNK_SAMPLES); the rest are 0', None, None, False, 16),
         FieldSpec('force_b_n', 'f32', 48, 'N', 'force on the UAV in B per sample, x y z sample after sample', None, None, False, 17),
         FieldSpec('torque_b_nm', 'f32', 48, 'N m', 'torque on the UAV in B per sample, x y z sample after sample', None, None, False, 209),
+        FieldSpec('payload_rev', 'u16', 0, '', 'payload schedule the samples were computed for (the pending events included)', None, None, False, 401),
     )
 
     preview_id: int = 0  # increments per preview; all its chunks share it
@@ -805,15 +887,16 @@ class WrenchPreview(Message):
     count: int = 0  # valid samples in this chunk (<= PREVIEW_CHUNK_SAMPLES); the rest are 0
     force_b_n: tuple[float, ...] = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)  # force on the UAV in B per sample, x y z sample after sample [N]
     torque_b_nm: tuple[float, ...] = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)  # torque on the UAV in B per sample, x y z sample after sample [N m]
+    payload_rev: int = 0  # payload schedule the samples were computed for (the pending events included)
 
     def _flat(self) -> tuple[Any, ...]:
         check_array(self.NAME, 'force_b_n', self.force_b_n, 48)
         check_array(self.NAME, 'torque_b_nm', self.torque_b_nm, 48)
-        return (self.preview_id, self.trajectory_id, self.t0_us, self.dt_us, self.total_samples, self.start_index, self.count, *self.force_b_n, *self.torque_b_nm)
+        return (self.preview_id, self.trajectory_id, self.t0_us, self.dt_us, self.total_samples, self.start_index, self.count, *self.force_b_n, *self.torque_b_nm, self.payload_rev)
 
     @classmethod
     def _from_values(cls, v: tuple[Any, ...]) -> Self:
-        return cls(preview_id=v[0], trajectory_id=v[1], t0_us=v[2], dt_us=v[3], total_samples=v[4], start_index=v[5], count=v[6], force_b_n=tuple(v[7:55]), torque_b_nm=tuple(v[55:103]))
+        return cls(preview_id=v[0], trajectory_id=v[1], t0_us=v[2], dt_us=v[3], total_samples=v[4], start_index=v[5], count=v[6], force_b_n=tuple(v[7:55]), torque_b_nm=tuple(v[55:103]), payload_rev=v[103])
 
 
 @dataclass(frozen=True)
@@ -973,6 +1056,73 @@ class TimeSync(Message):
         return cls(heartbeat_seq=v[0], host_time_us=v[1], fw_rx_us=v[2], fw_tx_us=v[3])
 
 
+@dataclass(frozen=True)
+class Payload(Message):
+    """The payload: the mass the wrench model uses, its scheduled changes, and the online estimate from the joint-2 holding torque (at payload_hz) (PAYLOAD, id 0x8B, fw_to_host)."""
+
+    MSG_ID: ClassVar[int] = 0x8B
+    NAME: ClassVar[str] = 'PAYLOAD'
+    DIRECTION: ClassVar[Direction] = Direction.FW_TO_HOST
+    REPLY: ClassVar[str | None] = None
+    BODY_BYTES: ClassVar[int] = 55
+    _STRUCT: ClassVar[struct.Struct] = struct.Struct('<IBfffHHIBHBIfffBBHHf')
+    FIELDS: ClassVar[tuple[FieldSpec, ...]] = (
+        FieldSpec('t_us', 'u32', 0, 'us', 'firmware clock, modulo 2^32', None, None, False, 0),
+        FieldSpec('source', 'u8', 0, '', 'which payload the wrench model uses (payload_source)', 'PayloadSource', None, False, 4),
+        FieldSpec('in_use_kg', 'f32', 0, 'kg', 'payload mass the wrench model and the preview use now', None, None, False, 5),
+        FieldSpec('in_use_radius_m', 'f32', 0, 'm', 'payload radius in use now', None, None, False, 9),
+        FieldSpec('configured_kg', 'f32', 0, 'kg', "the configured payload: m3_kg as the PAYLOAD_EVENTs that took effect replaced it (the estimator's prior)", None, None, False, 13),
+        FieldSpec('payload_rev', 'u16', 0, '', 'revision of the payload schedule (an event scheduled or cancelled, m3_kg set, an estimate adopted)', None, None, False, 17),
+        FieldSpec('changes', 'u16', 0, '', 'changes of the payload in use that took effect', None, None, False, 19),
+        FieldSpec('last_change_us', 'u32', 0, 'us', 'firmware time the latest of them took effect, modulo 2^32 (0: none)', None, None, False, 21),
+        FieldSpec('last_event_kind', 'u8', 0, '', 'kind of the latest PAYLOAD_EVENT that took effect', 'PayloadEventKind', None, False, 25),
+        FieldSpec('events_applied', 'u16', 0, '', 'PAYLOAD_EVENTs that took effect', None, None, False, 26),
+        FieldSpec('events_pending', 'u8', 0, '', 'PAYLOAD_EVENTs waiting for their time (<= PAYLOAD_MAX_PENDING)', None, None, False, 28),
+        FieldSpec('next_event_us', 'u32', 0, 'us', 'firmware time of the next pending event, modulo 2^32 (0: none)', None, None, False, 29),
+        FieldSpec('next_event_kg', 'f32', 0, 'kg', 'payload mass after the next pending event', None, None, False, 33),
+        FieldSpec('estimate_kg', 'f32', 0, 'kg', 'payload mass estimated from the joint-2 holding torque (first moment / l2_m)', None, None, False, 37),
+        FieldSpec('estimate_sigma_kg', 'f32', 0, 'kg', 'standard deviation of the estimate', None, None, False, 41),
+        FieldSpec('estimate_state', 'u8', 0, '', 'what the estimator is doing', 'PayloadEstimateState', None, False, 45),
+        FieldSpec('estimate_confident', 'u8', 0, '', '1 when estimate_sigma_kg is within 0.02 kg after at least 5 updates', None, None, False, 46),
+        FieldSpec('estimate_samples', 'u16', 0, '', 'estimator updates since its last (re)start (saturates)', None, None, False, 47),
+        FieldSpec('estimate_restarts', 'u16', 0, '', 'restarts on a jump of the holding torque: a payload change no PAYLOAD_EVENT announced', None, None, False, 49),
+        FieldSpec('hold_sin_theta2', 'f32', 0, '1', '|sin theta2| of the latest still window: the gravity torque, hence the observability, scales with it', None, None, False, 51),
+    )
+
+    t_us: int = 0  # firmware clock, modulo 2^32 [us]
+    source: PayloadSource = PayloadSource.CONFIGURED  # which payload the wrench model uses (payload_source) (PayloadSource)
+    in_use_kg: float = 0.0  # payload mass the wrench model and the preview use now [kg]
+    in_use_radius_m: float = 0.0  # payload radius in use now [m]
+    configured_kg: float = 0.0  # the configured payload: m3_kg as the PAYLOAD_EVENTs that took effect replaced it (the estimator's prior) [kg]
+    payload_rev: int = 0  # revision of the payload schedule (an event scheduled or cancelled, m3_kg set, an estimate adopted)
+    changes: int = 0  # changes of the payload in use that took effect
+    last_change_us: int = 0  # firmware time the latest of them took effect, modulo 2^32 (0: none) [us]
+    last_event_kind: PayloadEventKind = PayloadEventKind.NONE  # kind of the latest PAYLOAD_EVENT that took effect (PayloadEventKind)
+    events_applied: int = 0  # PAYLOAD_EVENTs that took effect
+    events_pending: int = 0  # PAYLOAD_EVENTs waiting for their time (<= PAYLOAD_MAX_PENDING)
+    next_event_us: int = 0  # firmware time of the next pending event, modulo 2^32 (0: none) [us]
+    next_event_kg: float = 0.0  # payload mass after the next pending event [kg]
+    estimate_kg: float = 0.0  # payload mass estimated from the joint-2 holding torque (first moment / l2_m) [kg]
+    estimate_sigma_kg: float = 0.0  # standard deviation of the estimate [kg]
+    estimate_state: PayloadEstimateState = PayloadEstimateState.OFF  # what the estimator is doing (PayloadEstimateState)
+    estimate_confident: int = 0  # 1 when estimate_sigma_kg is within 0.02 kg after at least 5 updates
+    estimate_samples: int = 0  # estimator updates since its last (re)start (saturates)
+    estimate_restarts: int = 0  # restarts on a jump of the holding torque: a payload change no PAYLOAD_EVENT announced
+    hold_sin_theta2: float = 0.0  # |sin theta2| of the latest still window: the gravity torque, hence the observability, scales with it [1]
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, 'source', PayloadSource(self.source))
+        object.__setattr__(self, 'last_event_kind', PayloadEventKind(self.last_event_kind))
+        object.__setattr__(self, 'estimate_state', PayloadEstimateState(self.estimate_state))
+
+    def _flat(self) -> tuple[Any, ...]:
+        return (self.t_us, self.source, self.in_use_kg, self.in_use_radius_m, self.configured_kg, self.payload_rev, self.changes, self.last_change_us, self.last_event_kind, self.events_applied, self.events_pending, self.next_event_us, self.next_event_kg, self.estimate_kg, self.estimate_sigma_kg, self.estimate_state, self.estimate_confident, self.estimate_samples, self.estimate_restarts, self.hold_sin_theta2)
+
+    @classmethod
+    def _from_values(cls, v: tuple[Any, ...]) -> Self:
+        return cls(t_us=v[0], source=v[1], in_use_kg=v[2], in_use_radius_m=v[3], configured_kg=v[4], payload_rev=v[5], changes=v[6], last_change_us=v[7], last_event_kind=v[8], events_applied=v[9], events_pending=v[10], next_event_us=v[11], next_event_kg=v[12], estimate_kg=v[13], estimate_sigma_kg=v[14], estimate_state=v[15], estimate_confident=v[16], estimate_samples=v[17], estimate_restarts=v[18], hold_sin_theta2=v[19])
+
+
 MESSAGES: Final[dict[int, type[Message]]] = {
     0x01: Hello,
     0x02: Heartbeat,
@@ -985,6 +1135,7 @@ MESSAGES: Final[dict[int, type[Message]]] = {
     0x09: ParamsStore,
     0x0A: ClearFaults,
     0x0B: EnterBootloader,
+    0x0C: PayloadEvent,
     0x81: HelloReply,
     0x82: Status,
     0x83: JointState,
@@ -995,6 +1146,7 @@ MESSAGES: Final[dict[int, type[Message]]] = {
     0x88: ParamValue,
     0x89: Log,
     0x8A: TimeSync,
+    0x8B: Payload,
 }
 MESSAGES_BY_NAME: Final[dict[str, type[Message]]] = {
     cls.NAME: cls for cls in MESSAGES.values()
@@ -1045,9 +1197,11 @@ class ParamId(enum.IntEnum):
     PREVIEW_DT_MS = 0x34  # time between preview samples
     STATUS_HZ = 0x35  # STATUS rate; 0 off
     LOG_MAX_PER_S = 0x36  # LOG rate limit; excess lines are counted in LOG.suppressed and STATUS.logs_suppressed
+    PAYLOAD_HZ = 0x37  # PAYLOAD rate; 0 off (the estimator runs at 20 Hz regardless)
     HEARTBEAT_TIMEOUT_MS = 0x40  # no HEARTBEAT for this long latches HEARTBEAT_TIMEOUT and applies the fault policy
     FAULT_POLICY = 0x41  # on a latched fault: 0 decelerate and hold, 1 torque off
     BOOT_TORQUE = 0x42  # after a restart, or a CLEAR_FAULTS that ends a fault which took the torque: 0 hold the present pose with torque on, 1 torque off
+    PAYLOAD_SOURCE = 0x43  # payload the wrench model and the preview use: 0 the configured one (m3_kg and PAYLOAD_EVENTs), 1 the estimate, 2 the estimate while confident
 
 
 PARAMS: Final[tuple[ParamSpec, ...]] = (
@@ -1089,9 +1243,11 @@ PARAMS: Final[tuple[ParamSpec, ...]] = (
     ParamSpec(0x34, 'preview_dt_ms', ParamType.U16, 'ms', 10, 1, 100, 'time between preview samples', None, 'app', 'preview_dt_ms', 'any_time'),
     ParamSpec(0x35, 'status_hz', ParamType.U16, 'Hz', 5, 0, 50, 'STATUS rate; 0 off', None, 'app', 'status_hz', 'any_time'),
     ParamSpec(0x36, 'log_max_per_s', ParamType.U16, '1/s', 10, 0, 100, 'LOG rate limit; excess lines are counted in LOG.suppressed and STATUS.logs_suppressed', None, 'app', 'log_max_per_s', 'any_time'),
+    ParamSpec(0x37, 'payload_hz', ParamType.U16, 'Hz', 10, 0, 20, 'PAYLOAD rate; 0 off (the estimator runs at 20 Hz regardless)', None, 'app', 'payload_hz', 'any_time'),
     ParamSpec(0x40, 'heartbeat_timeout_ms', ParamType.U16, 'ms', 250, 20, 10000, 'no HEARTBEAT for this long latches HEARTBEAT_TIMEOUT and applies the fault policy', None, 'app', 'heartbeat_timeout_ms', 'any_time'),
     ParamSpec(0x41, 'fault_policy', ParamType.U8, '', 0, 0, 1, 'on a latched fault: 0 decelerate and hold, 1 torque off', 'FaultPolicy', 'app', 'fault_policy', 'any_time'),
     ParamSpec(0x42, 'boot_torque', ParamType.U8, '', 0, 0, 1, 'after a restart, or a CLEAR_FAULTS that ends a fault which took the torque: 0 hold the present pose with torque on, 1 torque off', 'BootTorque', 'app', 'boot_torque', 'any_time'),
+    ParamSpec(0x43, 'payload_source', ParamType.U8, '', 0, 0, 2, 'payload the wrench model and the preview use: 0 the configured one (m3_kg and PAYLOAD_EVENTs), 1 the estimate, 2 the estimate while confident', 'PayloadSource', 'app', 'payload_source', 'any_time'),
 )
 PARAMS_BY_ID: Final[dict[int, ParamSpec]] = {p.id: p for p in PARAMS}
 PARAMS_BY_NAME: Final[dict[str, ParamSpec]] = {p.name: p for p in PARAMS}

@@ -71,7 +71,8 @@ TEST_CASE("tables: first_nonfinite_field finds NaN and infinity") {
 }
 
 TEST_CASE("tables: the codec writes and reads each field at its offset constant") {
-    static_assert(Wrench::kTUsOffset == 0 && Wrench::kModelOffset + 1 == Wrench::kBodyBytes, "");
+    static_assert(Wrench::kTUsOffset == 0 && Wrench::kPayloadEventsOffset + 2 == Wrench::kBodyBytes, "");
+    static_assert(Wrench::kPayloadKgOffset == Wrench::kModelOffset + 1, "payload after the model");
     static_assert(Wrench::kMeasuredOffset == Wrench::kPlannedOffset + WrenchState::kBytes, "");
     static_assert(SetCartesianTarget::kIkBranchOffset == 12, "after point_m_m (3 x f32)");
     Wrench w{};
@@ -147,6 +148,7 @@ struct Recorder {
     int on_params_store(const ParamsStore& m, uint16_t s) { return take(m, s); }
     int on_clear_faults(const ClearFaults& m, uint16_t s) { return take(m, s); }
     int on_enter_bootloader(const EnterBootloader& m, uint16_t s) { return take(m, s); }
+    int on_payload_event(const PayloadEvent& m, uint16_t s) { return take(m, s); }
 };
 
 }  // namespace

@@ -144,6 +144,11 @@ def test_hash_covers_wire_meaning_not_prose():
         assert parse_schema(d).schema_hash != base
 
 
+def _message(d: dict, name: str) -> dict:
+    """The schema's message called ``name`` (by name: a message added moves the indices)."""
+    return next(m for m in d["message"] if m["name"] == name)
+
+
 @pytest.mark.parametrize(
     ("mutate", "message"),
     [
@@ -162,7 +167,7 @@ def test_hash_covers_wire_meaning_not_prose():
         (lambda d: d["param"][0].update(less_than="l1_m"), "no other param"),
         (lambda d: d["param"][1].update(nonzero=True), "0 within min..max"),
         (lambda d: d["struct"][0]["fields"][0].update(type="f32[200]"), "max_body_bytes"),
-        (lambda d: d["message"][14]["fields"][1].update(struct="Nope"), "unknown struct"),
+        (lambda d: _message(d, "WRENCH")["fields"][1].update(struct="Nope"), "unknown struct"),
     ],
 )
 def test_schema_errors_are_clear(mutate, message):

@@ -75,20 +75,26 @@ def test_cpp_offsets_are_the_python_ones():
 def test_a_struct_used_twice_is_one_type_with_the_flat_layout():
     # WRENCH's halves: one WrenchState each, the bytes exactly the flat fields' bytes.
     names = [s.name for s in M.Wrench.FIELDS]
-    assert names == ["t_us", "planned", "measured", "model"]
+    assert names == [
+        "t_us", "planned", "measured", "model",
+        "payload_kg", "payload_rev", "payload_changes", "payload_events",
+    ]
     assert {s.struct for s in M.Wrench.FIELDS if s.struct} == {"WrenchState"}
     half = M.STRUCTS["WrenchState"]
-    assert half.SIZE == 96 and M.Wrench.BODY_BYTES == 4 + 2 * half.SIZE + 1
-    assert [s.offset for s in M.Wrench.FIELDS] == [0, 4, 100, 196]
+    assert half.SIZE == 96 and M.Wrench.BODY_BYTES == 4 + 2 * half.SIZE + 1 + 4 + 3 * 2
+    assert [s.offset for s in M.Wrench.FIELDS] == [0, 4, 100, 196, 197, 201, 203, 205]
     w = M.Wrench(
         t_us=7,
         planned=M.WrenchState(force_b_n=(1.0, 2.0, 3.0), combined_inertia_kgm2=(0.5,) * 6),
         measured=M.WrenchState(torque_b_nm=(-1.0, 0.0, 4.0)),
         model=M.WrenchModel.THESIS,
+        payload_kg=0.25,
+        payload_events=3,
     )
     body = w.encode_body()
-    flat = struct.pack("<I3f3f3f3f6f6f3f3f3f3f6f6fB", 7, 1.0, 2.0, 3.0, *[0.0] * 15,
-                       *[0.5] * 6, 0.0, 0.0, 0.0, -1.0, 0.0, 4.0, *[0.0] * 18, 1)
+    flat = struct.pack("<I3f3f3f3f6f6f3f3f3f3f6f6fBfHHH", 7, 1.0, 2.0, 3.0, *[0.0] * 15,
+                       *[0.5] * 6, 0.0, 0.0, 0.0, -1.0, 0.0, 4.0, *[0.0] * 18, 1,
+                       0.25, 0, 0, 3)
     assert body == flat
     back = M.Wrench.decode_body(body)
     assert back == w and isinstance(back.planned, M.WrenchState)

@@ -30,6 +30,10 @@ constexpr uint32_t kPlanEvalUs = 600;  // one duration evaluation of a plan: ~27
 // and STATUS to 1 ms past it, so the heaviest periodic tasks never share a loop pass.
 constexpr uint32_t kWrenchPhaseUs = 5000;
 constexpr uint32_t kStatusPhaseUs = 1000;
+// The payload estimator at 20 Hz (its still windows: 50 ms of joint-2 reads), 7 ms past the
+// grid: an odd millisecond, so never with the 2 ms trajectory and preview tasks either.
+constexpr uint32_t kPayloadUs = 50000;
+constexpr uint32_t kPayloadPhaseUs = 7000;
 // A loop pass this much later than the previous one is a stall (the loop hung, the SIL
 // process was stopped): three trajectory ticks, so that an un-anchored plan never moves more
 // than v_max x 6 ms (0.012 rad at joint 1's 2 rad/s) between two setpoints.
@@ -78,6 +82,7 @@ constexpr App::Row App::kTaskTable[App::kTaskRows] = {
     {"preview",      Task::kPreview,      kTrajectoryUs,   &P::preview_hz,    0,              kStepBudgetUs, &App::task_preview},
     {"status",       Task::kTelemetry,    0,               &P::status_hz,     kStatusPhaseUs, 200,           &App::task_status},
     {"housekeeping", Task::kHousekeeping, kHousekeepingUs, nullptr,           0,              50,            &App::task_housekeeping},
+    {"payload",      Task::kWrench,       kPayloadUs,      nullptr,           kPayloadPhaseUs, 250,          &App::task_payload},
     {"planner",      Task::kTrajectory,   kTickUs,         nullptr,           0,              kPlanEvalUs,   &App::task_planner},
 };
 
@@ -105,6 +110,7 @@ void App::begin() {
     servos_.reconfigure(servo_config(params_));
     traj_.configure(params_.arm(), params_.motion_limits());
     traj_.reset(arm::JointAngles{}, now);
+    take_payload_params(params_.arm(), now, true);
     params_generation_ = params_.generation();
     set_rates();  // every row gets its period: the schedule starts with the next step()
     servos_.begin(now);
@@ -154,8 +160,10 @@ void App::apply_params(uint64_t now_us) {
         mode_ = Mode::kBoot;
     }
     const arm::JointState here = traj_.sample(now_us);
-    traj_.configure(params_.arm(), params_.motion_limits());
+    const arm::ArmParams arm = params_.arm();
+    traj_.configure(arm, params_.motion_limits());
     traj_.reset(arm::JointAngles{here.theta_rad[0], here.theta_rad[1]}, now_us);
+    take_payload_params(arm, now_us, false);
 }
 
 bool App::room_in_step(uint32_t cost_us) const {
@@ -299,6 +307,12 @@ void App::update_measured(uint64_t now_us) {
         if (m.joint[j].valid && m.joint[j].t_us != est_t_us_[j]) {
             est_t_us_[j] = m.joint[j].t_us;
             est_[j].update(m.joint[j].angle_rad, m.joint[j].t_us);
+            // Joint 2's holding torque for the payload estimator: integer sums while still.
+            if (j == 1 && pay_.window_open && arm::Trajectory::at_rest(last_plan_)) {
+                pay_.window_tick_sum += m.joint[1].tick;
+                pay_.window_load_sum += m.joint[1].load_units;
+                pay_.window_reads++;
+            }
         }
     }
     if (!m.joint[0].valid || !m.joint[1].valid) return;
@@ -317,6 +331,7 @@ void App::update_measured(uint64_t now_us) {
 // ----------------------------------------------------------------------------- tasks
 
 void App::task_trajectory(uint64_t now_us) {
+    if (payload_.pending() > 0 && payload_.pending_at(0).t_us <= now_us) apply_payload_events(now_us);
     plan_step(now_us, 0);  // a pending plan takes over at its start time, before sampling
     traj_.update(now_us);
     last_plan_ = traj_.sample(now_us);

@@ -1,10 +1,11 @@
 // The firmware application: commands from the host, the trajectory, the servo bus, the
 // wrench and its preview, telemetry, and the failsafes, on a fixed-rate schedule.
 //
-// One class in four files: app.cpp (the loop, the task table, modes and policy),
+// One class in five files: app.cpp (the loop, the task table, modes and policy),
 // app_commands.cpp (frames in, commands, replies), app_telemetry.cpp (JOINT_STATE, WRENCH,
 // WRENCH_PREVIEW, STATUS), app_faults.cpp (fault evaluation and latching; the fault bit
-// groups are in fault_masks.hpp).
+// groups are in fault_masks.hpp), app_payload.cpp (the payload schedule, PAYLOAD_EVENT, the
+// payload estimator and PAYLOAD).
 //
 // Modes: BOOT (servos being pinged, then the restart policy applied) -> HOLD (torque on,
 // still; boot_torque HOLD) or IDLE (torque off; boot_torque OFF); HOLD <-> MOVING, IDLE <->
@@ -20,10 +21,12 @@
 #include "core/app/fault_masks.hpp"
 #include "core/app/joint_estimator.hpp"
 #include "core/app/params.hpp"
+#include "core/app/payload_estimator.hpp"
 #include "core/app/scheduler.hpp"
 #include "core/app/session.hpp"
 #include "core/app/standing_offset.hpp"
 #include "core/arm/dynamics.hpp"
+#include "core/arm/payload.hpp"
 #include "core/arm/preview.hpp"
 #include "core/arm/thesis_model.hpp"
 #include "core/arm/trajectory.hpp"
@@ -44,7 +47,7 @@ constexpr uint32_t kReplanLeadUs = 10000;
 
 class App {
 public:
-    static constexpr size_t kTaskRows = 8;
+    static constexpr size_t kTaskRows = 9;
     static constexpr size_t kLinkRow = 0;        // kTaskTable rows the watchdog feed checks
     static constexpr size_t kTrajectoryRow = 1;
     using Row = TaskRow<App>;
@@ -68,6 +71,10 @@ public:
     const arm::WrenchPreview& preview() const { return preview_; }
     const dxl::ServoManager& servos() const { return servos_; }
     const Session& session() const { return session_; }
+    // The payload the wrench model uses over time, and its online estimate.
+    const arm::PayloadSchedule& payload() const { return payload_; }
+    const PayloadEstimator& payload_estimator() const { return payload_est_; }
+    proto::PayloadEstimateState payload_estimate_state() const { return pay_.state; }
     const ParamTable& params() const { return params_; }
     const Schedule& scheduler() const { return sched_; }
     // Loop passes that came more than 6 ms after the previous one (the plan was re-anchored).
@@ -108,6 +115,7 @@ private:
     void task_preview(uint64_t now_us);       // app_telemetry.cpp
     void task_status(uint64_t now_us);        // app_telemetry.cpp
     void task_housekeeping(uint64_t now_us);  // app.cpp
+    void task_payload(uint64_t now_us);       // app_payload.cpp
     void task_planner(uint64_t now_us);       // app.cpp
     // Advances a pending plan (logs a plan that could not meet the limits exactly).
     void plan_step(uint64_t now_us, int max_evals);
@@ -129,6 +137,19 @@ private:
     void apply_fault_policy(uint64_t now_us);
     // FAULT ends once no severe fault is latched: back to HOLD or IDLE as torque was asked.
     void leave_fault_mode_if_clear();
+
+    // ---- the payload (app_payload.cpp)
+    // At begin() (boot) and whenever the parameters change: the arm the payload hangs from;
+    // m3_kg / payload_radius_m set anew become the payload in use at once.
+    void take_payload_params(const arm::ArmParams& arm, uint64_t now_us, bool boot);
+    // The scheduled changes due at now_us take effect (from the trajectory task, 500 Hz).
+    void apply_payload_events(uint64_t now_us);
+    void change_payload_now(float mass_kg, float radius_m, uint64_t now_us);
+    // One still window into the estimator, and its state.
+    void estimate_payload(uint64_t now_us);
+    // payload_source: the payload in use follows the estimate (or goes back to the configured).
+    void adopt_payload_estimate(uint64_t now_us);
+    void send_payload(uint64_t now_us);
 
     // ---- faults (app_faults.cpp)
     void update_faults(uint64_t now_us);
@@ -162,11 +183,13 @@ private:
     proto::NackCode on_params_store(const proto::ParamsStore& m, Incoming& in);
     proto::NackCode on_clear_faults(const proto::ClearFaults& m, Incoming& in);
     proto::NackCode on_enter_bootloader(const proto::EnterBootloader& m, Incoming& in);
+    proto::NackCode on_payload_event(const proto::PayloadEvent& m, Incoming& in);  // app_payload.cpp
     void send_param_value(uint16_t seq, size_t index);
 
     // ---- telemetry (app_telemetry.cpp)
-    // The wrench, centres of mass and inertia at one joint state (one half of WRENCH).
-    void fill_wrench(const arm::JointState& s, proto::WrenchState& out);
+    // The wrench, centres of mass and inertia at one joint state, with the payload in force
+    // at t_us (one half of WRENCH).
+    void fill_wrench(const arm::JointState& s, uint64_t t_us, proto::WrenchState& out);
     void send_preview(uint64_t now_us);  // both frames of a whole window, when due
 
     hal::Board& board_;
@@ -190,6 +213,31 @@ private:
     JointEstimator est_[2];
     uint64_t est_t_us_[2] = {};  // time of the servo read each estimator last took
     StandingOffset standing_;  // servo sag under load, for the preview
+    // The payload (app_payload.cpp): the schedule the wrench and the preview read, the
+    // estimator, the still window it learns from (joint 2's reads summed while the plan
+    // rests), and what PAYLOAD reports.
+    arm::PayloadSchedule payload_;
+    PayloadEstimator payload_est_;
+    struct PayloadBook {
+        float configured_kg = 0.0f;  // the prior: m3_kg as the events that took effect replaced it
+        float configured_radius_m = 0.0f;
+        float param_kg = 0.0f;  // m3_kg and payload_radius_m as last loaded: a change is a SET_PARAM
+        float param_radius_m = 0.0f;
+        uint64_t last_change_us = 0;  // the payload in use changed (any cause)
+        uint64_t event_us = 0;        // an event took effect: the load moved, let it settle
+        uint64_t last_adopt_us = 0;
+        uint64_t still_since_us = 0;  // holding still since (0: not)
+        uint64_t next_send_us = 0;
+        uint32_t window_tick_sum = 0;
+        int32_t window_load_sum = 0;
+        uint16_t window_reads = 0;
+        bool window_open = false;
+        uint16_t changes = 0;
+        uint16_t events_applied = 0;
+        bool latest_is_event = false;  // the latest change was a PAYLOAD_EVENT (not set now)
+        proto::PayloadEventKind last_kind = proto::PayloadEventKind::kNone;
+        proto::PayloadEstimateState state = proto::PayloadEstimateState::kOff;
+    } pay_;
 
     proto::Mode mode_ = proto::Mode::kBoot;
     uint32_t faults_active_ = 0;

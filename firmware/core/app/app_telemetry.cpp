@@ -52,12 +52,12 @@ void App::task_joint_state(uint64_t now_us) {
     session_.send(js);
 }
 
-void App::fill_wrench(const arm::JointState& s, proto::WrenchState& out) {
+void App::fill_wrench(const arm::JointState& s, uint64_t t_us, proto::WrenchState& out) {
     // One pass of the model per state (wrench and tensor share the sin/cos: ~7k instructions
     // on the M3), then r_c and both tensors about it (~2k).
-    const arm::ArmDynamics d = arm::arm_dynamics(traj_.model(), s);
+    const arm::ArmDynamics d = arm::arm_dynamics(payload_.model_at(t_us), s);
     if (app_.wrench_model == proto::WrenchModel::kThesis) {
-        const arm::ThesisWrench t = arm::thesis_wrench(traj_.params(), s, uav_.mass_kg);
+        const arm::ThesisWrench t = arm::thesis_wrench(payload_.params_at(t_us), s, uav_.mass_kg);
         put3(out.force_b_n, t.force_b_n);
         put3(out.torque_b_nm, t.torque_c_nm);  // the thesis's torque is about r_c
     } else {
@@ -77,8 +77,17 @@ void App::task_wrench(uint64_t now_us) {
     proto::Wrench w;
     w.t_us = static_cast<uint32_t>(t);
     w.model = app_.wrench_model;
-    fill_wrench(traj_.sample(t), w.planned);
-    if (est_[0].valid() && est_[1].valid()) fill_wrench(measured_state(), w.measured);
+    fill_wrench(traj_.sample(t), t, w.planned);
+    if (est_[0].valid() && est_[1].valid()) fill_wrench(measured_state(), t, w.measured);
+    const arm::PayloadSchedule::Slot& used = payload_.at(t);
+    w.payload_kg = used.mass_kg;
+    w.payload_rev = static_cast<uint16_t>(payload_.revision());
+    // A change that took effect after t (the servo read is a little older than now) is not
+    // in this wrench yet.
+    const bool before_latest = t < payload_.in_use().t_us && pay_.changes > 0;
+    w.payload_changes = static_cast<uint16_t>(pay_.changes - (before_latest ? 1 : 0));
+    const bool event_after = before_latest && pay_.latest_is_event && pay_.events_applied > 0;
+    w.payload_events = static_cast<uint16_t>(pay_.events_applied - (event_after ? 1 : 0));
     session_.send(w);
 }
 
@@ -92,11 +101,11 @@ void App::task_preview(uint64_t now_us) {
     // Only the samples new to the window are computed, a few per run and only while the loop
     // pass has room (kPreviewWrenchesPerRun, kStepBudgetUs).
     preview_.set_joint_offset(standing_.joint1_offset_rad(), standing_.joint2_sag_rad());
-    preview_.update(traj_, now_us, 0);  // slide
+    preview_.update(traj_, now_us, 0, &payload_);  // slide
     for (int k = 0; k < kPreviewWrenchesPerRun && preview_.missing() > 0 &&
                     room_in_step(kPreviewWrenchUs);
          ++k)
-        preview_.update(traj_, now_us, 1);
+        preview_.update(traj_, now_us, 1, &payload_);
     if (now_us < next_preview_us_ || !preview_.complete()) return;  // not due, or not whole
     if (!room_in_step(kPreviewSendUs)) return;                      // next run (2 ms)
     send_preview(now_us);
@@ -120,6 +129,7 @@ void App::send_preview(uint64_t now_us) {
                                  ? (count - start)
                                  : static_cast<int>(proto::kPreviewChunkSamples);
         p.count = static_cast<uint8_t>(in_chunk);
+        p.payload_rev = static_cast<uint16_t>(preview_.payload_revision());
         for (int k = 0; k < in_chunk; ++k) {
             put3(&p.force_b_n[3 * k], preview_.at(start + k).force_b_n);
             put3(&p.torque_b_nm[3 * k], preview_.at(start + k).torque_b_nm);

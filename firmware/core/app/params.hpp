@@ -37,9 +37,11 @@ struct AppParams {
     uint16_t preview_dt_ms = 0;   // between two preview samples
     uint16_t status_hz = 0;
     uint16_t log_max_per_s = 0;   // LOG lines allowed per second (0 = LOG off)
+    uint16_t payload_hz = 0;      // PAYLOAD telemetry rate, 0 = off
     uint16_t heartbeat_timeout_ms = 0;
     proto::FaultPolicy fault_policy = proto::FaultPolicy::kHold;
     proto::BootTorque boot_torque = proto::BootTorque::kHold;
+    proto::PayloadSource payload_source = proto::PayloadSource::kConfigured;
 
     // The schema's defaults.
     constexpr AppParams() { proto::params::load_app(proto::params::kDefaults, *this); }

@@ -89,7 +89,7 @@ Sym3 inertia_at(const ArmModel& m, Vec3 u) {
 }  // namespace
 
 ArmModel arm_model(const ArmParams& p) {
-    ArmModel m;
+    ArmModel m{};
     const float L = p.l2_m;
     const float l1 = p.l1_m;
     m.mass_kg = p.m1_kg + p.m2_kg + p.m3_kg;

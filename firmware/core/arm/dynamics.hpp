@@ -39,20 +39,23 @@ struct ArmWrench {
 };
 
 // The parameter-only constants of the model below (masses, moments along the link, the fixed
-// part of the inertia tensor), so the per-state functions do no division.
+// part of the inertia tensor), so the per-state functions do no division. arm_model() fills
+// every field; the scalars have no default (the payload schedule holds six of these, and
+// zeroing them all in the application's constructor cost 0.7 KB of flash): value-initialise
+// (ArmModel{}) one that is read before arm_model() fills it.
 struct ArmModel {
-    float mass_kg = 0.0f;      // m1 + m2 + m3
-    float weight_n = 0.0f;     // mass * g
-    float k_kgm = 0.0f;        // K = m2 l2/2 + m3 l2: first moment of the moving masses
-    float q_kgm2 = 0.0f;       // Q = m2 (l2/2)^2 + m3 l2^2: second moment
-    float kg = 0.0f;           // K g
-    float kl1 = 0.0f;          // K l1
-    float rot_transverse = 0.0f;  // link about a transverse axis + payload sphere
-    float rot_axial_minus_transverse = 0.0f;  // link: axial minus transverse moment
-    float com_along_link = 0.0f;  // K / mass
-    float com_fixed_z_m = 0.0f;   // z of the centre of mass with the link's part left out
-    Sym3 inertia_fixed;        // tensor about B's origin without its u-dependent part
-    float inertia_uu = 0.0f;   // coefficient of u u^T in the tensor
+    float mass_kg;      // m1 + m2 + m3
+    float weight_n;     // mass * g
+    float k_kgm;        // K = m2 l2/2 + m3 l2: first moment of the moving masses
+    float q_kgm2;       // Q = m2 (l2/2)^2 + m3 l2^2: second moment
+    float kg;           // K g
+    float kl1;          // K l1
+    float rot_transverse;  // link about a transverse axis + payload sphere
+    float rot_axial_minus_transverse;  // link: axial minus transverse moment
+    float com_along_link;  // K / mass
+    float com_fixed_z_m;   // z of the centre of mass with the link's part left out
+    Sym3 inertia_fixed;    // tensor about B's origin without its u-dependent part
+    float inertia_uu;      // coefficient of u u^T in the tensor
 };
 
 ArmModel arm_model(const ArmParams& p);

@@ -24,11 +24,15 @@ bool WrenchPreview::configure(uint32_t step_us, int samples) {
     return true;
 }
 
-int WrenchPreview::update(const Trajectory& trajectory, uint64_t now_us, int max_new) {
+int WrenchPreview::update(const Trajectory& trajectory, uint64_t now_us, int max_new,
+                          const PayloadSchedule* payload) {
     const uint64_t step = step_us_;
-    // Keep the window while the plan is the same and now is in (t0 - step, t0 + n step]:
-    // slide it by whole steps (a few additions, not a 64-bit division every tick).
-    bool restart = !valid_ || revision_ != trajectory.revision() || now_us + step <= t0_us_;
+    const uint32_t payload_revision = payload != nullptr ? payload->revision() : 0u;
+    // Keep the window while the plan and the payload schedule are the same and now is in
+    // (t0 - step, t0 + n step]: slide it by whole steps (a few additions, not a 64-bit
+    // division every tick).
+    bool restart = !valid_ || revision_ != trajectory.revision() || payload != payload_ ||
+                   payload_revision != payload_revision_ || now_us + step <= t0_us_;
     if (!restart && now_us > t0_us_) {
         int shift = 0;
         uint64_t t0 = t0_us_;
@@ -49,6 +53,8 @@ int WrenchPreview::update(const Trajectory& trajectory, uint64_t now_us, int max
         head_ = 0;
         filled_ = 0;
         revision_ = trajectory.revision();
+        payload_ = payload;
+        payload_revision_ = payload_revision;
         valid_ = true;
     }
     const uint64_t end = trajectory.end_time_us();
@@ -57,15 +63,17 @@ int WrenchPreview::update(const Trajectory& trajectory, uint64_t now_us, int max
         const int k = filled_;
         WrenchSample& slot = buf_[(head_ + k) % kMaxSamples];
         const uint64_t t = t0_us_ + step * static_cast<uint64_t>(k);
-        if (k > 0 && t - step >= end) {
-            // Past the plan's end the arm rests: the previous sample is the same static wrench.
+        const ArmModel& model = payload != nullptr ? payload->model_at(t) : trajectory.model();
+        if (k > 0 && t - step >= end && (payload == nullptr || &payload->model_at(t - step) == &model)) {
+            // Past the plan's end the arm rests: the previous sample is the same static wrench
+            // (unless the payload changed in between).
             slot = at(k - 1);
         } else {
             if (computed >= max_new) break;
             JointState s = trajectory.sample(t);
             s.theta_rad[0] += offset_rad_[0];
             s.theta_rad[1] += offset_rad_[1] * sincos_f(s.theta_rad[1]).s;
-            const ArmWrench w = arm_wrench(trajectory.model(), s);
+            const ArmWrench w = arm_wrench(model, s);
             slot.force_b_n = w.force_b_n;
             slot.torque_b_nm = w.torque_b_nm;
             ++computed;

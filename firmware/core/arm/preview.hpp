@@ -12,11 +12,17 @@
 // offsets (set_joint_offset; see app/standing_offset.hpp): joint 1 a constant, joint 2 a sag
 // times sin(theta2). A change of either by more than kOffsetStepRad starts the window over, as
 // a replan does.
+//
+// With a PayloadSchedule (payload.hpp) every sample is the wrench with the payload in force at
+// its time, so a pick-up or release scheduled ahead is in the window before it happens; a new
+// revision of the schedule starts the window over, as a replan does. Without one, the
+// trajectory's own model (its parameters' payload) is used.
 #pragma once
 
 #include <cstdint>
 
 #include "core/arm/dynamics.hpp"
+#include "core/arm/payload.hpp"
 #include "core/arm/trajectory.hpp"
 
 namespace uavarm::arm {
@@ -43,9 +49,14 @@ public:
     float joint2_sag_rad() const { return offset_rad_[1]; }
 
     // Slides the window to now_us and computes up to max_new of its missing samples, earliest
-    // first (samples at rest past the plan's end are copies and do not count). Returns how many
-    // wrenches it computed (0 when nothing was missing).
-    int update(const Trajectory& trajectory, uint64_t now_us, int max_new = kMaxSamples);
+    // first (samples at rest past the plan's end are copies and do not count, unless the
+    // payload changes between them). Returns how many wrenches it computed (0 when nothing
+    // was missing). payload: the schedule the samples take their payload from (nullptr: the
+    // trajectory's model).
+    int update(const Trajectory& trajectory, uint64_t now_us, int max_new = kMaxSamples,
+               const PayloadSchedule* payload = nullptr);
+    // The payload schedule revision the window is computed for (0 without a schedule).
+    uint32_t payload_revision() const { return payload_revision_; }
 
     // Every sample of the window is computed for the plan seen by the last update().
     bool complete() const { return valid_ && filled_ == n_; }
@@ -65,6 +76,8 @@ private:
     int filled_ = 0;  // samples 0..filled_-1 are computed
     uint64_t t0_us_ = 0;
     uint32_t revision_ = 0;
+    uint32_t payload_revision_ = 0;
+    const PayloadSchedule* payload_ = nullptr;
     float offset_rad_[2] = {0.0f, 0.0f};
     bool valid_ = false;
 };

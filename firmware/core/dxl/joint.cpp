@@ -23,8 +23,11 @@ ConvertResult joint_to_tick(const JointConfig& j, float joint_rad, uint16_t& tic
 }
 
 float tick_to_joint_rad(const JointConfig& j, uint16_t tick) {
-    const float shaft_rad =
-        (static_cast<float>(tick) - static_cast<float>(xl320::kTickCenter)) * kTickRad;
+    return mean_tick_to_joint_rad(j, static_cast<float>(tick));
+}
+
+float mean_tick_to_joint_rad(const JointConfig& j, float tick) {
+    const float shaft_rad = (tick - static_cast<float>(xl320::kTickCenter)) * kTickRad;
     return j.center_rad + static_cast<float>(j.direction) * shaft_rad / j.gear_ratio;
 }
 
@@ -43,6 +46,15 @@ float speed_raw_to_joint_rad_s(const JointConfig& j, uint16_t raw) {
 }
 
 float load_raw_to_fraction(uint16_t raw) { return signed_magnitude(raw) / 1023.0f; }
+
+int16_t load_raw_to_units(uint16_t raw) {
+    const int16_t m = static_cast<int16_t>(raw & xl320::kMagnitudeMask);
+    return (raw & xl320::kDirectionBit) ? static_cast<int16_t>(-m) : m;
+}
+
+float load_units_to_joint_torque_nm(const JointConfig& j, float units) {
+    return static_cast<float>(j.direction) * units * (kStallTorqueNm / 1023.0f) * j.gear_ratio;
+}
 
 float load_raw_to_joint_torque_nm(const JointConfig& j, uint16_t raw) {
     // The stage multiplies the shaft torque by the gear ratio at the joint.

@@ -618,6 +618,7 @@ void ServoManager::take_state(size_t servo, const Reply& r) {
     m.angle_rad = tick_to_joint_rad(j, m.tick);
     m.rate_rad_s = speed_raw_to_joint_rad_s(j, speed);
     m.load = load_raw_to_fraction(load);
+    m.load_units = load_raw_to_units(load);
     m.torque_nm = load_raw_to_joint_torque_nm(j, load);
     m.t_us = master_.tx_done_us();
     m.valid = true;

@@ -92,6 +92,7 @@ struct JointMeasurement {
     float angle_rad = 0.0f;
     float rate_rad_s = 0.0f;
     float load = 0.0f;       // signed fraction of stall, CCW positive (the servo's estimate)
+    int16_t load_units = 0;  // the same in Present Load units (0.1 % of stall): sums exactly
     float torque_nm = 0.0f;  // that estimate as joint torque
     uint8_t hardware_error = 0;
 };

@@ -52,9 +52,11 @@ constexpr size_t kPreviewSamplesIndex = 34;
 constexpr size_t kPreviewDtMsIndex = 35;
 constexpr size_t kStatusHzIndex = 36;
 constexpr size_t kLogMaxPerSIndex = 37;
-constexpr size_t kHeartbeatTimeoutMsIndex = 38;
-constexpr size_t kFaultPolicyIndex = 39;
-constexpr size_t kBootTorqueIndex = 40;
+constexpr size_t kPayloadHzIndex = 38;
+constexpr size_t kHeartbeatTimeoutMsIndex = 39;
+constexpr size_t kFaultPolicyIndex = 40;
+constexpr size_t kBootTorqueIndex = 41;
+constexpr size_t kPayloadSourceIndex = 42;
 
 // The defaults, in kParams order (kParams[i].default_value, as a table).
 constexpr float kDefaults[kParamCount] = {
@@ -96,9 +98,11 @@ constexpr float kDefaults[kParamCount] = {
     1e+01f,  // preview_dt_ms
     5.0f,  // status_hz
     1e+01f,  // log_max_per_s
+    1e+01f,  // payload_hz
     2.5e+02f,  // heartbeat_timeout_ms
     0.0f,  // fault_policy
     0.0f,  // boot_torque
+    0.0f,  // payload_source
 };
 
 // Parameters that may not be 0 although 0 is within their limits.
@@ -175,9 +179,11 @@ constexpr void load_app(const float* v, T& out) {
     out.preview_dt_ms = static_cast<uint16_t>(v[kPreviewDtMsIndex]);  // preview_dt_ms
     out.status_hz = static_cast<uint16_t>(v[kStatusHzIndex]);  // status_hz
     out.log_max_per_s = static_cast<uint16_t>(v[kLogMaxPerSIndex]);  // log_max_per_s
+    out.payload_hz = static_cast<uint16_t>(v[kPayloadHzIndex]);  // payload_hz
     out.heartbeat_timeout_ms = static_cast<uint16_t>(v[kHeartbeatTimeoutMsIndex]);  // heartbeat_timeout_ms
     out.fault_policy = static_cast<FaultPolicy>(static_cast<uint8_t>(v[kFaultPolicyIndex]));  // fault_policy
     out.boot_torque = static_cast<BootTorque>(static_cast<uint8_t>(v[kBootTorqueIndex]));  // boot_torque
+    out.payload_source = static_cast<PayloadSource>(static_cast<uint8_t>(v[kPayloadSourceIndex]));  // payload_source
 }
 
 }  // namespace uavarm::proto::params

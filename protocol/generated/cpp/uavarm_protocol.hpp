@@ -15,7 +15,7 @@
 namespace uavarm::proto {
 
 constexpr uint8_t kProtocolVersion = 1;
-constexpr uint32_t kSchemaHash = 0x6A58154Fu;
+constexpr uint32_t kSchemaHash = 0xDB5A3AFAu;
 constexpr size_t kHeaderBytes = 4;  // version, id, sequence
 constexpr size_t kCrcBytes = 4;     // CRC-32C
 constexpr size_t kMaxBodyBytes = 496;
@@ -30,6 +30,7 @@ constexpr uint16_t kLogTextBytes = 64u;  // text bytes in one LOG frame
 constexpr uint8_t kJointCount = 2u;  // joints of the arm
 constexpr uint8_t kTaskCount = 8u;  // scheduler tasks reported in STATUS
 constexpr uint16_t kParamIdAll = 65535u;  // GET_PARAM id asking for every parameter
+constexpr uint8_t kPayloadMaxPending = 4u;  // PAYLOAD_EVENTs the firmware holds until their time (one more is refused BUSY)
 
 // Who sends a message.
 enum class Direction : uint8_t { kHostToFw = 0, kFwToHost = 1 };
@@ -405,6 +406,108 @@ constexpr const char* to_string(ParamType v) {
     return "?";
 }
 
+// What a PAYLOAD_EVENT does (and PAYLOAD.last_event_kind reports).
+enum class PayloadEventKind : uint8_t {
+    kNone = 0,  // no event has taken effect yet (telemetry only; refused in PAYLOAD_EVENT)
+    kPickUp = 1,  // the gripper takes a payload: mass_kg > 0
+    kRelease = 2,  // the payload is let go: mass_kg = 0
+    kChange = 3,  // the payload becomes mass_kg otherwise (a partial release, a corrected mass)
+    kCancel = 4,  // drops every pending event; the other fields are ignored
+};
+constexpr bool is_valid(PayloadEventKind v) {
+    switch (v) {
+        case PayloadEventKind::kNone:
+        case PayloadEventKind::kPickUp:
+        case PayloadEventKind::kRelease:
+        case PayloadEventKind::kChange:
+        case PayloadEventKind::kCancel:
+            return true;
+    }
+    return false;
+}
+constexpr const char* to_string(PayloadEventKind v) {
+    switch (v) {
+        case PayloadEventKind::kNone: return "NONE";
+        case PayloadEventKind::kPickUp: return "PICK_UP";
+        case PayloadEventKind::kRelease: return "RELEASE";
+        case PayloadEventKind::kChange: return "CHANGE";
+        case PayloadEventKind::kCancel: return "CANCEL";
+    }
+    return "?";
+}
+
+// How PAYLOAD_EVENT.t_us is meant.
+enum class PayloadTiming : uint8_t {
+    kAtTime = 0,  // t_us is the firmware clock, modulo 2^32 (the host maps its own through TIME_SYNC)
+    kAfterDelay = 1,  // t_us is a delay after the command arrives
+};
+constexpr bool is_valid(PayloadTiming v) {
+    switch (v) {
+        case PayloadTiming::kAtTime:
+        case PayloadTiming::kAfterDelay:
+            return true;
+    }
+    return false;
+}
+constexpr const char* to_string(PayloadTiming v) {
+    switch (v) {
+        case PayloadTiming::kAtTime: return "AT_TIME";
+        case PayloadTiming::kAfterDelay: return "AFTER_DELAY";
+    }
+    return "?";
+}
+
+// Which payload mass the wrench model and the preview use (parameter payload_source).
+enum class PayloadSource : uint8_t {
+    kConfigured = 0,  // m3_kg, as PAYLOAD_EVENTs replace it at their times
+    kEstimated = 1,  // the online estimate from the joint-2 holding torque (the configured payload is its prior)
+    kEstimatedWhenConfident = 2,  // the estimate while it is confident; otherwise the last one adopted (at first the configured payload)
+};
+constexpr bool is_valid(PayloadSource v) {
+    switch (v) {
+        case PayloadSource::kConfigured:
+        case PayloadSource::kEstimated:
+        case PayloadSource::kEstimatedWhenConfident:
+            return true;
+    }
+    return false;
+}
+constexpr const char* to_string(PayloadSource v) {
+    switch (v) {
+        case PayloadSource::kConfigured: return "CONFIGURED";
+        case PayloadSource::kEstimated: return "ESTIMATED";
+        case PayloadSource::kEstimatedWhenConfident: return "ESTIMATED_WHEN_CONFIDENT";
+    }
+    return "?";
+}
+
+// What the payload estimator is doing (PAYLOAD.estimate_state).
+enum class PayloadEstimateState : uint8_t {
+    kOff = 0,  // torque off or servos not ready: no holding torque to read
+    kMoving = 1,  // the arm moves or is settling: the estimate is held
+    kNotObservable = 2,  // holding, but the link hangs within 10 deg of straight down: gravity loads joint 2 too little
+    kUpdating = 3,  // holding still off the vertical: the estimate follows the holding torque
+};
+constexpr bool is_valid(PayloadEstimateState v) {
+    switch (v) {
+        case PayloadEstimateState::kOff:
+        case PayloadEstimateState::kMoving:
+        case PayloadEstimateState::kNotObservable:
+        case PayloadEstimateState::kUpdating:
+            return true;
+    }
+    return false;
+}
+constexpr const char* to_string(PayloadEstimateState v) {
+    switch (v) {
+        case PayloadEstimateState::kOff: return "OFF";
+        case PayloadEstimateState::kMoving: return "MOVING";
+        case PayloadEstimateState::kNotObservable: return "NOT_OBSERVABLE";
+        case PayloadEstimateState::kUpdating: return "UPDATING";
+    }
+    return "?";
+}
+
 // Message ids (host_to_fw below 0x80, fw_to_host from 0x80).
 enum class MsgId : uint8_t {
     kHello = 0x01,
@@ -418,6 +521,7 @@ enum class MsgId : uint8_t {
     kParamsStore = 0x09,
     kClearFaults = 0x0A,
     kEnterBootloader = 0x0B,
+    kPayloadEvent = 0x0C,
     kHelloReply = 0x81,
     kStatus = 0x82,
     kJointState = 0x83,
@@ -428,6 +532,7 @@ enum class MsgId : uint8_t {
     kParamValue = 0x88,
     kLog = 0x89,
     kTimeSync = 0x8A,
+    kPayload = 0x8B,
 };
 
 // The arm's wrench on the UAV, centres of mass and inertia at one joint state (a struct: its fields in place wherever a message uses it).
@@ -1074,6 +1179,75 @@ inline bool operator==(const EnterBootloader& a, const EnterBootloader& b) {
 }
 inline bool operator!=(const EnterBootloader& a, const EnterBootloader& b) { return !(a == b); }
 
+// Schedules a change of the payload (a pick-up or release the host commands) at a firmware time: the wrench, the preview and the estimator switch there; taken in every mode, also while moving.
+struct PayloadEvent {
+    static constexpr MsgId kId = MsgId::kPayloadEvent;
+    static constexpr Direction kDirection = Direction::kHostToFw;
+    static constexpr size_t kBodyBytes = 14;
+    static constexpr const char* kName = "PAYLOAD_EVENT";
+    static constexpr size_t kTUsOffset = 0;
+    static constexpr size_t kTimingOffset = 4;
+    static constexpr size_t kKindOffset = 5;
+    static constexpr size_t kMassKgOffset = 6;
+    static constexpr size_t kRadiusMOffset = 10;
+    uint32_t t_us{};  // when: the firmware clock modulo 2^32 (AT_TIME) or a delay after arrival (AFTER_DELAY); at most 60 s ahead, at most 1 s late (taken at once) [us]
+    PayloadTiming timing{};  // how t_us is meant
+    PayloadEventKind kind{};  // pick-up, release, change or cancel
+    float mass_kg{};  // payload mass after the event (within m3_kg's limits) [kg]
+    float radius_m{};  // payload radius after the event (within payload_radius_m's limits): 0 a point mass [m]
+};
+static_assert(PayloadEvent::kRadiusMOffset + 4 == PayloadEvent::kBodyBytes,
+              "fields packed up to the size");
+
+// Writes the fields at their offsets from out (kBodyBytes bytes).
+inline void put_fields(const PayloadEvent& m, uint8_t* out) {
+    wire::put_u32(out + PayloadEvent::kTUsOffset, m.t_us);
+    wire::put_u8(out + PayloadEvent::kTimingOffset, static_cast<uint8_t>(m.timing));
+    wire::put_u8(out + PayloadEvent::kKindOffset, static_cast<uint8_t>(m.kind));
+    wire::put_f32(out + PayloadEvent::kMassKgOffset, m.mass_kg);
+    wire::put_f32(out + PayloadEvent::kRadiusMOffset, m.radius_m);
+}
+
+// Reads the fields from their offsets in in (kBodyBytes bytes).
+inline void get_fields(const uint8_t* in, PayloadEvent& m) {
+    m.t_us = wire::get_u32(in + PayloadEvent::kTUsOffset);
+    m.timing = static_cast<PayloadTiming>(wire::get_u8(in + PayloadEvent::kTimingOffset));
+    m.kind = static_cast<PayloadEventKind>(wire::get_u8(in + PayloadEvent::kKindOffset));
+    m.mass_kg = wire::get_f32(in + PayloadEvent::kMassKgOffset);
+    m.radius_m = wire::get_f32(in + PayloadEvent::kRadiusMOffset);
+}
+
+// Writes the body; returns kBodyBytes, or 0 when cap is too small.
+inline size_t encode_body(const PayloadEvent& m, uint8_t* out, size_t cap) {
+    if (out == nullptr || cap < PayloadEvent::kBodyBytes) return 0;
+    put_fields(m, out);
+    return PayloadEvent::kBodyBytes;
+}
+
+// Reads a body; false (m untouched) when len is not kBodyBytes.
+inline bool decode_body(const uint8_t* in, size_t len, PayloadEvent& m) {
+    if (in == nullptr || len != PayloadEvent::kBodyBytes) return false;
+    get_fields(in, m);
+    return true;
+}
+
+// Index of the first field holding NaN or infinity, or -1 when all are finite.
+inline int first_nonfinite_field(const PayloadEvent& m) {
+    if (!std::isfinite(m.mass_kg)) return 3;
+    if (!std::isfinite(m.radius_m)) return 4;
+    return -1;
+}
+
+inline bool operator==(const PayloadEvent& a, const PayloadEvent& b) {
+    if (!(a.t_us == b.t_us)) return false;
+    if (!(a.timing == b.timing)) return false;
+    if (!(a.kind == b.kind)) return false;
+    if (!(a.mass_kg == b.mass_kg)) return false;
+    if (!(a.radius_m == b.radius_m)) return false;
+    return true;
+}
+inline bool operator!=(const PayloadEvent& a, const PayloadEvent& b) { return !(a == b); }
+
 // Answer to HELLO (layout frozen forever): who the firmware is and whether the session opened.
 struct HelloReply {
     static constexpr MsgId kId = MsgId::kHelloReply;
@@ -1515,18 +1689,26 @@ inline bool operator!=(const JointState& a, const JointState& b) { return !(a ==
 struct Wrench {
     static constexpr MsgId kId = MsgId::kWrench;
     static constexpr Direction kDirection = Direction::kFwToHost;
-    static constexpr size_t kBodyBytes = 197;
+    static constexpr size_t kBodyBytes = 207;
     static constexpr const char* kName = "WRENCH";
     static constexpr size_t kTUsOffset = 0;
     static constexpr size_t kPlannedOffset = 4;
     static constexpr size_t kMeasuredOffset = 100;
     static constexpr size_t kModelOffset = 196;
+    static constexpr size_t kPayloadKgOffset = 197;
+    static constexpr size_t kPayloadRevOffset = 201;
+    static constexpr size_t kPayloadChangesOffset = 203;
+    static constexpr size_t kPayloadEventsOffset = 205;
     uint32_t t_us{};  // firmware time of the joint state used, modulo 2^32 [us]
     WrenchState planned{};  // from the planned state at t_us
     WrenchState measured{};  // from the measured state (zeros until both servos have answered)
     WrenchModel model{};  // wrench model used
+    float payload_kg{};  // payload mass both halves were computed with (the one in use at t_us) [kg]
+    uint16_t payload_rev{};  // payload schedule in force at t_us (compare a preview of the same payload_rev only)
+    uint16_t payload_changes{};  // changes of the payload in use that took effect by t_us
+    uint16_t payload_events{};  // of them, PAYLOAD_EVENTs (announced ahead, in the previews before they took effect); the others are m3_kg set or an estimate adopted
 };
-static_assert(Wrench::kModelOffset + 1 == Wrench::kBodyBytes,
+static_assert(Wrench::kPayloadEventsOffset + 2 == Wrench::kBodyBytes,
               "fields packed up to the size");
 
 // Writes the fields at their offsets from out (kBodyBytes bytes).
@@ -1535,6 +1717,10 @@ inline void put_fields(const Wrench& m, uint8_t* out) {
     put_fields(m.planned, out + Wrench::kPlannedOffset);
     put_fields(m.measured, out + Wrench::kMeasuredOffset);
     wire::put_u8(out + Wrench::kModelOffset, static_cast<uint8_t>(m.model));
+    wire::put_f32(out + Wrench::kPayloadKgOffset, m.payload_kg);
+    wire::put_u16(out + Wrench::kPayloadRevOffset, m.payload_rev);
+    wire::put_u16(out + Wrench::kPayloadChangesOffset, m.payload_changes);
+    wire::put_u16(out + Wrench::kPayloadEventsOffset, m.payload_events);
 }
 
 // Reads the fields from their offsets in in (kBodyBytes bytes).
@@ -1543,6 +1729,10 @@ inline void get_fields(const uint8_t* in, Wrench& m) {
     get_fields(in + Wrench::kPlannedOffset, m.planned);
     get_fields(in + Wrench::kMeasuredOffset, m.measured);
     m.model = static_cast<WrenchModel>(wire::get_u8(in + Wrench::kModelOffset));
+    m.payload_kg = wire::get_f32(in + Wrench::kPayloadKgOffset);
+    m.payload_rev = wire::get_u16(in + Wrench::kPayloadRevOffset);
+    m.payload_changes = wire::get_u16(in + Wrench::kPayloadChangesOffset);
+    m.payload_events = wire::get_u16(in + Wrench::kPayloadEventsOffset);
 }
 
 // Writes the body; returns kBodyBytes, or 0 when cap is too small.
@@ -1563,6 +1753,7 @@ inline bool decode_body(const uint8_t* in, size_t len, Wrench& m) {
 inline int first_nonfinite_field(const Wrench& m) {
     if (has_nonfinite(m.planned)) return 1;
     if (has_nonfinite(m.measured)) return 2;
+    if (!std::isfinite(m.payload_kg)) return 4;
     return -1;
 }
 
@@ -1571,6 +1762,10 @@ inline bool operator==(const Wrench& a, const Wrench& b) {
     if (!(a.planned == b.planned)) return false;
     if (!(a.measured == b.measured)) return false;
     if (!(a.model == b.model)) return false;
+    if (!(a.payload_kg == b.payload_kg)) return false;
+    if (!(a.payload_rev == b.payload_rev)) return false;
+    if (!(a.payload_changes == b.payload_changes)) return false;
+    if (!(a.payload_events == b.payload_events)) return false;
     return true;
 }
 inline bool operator!=(const Wrench& a, const Wrench& b) { return !(a == b); }
@@ -1579,7 +1774,7 @@ inline bool operator!=(const Wrench& a, const Wrench& b) { return !(a == b); }
 struct WrenchPreview {
     static constexpr MsgId kId = MsgId::kWrenchPreview;
     static constexpr Direction kDirection = Direction::kFwToHost;
-    static constexpr size_t kBodyBytes = 401;
+    static constexpr size_t kBodyBytes = 403;
     static constexpr const char* kName = "WRENCH_PREVIEW";
     static constexpr size_t kPreviewIdOffset = 0;
     static constexpr size_t kTrajectoryIdOffset = 2;
@@ -1590,6 +1785,7 @@ struct WrenchPreview {
     static constexpr size_t kCountOffset = 16;
     static constexpr size_t kForceBNOffset = 17;
     static constexpr size_t kTorqueBNmOffset = 209;
+    static constexpr size_t kPayloadRevOffset = 401;
     uint16_t preview_id{};  // increments per preview; all its chunks share it
     uint16_t trajectory_id{};  // trajectory the preview was computed from
     uint32_t t0_us{};  // firmware time of sample 0, modulo 2^32 [us]
@@ -1599,8 +1795,9 @@ struct WrenchPreview {
     uint8_t count{};  // valid samples in this chunk (<= PREVIEW_CHUNK_SAMPLES); the rest are 0
     float force_b_n[48]{};  // force on the UAV in B per sample, x y z sample after sample [N]
     float torque_b_nm[48]{};  // torque on the UAV in B per sample, x y z sample after sample [N m]
+    uint16_t payload_rev{};  // payload schedule the samples were computed for (the pending events included)
 };
-static_assert(WrenchPreview::kTorqueBNmOffset + 192 == WrenchPreview::kBodyBytes,
+static_assert(WrenchPreview::kPayloadRevOffset + 2 == WrenchPreview::kBodyBytes,
               "fields packed up to the size");
 
 // Writes the fields at their offsets from out (kBodyBytes bytes).
@@ -1614,6 +1811,7 @@ inline void put_fields(const WrenchPreview& m, uint8_t* out) {
     wire::put_u8(out + WrenchPreview::kCountOffset, m.count);
     wire::put_f32s(out + WrenchPreview::kForceBNOffset, m.force_b_n, 48);
     wire::put_f32s(out + WrenchPreview::kTorqueBNmOffset, m.torque_b_nm, 48);
+    wire::put_u16(out + WrenchPreview::kPayloadRevOffset, m.payload_rev);
 }
 
 // Reads the fields from their offsets in in (kBodyBytes bytes).
@@ -1627,6 +1825,7 @@ inline void get_fields(const uint8_t* in, WrenchPreview& m) {
     m.count = wire::get_u8(in + WrenchPreview::kCountOffset);
     wire::get_f32s(in + WrenchPreview::kForceBNOffset, m.force_b_n, 48);
     wire::get_f32s(in + WrenchPreview::kTorqueBNmOffset, m.torque_b_nm, 48);
+    m.payload_rev = wire::get_u16(in + WrenchPreview::kPayloadRevOffset);
 }
 
 // Writes the body; returns kBodyBytes, or 0 when cap is too small.
@@ -1664,6 +1863,7 @@ inline bool operator==(const WrenchPreview& a, const WrenchPreview& b) {
         if (!(a.force_b_n[i] == b.force_b_n[i])) return false;
     for (size_t i = 0; i < 48; ++i)
         if (!(a.torque_b_nm[i] == b.torque_b_nm[i])) return false;
+    if (!(a.payload_rev == b.payload_rev)) return false;
     return true;
 }
 inline bool operator!=(const WrenchPreview& a, const WrenchPreview& b) { return !(a == b); }
@@ -1984,6 +2184,155 @@ inline bool operator==(const TimeSync& a, const TimeSync& b) {
 }
 inline bool operator!=(const TimeSync& a, const TimeSync& b) { return !(a == b); }
 
+// The payload: the mass the wrench model uses, its scheduled changes, and the online estimate from the joint-2 holding torque (at payload_hz).
+struct Payload {
+    static constexpr MsgId kId = MsgId::kPayload;
+    static constexpr Direction kDirection = Direction::kFwToHost;
+    static constexpr size_t kBodyBytes = 55;
+    static constexpr const char* kName = "PAYLOAD";
+    static constexpr size_t kTUsOffset = 0;
+    static constexpr size_t kSourceOffset = 4;
+    static constexpr size_t kInUseKgOffset = 5;
+    static constexpr size_t kInUseRadiusMOffset = 9;
+    static constexpr size_t kConfiguredKgOffset = 13;
+    static constexpr size_t kPayloadRevOffset = 17;
+    static constexpr size_t kChangesOffset = 19;
+    static constexpr size_t kLastChangeUsOffset = 21;
+    static constexpr size_t kLastEventKindOffset = 25;
+    static constexpr size_t kEventsAppliedOffset = 26;
+    static constexpr size_t kEventsPendingOffset = 28;
+    static constexpr size_t kNextEventUsOffset = 29;
+    static constexpr size_t kNextEventKgOffset = 33;
+    static constexpr size_t kEstimateKgOffset = 37;
+    static constexpr size_t kEstimateSigmaKgOffset = 41;
+    static constexpr size_t kEstimateStateOffset = 45;
+    static constexpr size_t kEstimateConfidentOffset = 46;
+    static constexpr size_t kEstimateSamplesOffset = 47;
+    static constexpr size_t kEstimateRestartsOffset = 49;
+    static constexpr size_t kHoldSinTheta2Offset = 51;
+    uint32_t t_us{};  // firmware clock, modulo 2^32 [us]
+    PayloadSource source{};  // which payload the wrench model uses (payload_source)
+    float in_use_kg{};  // payload mass the wrench model and the preview use now [kg]
+    float in_use_radius_m{};  // payload radius in use now [m]
+    float configured_kg{};  // the configured payload: m3_kg as the PAYLOAD_EVENTs that took effect replaced it (the estimator's prior) [kg]
+    uint16_t payload_rev{};  // revision of the payload schedule (an event scheduled or cancelled, m3_kg set, an estimate adopted)
+    uint16_t changes{};  // changes of the payload in use that took effect
+    uint32_t last_change_us{};  // firmware time the latest of them took effect, modulo 2^32 (0: none) [us]
+    PayloadEventKind last_event_kind{};  // kind of the latest PAYLOAD_EVENT that took effect
+    uint16_t events_applied{};  // PAYLOAD_EVENTs that took effect
+    uint8_t events_pending{};  // PAYLOAD_EVENTs waiting for their time (<= PAYLOAD_MAX_PENDING)
+    uint32_t next_event_us{};  // firmware time of the next pending event, modulo 2^32 (0: none) [us]
+    float next_event_kg{};  // payload mass after the next pending event [kg]
+    float estimate_kg{};  // payload mass estimated from the joint-2 holding torque (first moment / l2_m) [kg]
+    float estimate_sigma_kg{};  // standard deviation of the estimate [kg]
+    PayloadEstimateState estimate_state{};  // what the estimator is doing
+    uint8_t estimate_confident{};  // 1 when estimate_sigma_kg is within 0.02 kg after at least 5 updates
+    uint16_t estimate_samples{};  // estimator updates since its last (re)start (saturates)
+    uint16_t estimate_restarts{};  // restarts on a jump of the holding torque: a payload change no PAYLOAD_EVENT announced
+    float hold_sin_theta2{};  // |sin theta2| of the latest still window: the gravity torque, hence the observability, scales with it [1]
+};
+static_assert(Payload::kHoldSinTheta2Offset + 4 == Payload::kBodyBytes,
+              "fields packed up to the size");
+
+// Writes the fields at their offsets from out (kBodyBytes bytes).
+inline void put_fields(const Payload& m, uint8_t* out) {
+    wire::put_u32(out + Payload::kTUsOffset, m.t_us);
+    wire::put_u8(out + Payload::kSourceOffset, static_cast<uint8_t>(m.source));
+    wire::put_f32(out + Payload::kInUseKgOffset, m.in_use_kg);
+    wire::put_f32(out + Payload::kInUseRadiusMOffset, m.in_use_radius_m);
+    wire::put_f32(out + Payload::kConfiguredKgOffset, m.configured_kg);
+    wire::put_u16(out + Payload::kPayloadRevOffset, m.payload_rev);
+    wire::put_u16(out + Payload::kChangesOffset, m.changes);
+    wire::put_u32(out + Payload::kLastChangeUsOffset, m.last_change_us);
+    wire::put_u8(out + Payload::kLastEventKindOffset, static_cast<uint8_t>(m.last_event_kind));
+    wire::put_u16(out + Payload::kEventsAppliedOffset, m.events_applied);
+    wire::put_u8(out + Payload::kEventsPendingOffset, m.events_pending);
+    wire::put_u32(out + Payload::kNextEventUsOffset, m.next_event_us);
+    wire::put_f32(out + Payload::kNextEventKgOffset, m.next_event_kg);
+    wire::put_f32(out + Payload::kEstimateKgOffset, m.estimate_kg);
+    wire::put_f32(out + Payload::kEstimateSigmaKgOffset, m.estimate_sigma_kg);
+    wire::put_u8(out + Payload::kEstimateStateOffset, static_cast<uint8_t>(m.estimate_state));
+    wire::put_u8(out + Payload::kEstimateConfidentOffset, m.estimate_confident);
+    wire::put_u16(out + Payload::kEstimateSamplesOffset, m.estimate_samples);
+    wire::put_u16(out + Payload::kEstimateRestartsOffset, m.estimate_restarts);
+    wire::put_f32(out + Payload::kHoldSinTheta2Offset, m.hold_sin_theta2);
+}
+
+// Reads the fields from their offsets in in (kBodyBytes bytes).
+inline void get_fields(const uint8_t* in, Payload& m) {
+    m.t_us = wire::get_u32(in + Payload::kTUsOffset);
+    m.source = static_cast<PayloadSource>(wire::get_u8(in + Payload::kSourceOffset));
+    m.in_use_kg = wire::get_f32(in + Payload::kInUseKgOffset);
+    m.in_use_radius_m = wire::get_f32(in + Payload::kInUseRadiusMOffset);
+    m.configured_kg = wire::get_f32(in + Payload::kConfiguredKgOffset);
+    m.payload_rev = wire::get_u16(in + Payload::kPayloadRevOffset);
+    m.changes = wire::get_u16(in + Payload::kChangesOffset);
+    m.last_change_us = wire::get_u32(in + Payload::kLastChangeUsOffset);
+    m.last_event_kind = static_cast<PayloadEventKind>(wire::get_u8(in + Payload::kLastEventKindOffset));
+    m.events_applied = wire::get_u16(in + Payload::kEventsAppliedOffset);
+    m.events_pending = wire::get_u8(in + Payload::kEventsPendingOffset);
+    m.next_event_us = wire::get_u32(in + Payload::kNextEventUsOffset);
+    m.next_event_kg = wire::get_f32(in + Payload::kNextEventKgOffset);
+    m.estimate_kg = wire::get_f32(in + Payload::kEstimateKgOffset);
+    m.estimate_sigma_kg = wire::get_f32(in + Payload::kEstimateSigmaKgOffset);
+    m.estimate_state = static_cast<PayloadEstimateState>(wire::get_u8(in + Payload::kEstimateStateOffset));
+    m.estimate_confident = wire::get_u8(in + Payload::kEstimateConfidentOffset);
+    m.estimate_samples = wire::get_u16(in + Payload::kEstimateSamplesOffset);
+    m.estimate_restarts = wire::get_u16(in + Payload::kEstimateRestartsOffset);
+    m.hold_sin_theta2 = wire::get_f32(in + Payload::kHoldSinTheta2Offset);
+}
+
+// Writes the body; returns kBodyBytes, or 0 when cap is too small.
+inline size_t encode_body(const Payload& m, uint8_t* out, size_t cap) {
+    if (out == nullptr || cap < Payload::kBodyBytes) return 0;
+    put_fields(m, out);
+    return Payload::kBodyBytes;
+}
+
+// Reads a body; false (m untouched) when len is not kBodyBytes.
+inline bool decode_body(const uint8_t* in, size_t len, Payload& m) {
+    if (in == nullptr || len != Payload::kBodyBytes) return false;
+    get_fields(in, m);
+    return true;
+}
+
+// Index of the first field holding NaN or infinity, or -1 when all are finite.
+inline int first_nonfinite_field(const Payload& m) {
+    if (!std::isfinite(m.in_use_kg)) return 2;
+    if (!std::isfinite(m.in_use_radius_m)) return 3;
+    if (!std::isfinite(m.configured_kg)) return 4;
+    if (!std::isfinite(m.next_event_kg)) return 12;
+    if (!std::isfinite(m.estimate_kg)) return 13;
+    if (!std::isfinite(m.estimate_sigma_kg)) return 14;
+    if (!std::isfinite(m.hold_sin_theta2)) return 19;
+    return -1;
+}
+
+inline bool operator==(const Payload& a, const Payload& b) {
+    if (!(a.t_us == b.t_us)) return false;
+    if (!(a.source == b.source)) return false;
+    if (!(a.in_use_kg == b.in_use_kg)) return false;
+    if (!(a.in_use_radius_m == b.in_use_radius_m)) return false;
+    if (!(a.configured_kg == b.configured_kg)) return false;
+    if (!(a.payload_rev == b.payload_rev)) return false;
+    if (!(a.changes == b.changes)) return false;
+    if (!(a.last_change_us == b.last_change_us)) return false;
+    if (!(a.last_event_kind == b.last_event_kind)) return false;
+    if (!(a.events_applied == b.events_applied)) return false;
+    if (!(a.events_pending == b.events_pending)) return false;
+    if (!(a.next_event_us == b.next_event_us)) return false;
+    if (!(a.next_event_kg == b.next_event_kg)) return false;
+    if (!(a.estimate_kg == b.estimate_kg)) return false;
+    if (!(a.estimate_sigma_kg == b.estimate_sigma_kg)) return false;
+    if (!(a.estimate_state == b.estimate_state)) return false;
+    if (!(a.estimate_confident == b.estimate_confident)) return false;
+    if (!(a.estimate_samples == b.estimate_samples)) return false;
+    if (!(a.estimate_restarts == b.estimate_restarts)) return false;
+    if (!(a.hold_sin_theta2 == b.hold_sin_theta2)) return false;
+    return true;
+}
+inline bool operator!=(const Payload& a, const Payload& b) { return !(a == b); }
+
 // Decodes a body by message id into its struct and calls fn(message); false
 // (fn not called) for an unknown id or a wrong length.
 template <class Fn>
@@ -2055,6 +2404,12 @@ bool visit_body(uint8_t id, const uint8_t* body, size_t len, Fn&& fn) {
             fn(m);
             return true;
         }
+        case 0x0C: {
+            PayloadEvent m{};
+            if (!decode_body(body, len, m)) return false;
+            fn(m);
+            return true;
+        }
         case 0x81: {
             HelloReply m{};
             if (!decode_body(body, len, m)) return false;
@@ -2115,6 +2470,12 @@ bool visit_body(uint8_t id, const uint8_t* body, size_t len, Fn&& fn) {
             fn(m);
             return true;
         }
+        case 0x8B: {
+            Payload m{};
+            if (!decode_body(body, len, m)) return false;
+            fn(m);
+            return true;
+        }
         default:
             return false;
     }
@@ -2133,6 +2494,7 @@ constexpr bool is_command(uint8_t id) {
         case 0x09:  // PARAMS_STORE
         case 0x0A:  // CLEAR_FAULTS
         case 0x0B:  // ENTER_BOOTLOADER
+        case 0x0C:  // PAYLOAD_EVENT
             return true;
         default:
             return false;
@@ -2152,6 +2514,7 @@ constexpr bool is_command(uint8_t id) {
 //   PARAMS_STORE           h.on_params_store(const ParamsStore&, args...)
 //   CLEAR_FAULTS           h.on_clear_faults(const ClearFaults&, args...)
 //   ENTER_BOOTLOADER       h.on_enter_bootloader(const EnterBootloader&, args...)
+//   PAYLOAD_EVENT          h.on_payload_event(const PayloadEvent&, args...)
 // An id that is not a host -> firmware message returns unknown_id, a body of the
 // wrong length bad_length; nothing is called then. A message added to the schema
 // is a handler the firmware must implement (it does not compile until it does).
@@ -2214,6 +2577,11 @@ R dispatch(uint8_t id, const uint8_t* body, size_t len, Handler& h, R unknown_id
             if (!decode_body(body, len, m)) return bad_length;
             return h.on_enter_bootloader(m, static_cast<Args&&>(args)...);
         }
+        case 0x0C: {
+            PayloadEvent m{};
+            if (!decode_body(body, len, m)) return bad_length;
+            return h.on_payload_event(m, static_cast<Args&&>(args)...);
+        }
         default:
             return unknown_id;
     }
@@ -2238,18 +2606,20 @@ constexpr MessageInfo kMessages[] = {
     {0x09, Direction::kHostToFw, 1, "PARAMS_STORE"},
     {0x0A, Direction::kHostToFw, 4, "CLEAR_FAULTS"},
     {0x0B, Direction::kHostToFw, 4, "ENTER_BOOTLOADER"},
+    {0x0C, Direction::kHostToFw, 14, "PAYLOAD_EVENT"},
     {0x81, Direction::kFwToHost, 31, "HELLO_REPLY"},
     {0x82, Direction::kFwToHost, 137, "STATUS"},
     {0x83, Direction::kFwToHost, 63, "JOINT_STATE"},
-    {0x84, Direction::kFwToHost, 197, "WRENCH"},
-    {0x85, Direction::kFwToHost, 401, "WRENCH_PREVIEW"},
+    {0x84, Direction::kFwToHost, 207, "WRENCH"},
+    {0x85, Direction::kFwToHost, 403, "WRENCH_PREVIEW"},
     {0x86, Direction::kFwToHost, 3, "ACK"},
     {0x87, Direction::kFwToHost, 6, "NACK"},
     {0x88, Direction::kFwToHost, 12, "PARAM_VALUE"},
     {0x89, Direction::kFwToHost, 72, "LOG"},
     {0x8A, Direction::kFwToHost, 14, "TIME_SYNC"},
+    {0x8B, Direction::kFwToHost, 55, "PAYLOAD"},
 };
-constexpr size_t kMessageCount = 21;
+constexpr size_t kMessageCount = 23;
 
 // The table entry for an id, or nullptr for an unknown id.
 constexpr const MessageInfo* find_message(uint8_t id) {
@@ -2298,9 +2668,11 @@ enum class ParamId : uint16_t {
     kPreviewDtMs = 0x34,  // time between preview samples
     kStatusHz = 0x35,  // STATUS rate; 0 off
     kLogMaxPerS = 0x36,  // LOG rate limit; excess lines are counted in LOG.suppressed and STATUS.logs_suppressed
+    kPayloadHz = 0x37,  // PAYLOAD rate; 0 off (the estimator runs at 20 Hz regardless)
     kHeartbeatTimeoutMs = 0x40,  // no HEARTBEAT for this long latches HEARTBEAT_TIMEOUT and applies the fault policy
     kFaultPolicy = 0x41,  // on a latched fault: 0 decelerate and hold, 1 torque off
     kBootTorque = 0x42,  // after a restart, or a CLEAR_FAULTS that ends a fault which took the torque: 0 hold the present pose with torque on, 1 torque off
+    kPayloadSource = 0x43,  // payload the wrench model and the preview use: 0 the configured one (m3_kg and PAYLOAD_EVENTs), 1 the estimate, 2 the estimate while confident
 };
 
 // When SET_PARAM may change a parameter (schema [[param]] policy).
@@ -2359,11 +2731,13 @@ constexpr ParamInfo kParams[] = {
     {0x34, ParamType::kU16, ParamPolicy::kAnyTime, 1e+01f, 1.0f, 1e+02f, "preview_dt_ms", "ms"},
     {0x35, ParamType::kU16, ParamPolicy::kAnyTime, 5.0f, 0.0f, 5e+01f, "status_hz", "Hz"},
     {0x36, ParamType::kU16, ParamPolicy::kAnyTime, 1e+01f, 0.0f, 1e+02f, "log_max_per_s", "1/s"},
+    {0x37, ParamType::kU16, ParamPolicy::kAnyTime, 1e+01f, 0.0f, 2e+01f, "payload_hz", "Hz"},
     {0x40, ParamType::kU16, ParamPolicy::kAnyTime, 2.5e+02f, 2e+01f, 1e+04f, "heartbeat_timeout_ms", "ms"},
     {0x41, ParamType::kU8, ParamPolicy::kAnyTime, 0.0f, 0.0f, 1.0f, "fault_policy", ""},
     {0x42, ParamType::kU8, ParamPolicy::kAnyTime, 0.0f, 0.0f, 1.0f, "boot_torque", ""},
+    {0x43, ParamType::kU8, ParamPolicy::kAnyTime, 0.0f, 0.0f, 2.0f, "payload_source", ""},
 };
-constexpr size_t kParamCount = 41;
+constexpr size_t kParamCount = 43;
 
 // Index of a parameter in kParams, or -1 for an unknown id.
 constexpr int find_param_index(uint16_t id) {

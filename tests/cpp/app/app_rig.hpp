@@ -128,7 +128,9 @@ struct HostView {
     int param_values = 0;
     int time_syncs = 0;
     int logs = 0;
+    int payloads = 0;
     proto::Log last_log;
+    proto::Payload last_payload;
     // The latest JOINT_STATEs, oldest overwritten (js_count counts them all).
     static constexpr int kJsKept = 512;
     proto::JointState js[kJsKept];
@@ -261,6 +263,7 @@ public:
             case proto::MsgId::kParamValue: view.param_values++; proto::decode_body(f.body, f.body_len, view.last_param); break;
             case proto::MsgId::kTimeSync: view.time_syncs++; break;
             case proto::MsgId::kLog: view.logs++; proto::decode_body(f.body, f.body_len, view.last_log); break;
+            case proto::MsgId::kPayload: view.payloads++; proto::decode_body(f.body, f.body_len, view.last_payload); break;
             default: break;
         }
     }
