@@ -13,6 +13,7 @@ the model's own.
 
 from __future__ import annotations
 
+import functools
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -21,8 +22,9 @@ import numpy as np
 from scipy.signal import lfilter
 
 from uavarm.host.ident.arrays import FloatArray
+from uavarm.host.ident.regression import Blocks, Regression, regression_of
 from uavarm.host.ident.signals import SignalSet
-from uavarm.host.ident.structure import CHAIN_ORDER, CHAIN_SCHEME, AxisStructure, regressors
+from uavarm.host.ident.structure import CHAIN_ORDER, CHAIN_SCHEME, AxisStructure
 
 # A free run that grows past this many output standard deviations has diverged.
 _DIVERGED = 1e6
@@ -66,10 +68,24 @@ class Prediction:
         return float(np.sqrt(np.mean(e * e)))
 
 
-def _poly_add(a: FloatArray, b: FloatArray) -> FloatArray:
-    size = max(a.size, b.size)
-    out: FloatArray = np.pad(a, (0, size - a.size)) + np.pad(b, (0, size - b.size))
-    return out
+@functools.lru_cache(maxsize=64)
+def _chain_terms(order: int, ts_s: float, scheme: str) -> tuple[FloatArray, ...]:
+    """Constant polynomials of the integrator chain (see :func:`free_run_polynomials`)."""
+    one = np.array([1.0, -1.0])  # 1 - z^-1
+    if scheme == "trapezoid":
+        integ = np.array([0.0, 0.5 * ts_s, 0.5 * ts_s])  # z^-1 (ts/2)(1 + z^-1), times 1 - z^-1
+    elif scheme == "euler":
+        integ = np.array([0.0, 0.0, ts_s])  # z^-1 ts z^-1
+    else:
+        raise ValueError(f"unknown integration scheme {scheme!r}")
+    terms: tuple[FloatArray, ...] = (
+        (np.convolve(one, one), np.convolve(integ, one), np.convolve(integ, integ[1:]))
+        if order == 2
+        else (one, integ)
+    )
+    for t in terms:
+        t.setflags(write=False)
+    return terms
 
 
 def free_run_polynomials(
@@ -87,29 +103,21 @@ def free_run_polynomials(
     Multiplying through by (1 - z^-1)^order gives a rational filter E = (num / den) ε.
     """
     na = s.output_lags
-    a = np.asarray(theta[:na], dtype=np.float64)
+    ar = np.empty(na + 1)  # 1 - sum_i a_i z^-(1+i)
+    ar[0] = 1.0
+    ar[1:] = -np.asarray(theta[:na], dtype=np.float64)
     fb = dict(zip(s.feedback, theta[na : na + len(s.feedback)], strict=True))
-    ar = np.concatenate(([1.0], -a))  # 1 - sum_i a_i z^-(1+i)
-    one = np.array([1.0, -1.0])  # 1 - z^-1
-    if scheme == "trapezoid":
-        integ = np.array([0.0, 0.5 * ts_s, 0.5 * ts_s])  # z^-1 (ts/2)(1 + z^-1), times 1 - z^-1
-    elif scheme == "euler":
-        integ = np.array([0.0, 0.0, ts_s])  # z^-1 ts z^-1
-    else:
-        raise ValueError(f"unknown integration scheme {scheme!r}")
-    # The integrator (without its 1 / (1 - z^-1)) seen from E(n) through the delay of row n-1.
+    # The integrator (without its 1 / (1 - z^-1)) seen from E(n) through the delay of row n-1;
+    # every added term is at most as long as den, so adding it to den's first taps is the sum.
     if CHAIN_ORDER[s.axis] == 2:
-        num = np.convolve(one, one)
+        num, first, second = _chain_terms(2, ts_s, scheme)  # δ1(n-1), δ2(n-1) times (1-z^-1)^2
         den = np.convolve(num, ar)
-        c1 = float(fb.get("vel_err", 0.0))
-        c2 = float(fb.get("pos_err", 0.0))
-        first = np.convolve(integ, one)  # δ1(n-1) (1 - z^-1)^2 / E
-        second = np.convolve(integ, integ[1:])  # δ2(n-1) (1 - z^-1)^2 / E
-        den = _poly_add(den, -c1 * first)
-        den = _poly_add(den, -c2 * second)
+        den[: first.size] += -float(fb.get("vel_err", 0.0)) * first
+        den[: second.size] += -float(fb.get("pos_err", 0.0)) * second
     else:
-        num = one
-        den = _poly_add(np.convolve(one, ar), -float(fb.get("ang_err", 0.0)) * integ)
+        num, integ = _chain_terms(1, ts_s, scheme)
+        den = np.convolve(num, ar)
+        den[: integ.size] += -float(fb.get("ang_err", 0.0)) * integ
     return num, den
 
 
@@ -135,28 +143,48 @@ def free_run_errors(
     return e
 
 
+def free_run_blocks(
+    eps: FloatArray,
+    blocks: Blocks,
+    s: AxisStructure,
+    theta: FloatArray,
+    ts_s: float,
+    scales: FloatArray,
+    scheme: str = CHAIN_SCHEME,
+) -> FloatArray:
+    """:func:`free_run_errors` of every stretch of stacked one-step errors, in one filter call.
+
+    Stretch ``b`` (rows of ``blocks``) starts from its own measured state and has the output
+    scale ``scales[b]``; a stretch whose simulation diverges is NaN, the others are unaffected.
+    The stretches are filtered as the rows of one zero-padded array (a causal filter: the
+    padding after a stretch's end does not reach its samples).
+    """
+    num, den = free_run_polynomials(s, theta, ts_s, scheme)
+    with np.errstate(all="ignore"):
+        padded = np.asarray(lfilter(num, den, blocks.padded(eps), axis=-1), dtype=np.float64)
+        e = blocks.stacked(padded)
+        peak = np.maximum.reduceat(np.abs(e), blocks.starts)
+    ok = peak <= _DIVERGED * np.maximum(scales, 1e-12)  # False for NaN and inf as well
+    if not ok.all():
+        e[np.repeat(~ok, blocks.lengths)] = np.nan
+    return e
+
+
+def predict_regression(reg: Regression, theta: FloatArray) -> Prediction:
+    """One-step and free-run predictions of ``reg``'s structure with parameters ``theta``."""
+    yhat = reg.phi @ theta
+    e = free_run_blocks(yhat - reg.y, reg.blocks, reg.structure, theta, reg.ts_s, reg.y_scales)
+    return Prediction(reg.y, yhat, reg.y + e, reg.t_s)
+
+
 def predict(
     sets: Sequence[SignalSet], s: AxisStructure, theta: FloatArray, start: int | None = None
 ) -> Prediction:
-    """One-step and free-run predictions of ``s`` with parameters ``theta`` on every set."""
-    ys: list[FloatArray] = []
-    one: list[FloatArray] = []
-    free: list[FloatArray] = []
-    ts: list[FloatArray] = []
-    k0 = s.history if start is None else start
-    for sig in sets:
-        phi, y = regressors(sig, s, k0)
-        if y.size == 0:
-            continue
-        yhat = phi @ theta
-        scale = float(np.std(y)) or 1.0
-        e = free_run_errors(yhat - y, s, theta, sig.ts_s, scale)
-        ys.append(y)
-        one.append(yhat)
-        free.append(y + e)
-        ts.append(sig.t_s[k0 + 1 : k0 + 1 + y.size])
-    if not ys:
-        raise ValueError("no samples to evaluate")
-    return Prediction(
-        np.concatenate(ys), np.concatenate(one), np.concatenate(free), np.concatenate(ts)
-    )
+    """One-step and free-run predictions of ``s`` with parameters ``theta`` on every set.
+
+    Raises
+    ------
+    ValueError
+        When no set has a sample to evaluate.
+    """
+    return predict_regression(regression_of(sets, s, start), theta)

@@ -6,6 +6,10 @@ own free-run simulation of the output, which is driven by the inputs and not by 
 noise, gives instruments uncorrelated with that noise; solving ``Z^T Φ θ = Z^T y`` then removes
 most of the bias (the simulated-output instruments of the classic IV methods). Two passes,
 each started from the previous estimate, cost two free runs and one small solve.
+
+The instruments differ from the regressors only in the output-lag columns, by the free-run
+error delayed into each lag (``Z = Φ + D``), so ``Z^T Φ = Φ^T Φ + D^T Φ`` with ``Φ^T Φ`` known
+beforehand: a pass multiplies the rows by a few columns, not by the whole matrix.
 """
 
 from __future__ import annotations
@@ -16,9 +20,34 @@ import numpy as np
 from scipy.linalg import lstsq
 
 from uavarm.host.ident.arrays import FloatArray
-from uavarm.host.ident.evaluate import free_run_errors
+from uavarm.host.ident.evaluate import free_run_blocks
+from uavarm.host.ident.regression import Regression, regression_of
 from uavarm.host.ident.signals import SignalSet
-from uavarm.host.ident.structure import AxisStructure, output_of, regressors
+from uavarm.host.ident.structure import AxisStructure
+
+
+def iv_estimate(reg: Regression, theta0: FloatArray, passes: int = 2) -> FloatArray | None:
+    """IV estimate of ``reg`` started from ``theta0``; None on divergence or singular Z^T Φ."""
+    s = reg.structure
+    na = s.output_lags
+    theta = np.asarray(theta0, dtype=np.float64)
+    outer_scale = np.outer(reg.scale, reg.scale)
+    for _ in range(passes):
+        e = free_run_blocks(reg.phi @ theta - reg.y, reg.blocks, s, theta, reg.ts_s, reg.y_scales)
+        if not np.isfinite(e).all():
+            return None
+        # Output lag i of the simulation: the measured one plus the free-run error i+1 rows back
+        # (zero up to the stretch's measured start point).
+        d = np.column_stack([reg.blocks.shifted(e, i + 1) for i in range(na)])
+        z_t_phi = reg.gram.copy()
+        z_t_phi[:na] += d.T @ reg.phi
+        z_t_y = reg.phi_t_y.copy()
+        z_t_y[:na] += d.T @ reg.y
+        sol, _res, rank, _sv = lstsq(z_t_phi / outer_scale, z_t_y / reg.scale)
+        if rank < theta.size:
+            return None
+        theta = np.asarray(sol, dtype=np.float64) / reg.scale
+    return theta
 
 
 def refine_iv(
@@ -29,38 +58,8 @@ def refine_iv(
     passes: int = 2,
 ) -> FloatArray | None:
     """IV estimate started from ``theta0``; None when a simulation diverges or Z^T Φ is singular."""
-    k0 = s.history if start is None else start
-    theta = np.asarray(theta0, dtype=np.float64)
-    for _ in range(passes):
-        phis: list[FloatArray] = []
-        zs: list[FloatArray] = []
-        ys: list[FloatArray] = []
-        for sig in sets:
-            phi, y = regressors(sig, s, k0)
-            if y.size == 0:
-                continue
-            e = free_run_errors(phi @ theta - y, s, theta, sig.ts_s, float(np.std(y)) or 1.0)
-            if not np.isfinite(e).all():
-                return None
-            sim = output_of(sig, s.axis).copy()
-            sim[k0 + 1 : k0 + 1 + y.size] += e  # measured up to the start point, then simulated
-            k = np.arange(k0, k0 + y.size)
-            z = phi.copy()
-            for i in range(s.output_lags):
-                z[:, i] = sim[k - i]
-            phis.append(phi)
-            zs.append(z)
-            ys.append(y)
-        if not phis:
-            return None
-        phi_all = np.concatenate(phis)
-        z_all = np.concatenate(zs)
-        y_all = np.concatenate(ys)
-        scale = np.sqrt(np.mean(phi_all * phi_all, axis=0))
-        scale[scale == 0.0] = 1.0
-        zs_, ps_ = z_all / scale, phi_all / scale
-        sol, _res, rank, _sv = lstsq(zs_.T @ ps_, zs_.T @ y_all)
-        if rank < theta.size:
-            return None
-        theta = np.asarray(sol, dtype=np.float64) / scale
-    return theta
+    try:
+        reg = regression_of(sets, s, start)
+    except ValueError:  # no rows at all
+        return None
+    return iv_estimate(reg, theta0, passes)

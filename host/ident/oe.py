@@ -16,12 +16,30 @@ import numpy as np
 from scipy.optimize import least_squares
 
 from uavarm.host.ident.arrays import FloatArray
-from uavarm.host.ident.evaluate import free_run_errors
+from uavarm.host.ident.evaluate import free_run_blocks
+from uavarm.host.ident.regression import Regression, regression_of
 from uavarm.host.ident.signals import SignalSet
-from uavarm.host.ident.structure import AxisStructure, regressors
+from uavarm.host.ident.structure import AxisStructure
 
 # Residual given to the optimiser for a diverged simulation (it backs off from it).
 _DIVERGED_RESIDUAL = 1e3
+
+
+def output_error_estimate(reg: Regression, theta0: FloatArray, max_nfev: int = 60) -> FloatArray:
+    """Parameters minimising the summed squared free-run error of ``reg``'s stretches."""
+    s = reg.structure
+    diverged = reg.blocks.per_row(_DIVERGED_RESIDUAL * reg.y_scales)
+
+    def residual(theta: FloatArray) -> FloatArray:
+        e = free_run_blocks(reg.phi @ theta - reg.y, reg.blocks, s, theta, reg.ts_s, reg.y_scales)
+        out: FloatArray = np.where(np.isnan(e), diverged, e)
+        return out
+
+    sol = least_squares(
+        residual, np.asarray(theta0, dtype=np.float64), x_scale="jac", max_nfev=max_nfev
+    )
+    x: FloatArray = np.asarray(sol.x, dtype=np.float64)
+    return x
 
 
 def refine_output_error(
@@ -31,22 +49,11 @@ def refine_output_error(
     start: int | None = None,
     max_nfev: int = 60,
 ) -> FloatArray:
-    """Parameters minimising the summed squared free-run error over ``sets``."""
-    blocks: list[tuple[FloatArray, FloatArray, float, float]] = []
-    for sig in sets:
-        phi, y = regressors(sig, s, start)
-        if y.size:
-            blocks.append((phi, y, sig.ts_s, float(np.std(y)) or 1.0))
+    """Parameters minimising the summed squared free-run error over ``sets``.
 
-    def residual(theta: FloatArray) -> FloatArray:
-        out = []
-        for phi, y, ts_s, sc in blocks:
-            e = free_run_errors(phi @ theta - y, s, theta, ts_s, sc)
-            out.append(np.nan_to_num(e, nan=_DIVERGED_RESIDUAL * sc))
-        return np.concatenate(out)
-
-    sol = least_squares(
-        residual, np.asarray(theta0, dtype=np.float64), x_scale="jac", max_nfev=max_nfev
-    )
-    x: FloatArray = np.asarray(sol.x, dtype=np.float64)
-    return x
+    Raises
+    ------
+    ValueError
+        When no set has a row.
+    """
+    return output_error_estimate(regression_of(sets, s, start), theta0, max_nfev)

@@ -18,7 +18,7 @@ from uavarm.host.ident.dataset import IdentDataset
 from uavarm.host.ident.errors import IdentificationError
 from uavarm.host.ident.evaluate import predict
 from uavarm.host.ident.fit import solve
-from uavarm.host.ident.iv import refine_iv
+from uavarm.host.ident.iv import iv_estimate
 from uavarm.host.ident.model import (
     AxisModel,
     AxisQuality,
@@ -27,8 +27,9 @@ from uavarm.host.ident.model import (
     SearchSummary,
     ThesisModels,
 )
-from uavarm.host.ident.oe import refine_output_error
+from uavarm.host.ident.oe import output_error_estimate
 from uavarm.host.ident.qgain import estimate_q
+from uavarm.host.ident.regression import regression_of
 from uavarm.host.ident.savgol import SgSettings, choose_sg, sg_settings, signal_bandwidth_hz
 from uavarm.host.ident.search import SearchSpace, fit_lstsq, search_axis
 from uavarm.host.ident.signals import SignalSet, derive_signals
@@ -124,14 +125,15 @@ def fit_structure(
     theta = fit_lstsq(s, fit)
     if theta is None:
         return None
+    reg = regression_of(fit, s)  # the rows fit_lstsq solved, for the refinements
     for st in steps[1:]:
         if st == "iv":
-            refined = refine_iv(fit, s, theta)
+            refined = iv_estimate(reg, theta)
             if refined is None:
                 return None
             theta = refined
         else:
-            theta = refine_output_error(fit, s, theta)
+            theta = output_error_estimate(reg, theta)
     return AxisModel(s, tuple(float(v) for v in theta), _quality(test, s, theta, start), estimator)
 
 

@@ -19,11 +19,12 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 
 from uavarm.host.ident.arrays import FloatArray
-from uavarm.host.ident.evaluate import predict
+from uavarm.host.ident.evaluate import predict_regression
 from uavarm.host.ident.fit import solve
-from uavarm.host.ident.iv import refine_iv
+from uavarm.host.ident.iv import iv_estimate
 from uavarm.host.ident.model import CandidateScore, SearchSummary
-from uavarm.host.ident.oe import refine_output_error
+from uavarm.host.ident.oe import output_error_estimate
+from uavarm.host.ident.regression import Regression, RegressorBank
 from uavarm.host.ident.signals import SignalSet
 from uavarm.host.ident.split import SplitData
 from uavarm.host.ident.structure import AXIS_INPUTS, AxisStructure, stacked_regressors
@@ -86,11 +87,25 @@ def fit_lstsq(
     return sol.theta if sol.full_rank else None
 
 
-def _score(
-    s: AxisStructure, theta: FloatArray, select: Sequence[SignalSet], start: int, estimator: str
-) -> CandidateScore:
-    pred = predict(select, s, theta, start)
-    return CandidateScore(s, pred.one_step_fit_pct, pred.free_run_fit_pct, estimator)
+def _bank_lstsq(bank: RegressorBank, s: AxisStructure) -> FloatArray | None:
+    """:func:`fit_lstsq` of ``s`` on the bank's sets and start, from the bank's QR."""
+    if bank.rows < 10 * s.n_parameters:
+        return None
+    sol = bank.solve(s)
+    return sol.theta if sol.full_rank else None
+
+
+def _score(reg: Regression, theta: FloatArray, estimator: str) -> CandidateScore:
+    pred = predict_regression(reg, theta)
+    return CandidateScore(reg.structure, pred.one_step_fit_pct, pred.free_run_fit_pct, estimator)
+
+
+@dataclass(frozen=True, eq=False)
+class RankedCandidate:
+    """A candidate's select score and the parameters it was scored with."""
+
+    score: CandidateScore
+    theta: FloatArray
 
 
 def choose(
@@ -109,38 +124,55 @@ def choose(
     return best, chosen
 
 
-def search_axis(
-    axis: str, data: SplitData, space: SearchSpace, tolerance: float = 0.03, keep_top: int = 8
-) -> SearchSummary | None:
-    """Search the grid for one axis; None when no candidate could be fitted."""
+def rank_candidates(axis: str, data: SplitData, space: SearchSpace) -> list[RankedCandidate]:
+    """Fit and score every candidate of the grid (see the module docstring).
+
+    Returns the candidates that could be fitted, in the order of their least-squares or IV
+    score (best first), the best ``space.refine_top`` of them refined by output error where
+    that scored better. The grid's columns are built once per role (:class:`RegressorBank`)
+    and one QR of the fit columns serves every candidate's least squares.
+    """
     start = space.history
-    scored: list[tuple[CandidateScore, FloatArray]] = []
     grid = candidates(axis, space)
+    if all(sig.n - 1 - start <= 0 for sig in data.fit):
+        return []  # no row to fit on: no candidate is determined
+    fit = RegressorBank(data.fit, grid, start)
+    select = RegressorBank(data.select, grid, start)
+    scored: list[RankedCandidate] = []
     for s in grid:
-        theta = fit_lstsq(s, data.fit, start)
+        theta = _bank_lstsq(fit, s)
         if theta is None:
             continue
-        sc = _score(s, theta, data.select, start, "lstsq")
-        theta_iv = refine_iv(data.fit, s, theta, start)
+        on_select = select.regression(s)
+        sc = _score(on_select, theta, "lstsq")
+        theta_iv = iv_estimate(fit.regression(s), theta)
         if theta_iv is not None:
-            iv = _score(s, theta_iv, data.select, start, "lstsq+iv")
+            iv = _score(on_select, theta_iv, "lstsq+iv")
             if iv.select_free_run_pct > sc.select_free_run_pct or not math.isfinite(
                 sc.select_free_run_pct
             ):
                 sc, theta = iv, theta_iv
         if math.isfinite(sc.select_free_run_pct):
-            scored.append((sc, theta))
-    if not scored:
-        return None
-    scored.sort(key=lambda item: -item[0].select_free_run_pct)
-    final: list[CandidateScore] = []
-    for i, (sc, theta) in enumerate(scored):
+            scored.append(RankedCandidate(sc, theta))
+    scored.sort(key=lambda c: -c.score.select_free_run_pct)
+    final: list[RankedCandidate] = []
+    for i, c in enumerate(scored):
         if i < space.refine_top:
-            refined = refine_output_error(data.fit, sc.structure, theta, start)
-            oe = _score(sc.structure, refined, data.select, start, sc.estimator + "+oe")
-            if oe.select_free_run_pct > sc.select_free_run_pct:
-                sc = oe
-        final.append(sc)
+            refined = output_error_estimate(fit.regression(c.score.structure), c.theta)
+            oe = _score(select.regression(c.score.structure), refined, c.score.estimator + "+oe")
+            if oe.select_free_run_pct > c.score.select_free_run_pct:
+                c = RankedCandidate(oe, refined)
+        final.append(c)
+    return final
+
+
+def search_axis(
+    axis: str, data: SplitData, space: SearchSpace, tolerance: float = 0.03, keep_top: int = 8
+) -> SearchSummary | None:
+    """Search the grid for one axis; None when no candidate could be fitted."""
+    final = [c.score for c in rank_candidates(axis, data, space)]
+    if not final:
+        return None
     best, chosen = choose(final, tolerance)
     top = tuple(sorted(final, key=lambda c: -c.select_free_run_pct)[:keep_top])
     return SearchSummary(
@@ -152,7 +184,7 @@ def search_axis(
             f"unexplained part within {100.0 * tolerance:g} % of the best's"
         ),
         tolerance=tolerance,
-        candidates=len(grid),
+        candidates=len(candidates(axis, space)),
         best=best,
         chosen=chosen,
         top=top,
