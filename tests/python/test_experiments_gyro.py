@@ -55,8 +55,10 @@ def test_the_study_adds_the_px4_gazebo_level_and_flies_no_factor_one() -> None:
 
 
 def test_report_says_up_to_which_gyro_noise_the_target_holds() -> None:
+    from uavarm.sim.experiments.findings import target_finding
     from uavarm.sim.experiments.limits import PickupResult
-    from uavarm.sim.experiments.report import ReportInputs, gyro_section, render, target_check
+    from uavarm.sim.experiments.report import ReportInputs, render
+    from uavarm.sim.experiments.report_limits import gyro_section
 
     base = scenario_from_table({"name": "s"})
     gs = make_gyro_set("variants", "variants", (base,), quick=True)
@@ -71,15 +73,15 @@ def test_report_says_up_to_which_gyro_noise_the_target_holds() -> None:
     assert set(points[0].result.methods) == {"none", "feedforward"}  # thesis is not studied
     assert points[0].density == 0.0
     assert points[1].density == pytest.approx(gyro_noise_density(base))
-    check0, check1 = (target_check(p.result.methods) for p in points)
-    assert check0 is not None and check0[0] and check1 is not None and not check1[0]
+    check0, check1 = (target_finding(p.result.methods) for p in points)
+    assert check0 is not None and check0.met and check1 is not None and not check1.met
 
     inputs = ReportInputs(
         command="c", date_utc="d", commit="e", compare=points[1].result, variants=None,
         variant_scenarios=(), sweeps=(), pickup=PickupResult({}), pickup_final_mass_kg={},
         model=None, figures={}, flights=1, cached=0, gyro=points,
     )  # fmt: skip
-    text = gyro_section(inputs)
+    text = gyro_section(inputs.gyro)
     assert "the target holds up to 0x the default gyro noise and not from 1x on." in text
     assert "| variants | 0x | 0.00e+00 | 0.0573 | 0.0046 | -92 % | -92 % | -92 % | met |" in text
     assert "| variants | 1x |" in text and "| -70 % | -70 % | -70 % | not met |" in text
@@ -89,8 +91,8 @@ def test_report_says_up_to_which_gyro_noise_the_target_holds() -> None:
     # Per scenario: the 0x runs (named s@gyro=0x) line up with the 1x runs of scenario s.
     assert "| variants | s | 0.0573 | 0.0046 | -92 % | 0.0573 | 0.0172 | -70 % | - |" in text
     assert "feedforward yaw deg, 0x" in text
-    alone = gyro_section(dataclasses.replace(inputs, gyro=points[1:]))
+    alone = gyro_section(points[1:])
     assert "Per scenario" not in alone  # one level only: nothing to set side by side
     px4 = GyroPoint("defaults", 0.758, PX4_GAZEBO_GYRO_DENSITY, collect([], methods, (1, 2)))
-    text = gyro_section(dataclasses.replace(inputs, gyro=(px4,)))
+    text = gyro_section((px4,))
     assert "| defaults | 0.758x (PX4 Gazebo) | 3.39e-04 | not run | not run |" in text
