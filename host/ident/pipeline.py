@@ -13,6 +13,7 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field, replace
 
 import numpy as np
+from threadpoolctl import threadpool_limits
 
 from uavarm.host.ident.dataset import IdentDataset
 from uavarm.host.ident.errors import IdentificationError
@@ -177,7 +178,14 @@ def identify(dataset: IdentDataset, options: IdentOptions | None = None) -> Iden
     IdentificationError
         When no axis could be identified.
     """
-    opts = options or IdentOptions()
+    # Thousands of small dense problems (a few thousand rows, a few dozen columns at most): a
+    # multi-threaded BLAS only adds hand-offs and spinning threads to each of them (an SVD or a
+    # QR of that size takes about 30 times the CPU of one thread on a busy 2-core machine).
+    with threadpool_limits(limits=1, user_api="blas"):
+        return _identify(dataset, options or IdentOptions())
+
+
+def _identify(dataset: IdentDataset, opts: IdentOptions) -> IdentificationResult:
     sgs = choose_filter(dataset, opts)
     sets = [derive_signals(seg, sgs) for seg in dataset.segments if seg.n > sgs.window + 2]
     start = opts.space.history
