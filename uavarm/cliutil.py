@@ -489,11 +489,12 @@ def add_experiment_options(parser: Options) -> None:
     """
     from uavarm.sim.experiments.cache import DEFAULT_CACHE_DIR
     from uavarm.sim.experiments.identification import DEFAULT_IDENT_FLIGHTS
-    from uavarm.sim.experiments.methods import METHODS
+    from uavarm.sim.experiments.methods import DEFAULT_METHODS, METHODS
 
     parser.add_argument(
-        "--methods", default=",".join(METHODS), help=f"comma-separated ({','.join(METHODS)})"
-    )
+        "--methods", default=",".join(DEFAULT_METHODS),
+        help=f"comma-separated (default {','.join(DEFAULT_METHODS)}; any of {','.join(METHODS)})",
+    )  # fmt: skip
     parser.add_argument(
         "--ident-flights", type=int, default=DEFAULT_IDENT_FLIGHTS, metavar="N",
         help=f"identification flights ({DEFAULT_IDENT_FLIGHTS})",

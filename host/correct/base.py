@@ -74,6 +74,8 @@ class Corrector(ABC):
     method: ClassVar[str] = ""
     oracle: ClassVar[bool] = False
     uses_gate: ClassVar[bool] = True
+    # False: the mass parameter is never published (NaN), whatever the configuration says.
+    publishes_mass: ClassVar[bool] = True
 
     def __init__(self, config: CorrectionConfig) -> None:
         self.config = config
@@ -154,10 +156,15 @@ class Corrector(ABC):
         c = self.config
         details = self._describe()
         lines = [f"correction method {self.method}" + (f": {details}" if details else "")]
-        if not math.isfinite(c.uav_mass_kg):
+        if not self.publishes_mass:
+            lines.append(
+                f"method {self.method} publishes no mass parameter (NaN: the flight stack keeps "
+                "its own); mass_only updates it without any other correction"
+            )
+        elif not math.isfinite(c.uav_mass_kg):
             what = (
                 "no mass parameter is published (NaN: the flight stack keeps its own)"
-                if self.method == "none"
+                if self.method == "mass_only"
                 else "no mass parameter is published (NaN: the flight stack keeps its own); "
                 "the tilt is computed from the flight stack's desired thrust"
             )
@@ -257,7 +264,7 @@ class Corrector(ABC):
             pitch_rad=pitch,
             yaw_rad=yaw,
             offset_w_m=(offset[0], offset[1], offset[2]),
-            mass_kg=mass.mass_kg,
+            mass_kg=mass.mass_kg if self.publishes_mass else math.nan,
             status=status,
             reason=reason,
             oracle=self.oracle,

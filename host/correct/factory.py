@@ -7,12 +7,12 @@ from uavarm.host.correct.base import Corrector
 from uavarm.host.correct.config import CorrectionConfig
 from uavarm.host.correct.feedforward import FeedforwardCorrector
 from uavarm.host.correct.mirrored import MirroredCorrector
-from uavarm.host.correct.none import NoneCorrector
+from uavarm.host.correct.none import MassOnlyCorrector, NoneCorrector
 from uavarm.host.correct.oracle import OracleCorrector
 from uavarm.host.correct.thesis import ThesisCorrector
 from uavarm.host.ident.model import DisturbanceModel
 
-METHODS = ("none", "thesis", "feedforward", "mirrored", "oracle")
+METHODS = ("none", "mass_only", "thesis", "feedforward", "mirrored", "oracle")
 NEEDS_MODEL = ("thesis", "mirrored")
 
 
@@ -36,6 +36,8 @@ def make_corrector(
         raise ValueError(f"correction method {method} needs an identified model (uavarm identify)")
     if method == "none":
         return NoneCorrector(cfg)
+    if method == "mass_only":
+        return MassOnlyCorrector(cfg)
     if method == "feedforward":
         return FeedforwardCorrector(cfg, model)
     if method == "oracle":

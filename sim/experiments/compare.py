@@ -17,7 +17,7 @@ from uavarm.paths import configs_dir
 from uavarm.sim.experiments import metrics as mdef
 from uavarm.sim.experiments.aggregate import MethodSummary, summarize
 from uavarm.sim.experiments.identification import ModelInfo
-from uavarm.sim.experiments.methods import MethodSpec
+from uavarm.sim.experiments.methods import MODEL_FREE, MethodSpec
 from uavarm.sim.experiments.runs import RunOutcome, RunSpec
 from uavarm.sim.experiments.window import AFTER_MANEUVER_S, SETTLE_HORIZON_S
 from uavarm.sim.scenario.config import Scenario, load_scenario
@@ -56,7 +56,7 @@ def compare_specs(
     mode: str = "whole-stack",
     group: str = "compare",
 ) -> list[RunSpec]:
-    """Every scenario x method x seed; ``none`` flies without the model (it needs none).
+    """Every scenario x method x seed; ``none`` and ``mass_only`` fly without the model.
 
     ``group`` labels the runs (``uavarm limits`` flies several comparisons in one pool).
     """
@@ -64,7 +64,7 @@ def compare_specs(
     for sc in scenarios:
         for seed in seeds:
             for m in methods:
-                use_model = model is not None and m.method != "none"
+                use_model = model is not None and m.method not in MODEL_FREE
                 specs.append(
                     RunSpec(
                         sc, m, seed,

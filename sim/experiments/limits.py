@@ -27,7 +27,7 @@ from uavarm.sim.experiments.aggregate import MethodSummary, summarize
 from uavarm.sim.experiments.compare import DEFAULT_SCENARIOS, load_scenarios
 from uavarm.sim.experiments.gyro import GyroSet, make_gyro_set
 from uavarm.sim.experiments.identification import ModelInfo
-from uavarm.sim.experiments.methods import METHODS, MethodSpec
+from uavarm.sim.experiments.methods import DEFAULT_METHODS, MODEL_FREE, MethodSpec
 from uavarm.sim.experiments.metrics import RunMetrics
 from uavarm.sim.experiments.runs import RunOutcome, RunSpec
 from uavarm.sim.experiments.variants import (
@@ -48,11 +48,11 @@ VARIANT_SCENARIOS = (
     configs_dir() / "exp_yaw_sweep_variant.toml",
     configs_dir() / "exp_combined_variant.toml",
 )
-# The altitude-settling variants: the mass update off (the parameter stays at the take-off
-# mass: the thesis's wrong constant) and on (config payload and the static-force estimate).
+# The altitude-settling variants: none (the parameter stays at the take-off mass: the
+# thesis's wrong constant) and mass_only (config payload and the static-force estimate).
 PICKUP_METHODS = (
-    MethodSpec("none", {"mass_update": False}, label="mass parameter not updated"),
-    MethodSpec("none", {"mass_update": True}, label="mass update"),
+    MethodSpec("none", label="mass parameter not updated"),
+    MethodSpec("mass_only", label="mass update"),
 )
 
 
@@ -166,7 +166,7 @@ def limits_plan(
     )
     return LimitsPlan(
         sweeps,
-        tuple(methods or (MethodSpec(m) for m in METHODS)),
+        tuple(methods or (MethodSpec(m) for m in DEFAULT_METHODS)),
         tuple(seeds),
         with_profile(load_scenario(PICKUP_SCENARIO), profile),
         variants=variants,
@@ -186,7 +186,7 @@ def sweep_specs(plan: LimitsPlan, model: ModelInfo | None, unavailable: set[str]
                 for m in plan.methods:
                     if m.name in unavailable:
                         continue
-                    use = model is not None and m.method != "none"
+                    use = model is not None and m.method not in MODEL_FREE
                     specs.append(
                         RunSpec(
                             sc, m, seed,

@@ -39,7 +39,7 @@ from uavarm.sim.experiments.limits import (
     pickup_specs,
     sweep_specs,
 )
-from uavarm.sim.experiments.methods import MethodSpec, availability
+from uavarm.sim.experiments.methods import MODEL_FREE, MethodSpec, availability
 from uavarm.sim.experiments.outputs import write_compare_figures
 from uavarm.sim.experiments.pool import PoolOptions, run_all
 from uavarm.sim.experiments.report import ReportInputs, render
@@ -244,7 +244,7 @@ def run_limits(
     unavailable.update(availability(plan.pickup_methods, None))
     if model is None:
         for m in methods:
-            if m.method != "none":
+            if m.method not in MODEL_FREE:
                 unavailable.setdefault(m.name, "no model (identification failed or skipped)")
     runnable = tuple(m for m in methods if m.name not in unavailable)
     specs = compare_specs(plan.defaults, runnable, plan.seeds, model, group="compare")
@@ -259,7 +259,7 @@ def run_limits(
         un = availability(methods, None if m_other is None else m_other.path)
         if m_other is None:
             for m in methods:
-                if m.method != "none":
+                if m.method not in MODEL_FREE:
                     un.setdefault(m.name, f"no model identified on {block.profile}")
         run_here = tuple(m for m in methods if m.name not in un)
         other_runnable[block.profile] = run_here

@@ -6,9 +6,14 @@ method name to the host's correction classes. When that module is not there (yet
 ``none`` (the daemon's zero correction) can fly; the others are reported as unavailable, not
 faked.
 
+``none`` is no compensation at all (no mass parameter either: the flight controller keeps the
+one its scenario gives it); ``mass_only`` updates only the mass parameter (the altitude-
+settling experiment's "mass update" case). It is not one of the :data:`DEFAULT_METHODS` a
+comparison flies: its attitude is ``none``'s.
+
 A :class:`MethodSpec` may carry options, part of the run's cache key: ``mass_update``
-(False withholds the step's mass parameter: the altitude-settling experiment's "wrong mass"
-case) is applied here; any other option goes to ``make_step_factory`` as a keyword argument.
+(False withholds the step's mass parameter) is applied here; any other option goes to
+``make_step_factory`` as a keyword argument.
 """
 
 from __future__ import annotations
@@ -26,8 +31,12 @@ from uavarm.sim.flight.world import World
 from uavarm.sim.scenario.config import Scenario
 from uavarm.sim.wholestack.flight import StepFactory
 
-METHODS = ("none", "thesis", "mirrored", "feedforward", "oracle")
+METHODS = ("none", "mass_only", "thesis", "mirrored", "feedforward", "oracle")
+# What `uavarm compare` and `uavarm limits` fly unless told otherwise.
+DEFAULT_METHODS = ("none", "thesis", "mirrored", "feedforward", "oracle")
 NEEDS_MODEL = ("thesis", "mirrored", "feedforward")
+# Methods that never read a model: flown without one (a model change does not redo them).
+MODEL_FREE = ("none", "mass_only")
 COMPENSATION_MODULE = "uavarm.sim.wholestack.compensation"
 
 

@@ -542,7 +542,7 @@ def test_limits_default_leaves_the_tracked_document_alone() -> None:
 
     assert limits.DEFAULT_OUT == REPO / "out" / "results.md"
     args = argparse.Namespace(
-        out=limits.DEFAULT_OUT, quick=False, methods=limits.METHODS and ",".join(limits.METHODS),
+        out=limits.DEFAULT_OUT, quick=False, methods=",".join(limits.DEFAULT_METHODS),
         model=None, ident_flights=limits.DEFAULT_IDENT_FLIGHTS, profile=limits.DEFAULT_PROFILE,
     )  # fmt: skip
     assert limits._command(args, limits.FULL_SEEDS) == "uavarm limits --out out/results.md"

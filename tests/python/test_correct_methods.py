@@ -62,8 +62,23 @@ def test_every_mode_builds_and_none_is_zero() -> None:
         assert make_corrector(mode, CFG, model).method == mode
     out = run(make_corrector("none", CFG), 50, lambda t: Snapshot(t, wrench(t, fx=2.0)))
     assert all(o.roll_rad == o.pitch_rad == o.yaw_rad == 0.0 for o in out)
+    assert all(o.offset_w_m == (0.0, 0.0, 0.0) for o in out)
     assert all(o.status is CorrectionStatus.DISABLED for o in out)
+    # No compensation at all: no mass parameter either, though one is configured.
+    assert all(math.isnan(o.mass_kg) for o in out)
+    lines = make_corrector("none", CFG).describe()
+    assert any("publishes no mass parameter" in line for line in lines)
+
+
+def test_mass_only_updates_the_mass_parameter_and_nothing_else() -> None:
+    corr = make_corrector("mass_only", CFG)
+    out = run(corr, 50, lambda t: Snapshot(t, wrench(t, fx=2.0)))
+    assert all(o.roll_rad == o.pitch_rad == o.yaw_rad == 0.0 for o in out)
+    assert all(o.offset_w_m == (0.0, 0.0, 0.0) for o in out)
+    assert all(o.status is CorrectionStatus.DISABLED for o in out)
+    assert out[-1].method == "mass_only" and "mass parameter only" in out[-1].reason
     assert out[-1].mass_kg == pytest.approx(MASS)
+    assert corr.configured_masses_kg() == pytest.approx((2.0, MASS - 2.0 - 0.5, 0.5))
 
 
 def test_factory_errors() -> None:
@@ -395,7 +410,7 @@ def test_oracle_uses_the_true_wrench_and_says_so() -> None:
 
 def test_mass_follows_the_payload_and_the_static_force() -> None:
     cfg = CorrectionConfig(uav_mass_kg=2.0, residual_switch=False, mass_source="config")
-    corr = make_corrector("none", cfg)
+    corr = make_corrector("mass_only", cfg)
     payload = {"kg": 0.5}
     snap = lambda t: Snapshot(t, wrench(t), payload_kg=payload["kg"])  # noqa: E731
     out = run(corr, 10, snap)
@@ -410,10 +425,10 @@ def test_mass_follows_the_payload_and_the_static_force() -> None:
     assert masses[-1] == pytest.approx(MASS - 0.5)
     # Estimate: the static F_z of -6 N says the arm weighs 6/g kg.
     cfg_est = CorrectionConfig(uav_mass_kg=2.0, mass_source="estimate")
-    est = run(make_corrector("none", cfg_est), 200, lambda t: Snapshot(t, wrench(t)))
+    est = run(make_corrector("mass_only", cfg_est), 200, lambda t: Snapshot(t, wrench(t)))
     assert est[-1].mass_kg == pytest.approx(2.0 + 6.0 / 9.80665, rel=1e-6)
     unknown = run(
-        make_corrector("none", CorrectionConfig()), 5, lambda t: Snapshot(t, wrench(t))
+        make_corrector("mass_only", CorrectionConfig()), 5, lambda t: Snapshot(t, wrench(t))
     )
     assert math.isnan(unknown[-1].mass_kg)
 

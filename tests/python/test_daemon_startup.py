@@ -177,9 +177,14 @@ def test_every_documented_invocation_corrects_out_of_the_box(
     assert any("uav_mass_kg is not configured" in t for t in texts)
 
 
-def test_method_none_publishes_zero_with_the_mass_parameter(tmp_path: Path) -> None:
+@pytest.mark.parametrize("method", ["none", "mass_only"])
+def test_none_publishes_zero_and_mass_only_the_mass_parameter(
+    tmp_path: Path, method: str
+) -> None:
     config = tmp_path / "daemon.toml"
-    config.write_text('[correction]\nmethod = "none"\nuav_mass_kg = 2.0\n[arm]\nm3_kg = 0.25\n')
+    config.write_text(
+        f'[correction]\nmethod = "{method}"\nuav_mass_kg = 2.0\n[arm]\nm3_kg = 0.25\n'
+    )
     with FakeFirmware(tmp_path) as fw:
         run = run_daemon(fw, tmp_path, ["--config", str(config), "--flight-stack",
                                         "udp://127.0.0.1:UDP_PORT", "--log-dir",
@@ -188,10 +193,13 @@ def test_method_none_publishes_zero_with_the_mass_parameter(tmp_path: Path) -> N
     assert len(run.corrections) > 20
     assert all(c.roll_rad == c.pitch_rad == c.yaw_rad == 0.0 for c in run.corrections)
     assert not any(c.flags & CorrectionFlags.ACTIVE for c in run.corrections)
-    # The UAV, the default arm's base and link, and the [arm] payload.
     masses = {round(c.mass_kg, 6) for c in run.corrections if not math.isnan(c.mass_kg)}
-    assert masses == {round(2.0 + 0.125 + 0.06 + 0.25, 6)}
-    assert "[start] correction method none" in run.stderr
+    if method == "none":  # no compensation at all: the flight stack keeps its own mass
+        assert masses == set()
+        assert "publishes no mass parameter" in run.stderr
+    else:  # the UAV, the default arm's base and link, and the [arm] payload
+        assert masses == {round(2.0 + 0.125 + 0.06 + 0.25, 6)}
+    assert f"[start] correction method {method}" in run.stderr
     assert "uav_mass_kg is not configured" not in run.stderr
 
 

@@ -115,6 +115,30 @@ def test_mass_update_off_withholds_only_the_mass() -> None:
 
 
 @pytest.mark.skipif(not PROGRAM.is_file(), reason="native firmware not built (make native)")
+def test_none_leaves_the_mass_parameter_and_mass_only_follows_a_pick_up() -> None:
+    from uavarm.sim.wholestack.flight import fly
+
+    sc = scenario_from_table(
+        {
+            "name": "pickup",
+            "arm": {"m3_kg": 0.0},
+            "maneuver": [{"kind": "payload", "t": 0.5, "mass_kg": 0.5}],
+        }
+    )
+    final: dict[str, float] = {}
+    for method in ("none", "mass_only"):
+        factory = step_factory(MethodSpec(method), None)
+        r = fly(sc, duration_s=3.0, seed=1, compensation=method, step_factory=factory)
+        masses = r.series["mass_parameter_kg"]
+        final[method] = float(masses[-1])
+        if method == "none":  # the take-off mass throughout: nothing sets it
+            assert float(masses.min()) == pytest.approx(float(masses.max()))
+    take_off = 2.6 + 0.125 + 0.06  # UAV + arm, no payload
+    assert final["none"] == pytest.approx(take_off, abs=1e-6)
+    assert final["mass_only"] == pytest.approx(take_off + 0.5, abs=0.02)
+
+
+@pytest.mark.skipif(not PROGRAM.is_file(), reason="native firmware not built (make native)")
 def test_short_whole_stack_flight_agrees_with_physics_only() -> None:
     sc = scenario_from_table(
         {

@@ -58,7 +58,7 @@ from uavarm.sim.experiments.identification import (
     given_model,
     identify_model,
 )
-from uavarm.sim.experiments.methods import MethodSpec, availability, parse_methods
+from uavarm.sim.experiments.methods import MODEL_FREE, MethodSpec, availability, parse_methods
 from uavarm.sim.experiments.outputs import write_compare_figures, write_json
 from uavarm.sim.experiments.pool import PoolOptions, run_all
 from uavarm.sim.experiments.runs import RunOutcome, group_failures
@@ -107,7 +107,7 @@ def _model(
     """Return the model and, when there is none, why."""
     if args.model is not None:
         return given_model(args.model), ""
-    if args.physics_only or all(m.method == "none" for m in methods):
+    if args.physics_only or all(m.method in MODEL_FREE for m in methods):
         return None, "no model needed"
     try:
         model = identify_model(
@@ -247,7 +247,7 @@ def _compare(
         unavailable = availability(methods, None if model is None else model.path)
         if model is None and why_no_model != "no model needed":
             for m in methods:
-                if m.method != "none":
+                if m.method not in MODEL_FREE:
                     unavailable.setdefault(m.name, f"no model: {why_no_model}")
     runnable = tuple(m for m in methods if m.name not in unavailable)
     specs = compare_specs(scenarios, runnable, seeds, model, mode)

@@ -50,7 +50,7 @@ from uavarm.sim.experiments.identification import (
 )
 from uavarm.sim.experiments.limits import limits_plan
 from uavarm.sim.experiments.limits_run import doc_paths, run_limits
-from uavarm.sim.experiments.methods import METHODS, parse_methods
+from uavarm.sim.experiments.methods import DEFAULT_METHODS, MODEL_FREE, parse_methods
 from uavarm.sim.experiments.pool import PoolOptions
 from uavarm.sim.experiments.runs import group_failures
 from uavarm.sim.scenario.params import DEFAULT_PROFILE
@@ -99,7 +99,7 @@ def _command(args: argparse.Namespace, seeds: int) -> str:
     default_seeds = QUICK_SEEDS if args.quick else FULL_SEEDS
     if seeds != default_seeds:
         parts += ["--seeds", str(seeds)]
-    if args.methods != ",".join(METHODS):
+    if args.methods != ",".join(DEFAULT_METHODS):
         parts += ["--methods", args.methods]
     if args.model is not None:
         parts += ["--model", str(args.model)]
@@ -142,11 +142,11 @@ def run(args: argparse.Namespace) -> int:
     try:
         if args.model is not None:
             model = given_model(args.model)
-        elif any(m.method != "none" for m in methods):
+        elif any(m.method not in MODEL_FREE for m in methods):
             model = identify_model(
                 cache, cv, pool, err, flights=args.ident_flights, profile=plan.profile
             )
-        if any(m.method != "none" for m in methods):
+        if any(m.method not in MODEL_FREE for m in methods):
             for block in plan.others:  # each profile's methods use its own flights' model
                 other_models[block.profile] = identify_model(
                     cache, cv, pool, err, flights=args.ident_flights, profile=block.profile

@@ -52,7 +52,7 @@ if TYPE_CHECKING:
 # ``uavarm sim --config ...`` is ``uavarm sim flight --config ...`` (uavarm/cli.py).
 ACTIONS = ("flight", "servos")
 DEFAULT_ACTION = "flight"
-COMPENSATIONS = ("none", "thesis", "feedforward", "oracle", "mirrored")
+COMPENSATIONS = ("none", "mass_only", "thesis", "feedforward", "oracle", "mirrored")
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
