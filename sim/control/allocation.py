@@ -70,16 +70,28 @@ class Airframe:
 
     def wrench(self, u: tuple[float, ...]) -> tuple[float, float, float, float]:
         """Return (roll, pitch, yaw torque N m, thrust N) of rotor commands ``u``."""
-        f = self.max_thrust_per_rotor_n
+        if len(u) != self.rotor_count:
+            raise ValueError(f"{len(u)} rotor commands for {self.rotor_count} rotors")
+        return _rotor_wrench(self.rotor_terms(), self.max_thrust_per_rotor_n, u)
+
+    def rotor_terms(self) -> tuple[tuple[float, float, float], ...]:
+        """Per rotor ``(x, y, spin * km)``: what :meth:`wrench` sums (allocators keep them)."""
         km = self.yaw_torque_per_thrust_m
-        tx = ty = tz = t = 0.0
-        for x, y, s, ui in zip(self.x_m, self.y_m, self.spin, u, strict=True):
-            fi = ui * f
-            tx += y * fi
-            ty -= x * fi
-            tz += s * km * fi
-            t += fi
-        return (tx, ty, tz, t)
+        return tuple((x, y, s * km) for x, y, s in zip(self.x_m, self.y_m, self.spin, strict=True))
+
+
+def _rotor_wrench(
+    rotors: tuple[tuple[float, float, float], ...], f: float, u: tuple[float, ...]
+) -> tuple[float, float, float, float]:
+    """(roll, pitch, yaw torque, thrust) of commands ``u`` for :meth:`Airframe.rotor_terms`."""
+    tx = ty = tz = t = 0.0
+    for (x, y, skm), ui in zip(rotors, u, strict=True):
+        fi = ui * f
+        tx += y * fi
+        ty -= x * fi
+        tz += skm * fi
+        t += fi
+    return (tx, ty, tz, t)
 
 
 def airframe(uav: UavParams) -> Airframe:
@@ -107,9 +119,7 @@ class Allocated:
     saturated: tuple[int, int, int]
 
 
-def _desaturation_gain(
-    u: list[float], v: tuple[float, ...], lo: float, hi: float
-) -> float:
+def _desaturation_gain(u: list[float], v: tuple[float, ...], lo: float, hi: float) -> float:
     k_min = 0.0
     k_max = 0.0
     for ui, vi in zip(u, v, strict=True):
@@ -146,11 +156,19 @@ def _desaturate(
 def _saturation_signs(
     asked: tuple[float, float, float], got: tuple[float, float, float], unit: tuple[float, ...]
 ) -> tuple[int, int, int]:
-    out = []
-    for a, g, s in zip(asked, got, unit, strict=False):
-        miss = (a - g) / s
-        out.append(1 if miss > 1e-4 else (-1 if miss < -1e-4 else 0))
-    return (out[0], out[1], out[2])
+    mx = (asked[0] - got[0]) / unit[0]
+    my = (asked[1] - got[1]) / unit[1]
+    mz = (asked[2] - got[2]) / unit[2]
+    return (
+        1 if mx > 1e-4 else (-1 if mx < -1e-4 else 0),
+        1 if my > 1e-4 else (-1 if my < -1e-4 else 0),
+        1 if mz > 1e-4 else (-1 if mz < -1e-4 else 0),
+    )
+
+
+# What an allocator returns on its fast path: (rotor commands, torques N m, thrust N, the
+# saturation signs): :class:`Allocated`'s fields without the object.
+AllocatedValues = tuple[tuple[float, ...], tuple[float, float, float], float, tuple[int, int, int]]
 
 
 class Px4Allocation:
@@ -171,26 +189,43 @@ class Px4Allocation:
         mixn = mix / np.asarray(scale)
         mixn[np.abs(mixn) < 1e-3] = 0.0
         self._cols = tuple(tuple(float(v) for v in mixn[:, j]) for j in range(4))
+        # Per rotor: its four mix entries (roll, pitch, yaw, thrust), for the mixing sums.
+        self._rows = tuple(zip(*self._cols, strict=True))
+        self._rotors = frame.rotor_terms()
+        self._f = frame.max_thrust_per_rotor_n
 
-    def allocate(
-        self, roll: float, pitch: float, yaw: float, thrust: float
-    ) -> Allocated:
+    def allocate(self, roll: float, pitch: float, yaw: float, thrust: float) -> Allocated:
         """Allocate normalized torques and thrust (thrust in [0, 1] of the full collective)."""
+        return Allocated(*self.allocate_values(roll, pitch, yaw, thrust))
+
+    def allocate_values(
+        self, roll: float, pitch: float, yaw: float, thrust: float
+    ) -> AllocatedValues:
+        """:meth:`allocate` as a plain tuple (the rate loop's path: no object per call).
+
+        A desaturation pass whose column finds every command inside its limits has a gain of
+        zero and changes nothing, so it is only run when a command is outside them.
+        """
         cr, cp, cy, ct = self._cols
-        n = len(ct)
-        u = [cr[i] * roll + cp[i] * pitch + ct[i] * thrust for i in range(n)]
-        _desaturate(u, ct, 0.0, 1.0, reduce_only=True)
-        _desaturate(u, cr, 0.0, 1.0)
-        _desaturate(u, cp, 0.0, 1.0)
-        for i in range(n):
-            u[i] += cy[i] * yaw
-        _desaturate(u, cy, 0.0, 1.0 + MINIMUM_YAW_MARGIN)
-        _desaturate(u, ct, 0.0, 1.0, reduce_only=True)
-        clipped = tuple(0.0 if v < 0.0 else (1.0 if v > 1.0 else v) for v in u)
-        tx, ty, tz, t = self.frame.wrench(clipped)
-        asked = (roll * self.units[0], pitch * self.units[1], yaw * self.units[2])
-        sat = _saturation_signs(asked, (tx, ty, tz), self.units)
-        return Allocated(clipped, (tx, ty, tz), t, sat)
+        u = [r * roll + p * pitch + t * thrust for r, p, _, t in self._rows]
+        if min(u) < 0.0 or max(u) > 1.0:
+            _desaturate(u, ct, 0.0, 1.0, reduce_only=True)
+            _desaturate(u, cr, 0.0, 1.0)
+            _desaturate(u, cp, 0.0, 1.0)
+        u = [ui + row[2] * yaw for ui, row in zip(u, self._rows, strict=True)]
+        lo, hi = min(u), max(u)
+        if lo < 0.0 or hi > 1.0 + MINIMUM_YAW_MARGIN:
+            _desaturate(u, cy, 0.0, 1.0 + MINIMUM_YAW_MARGIN)
+            lo, hi = min(u), max(u)
+        if lo < 0.0 or hi > 1.0:
+            _desaturate(u, ct, 0.0, 1.0, reduce_only=True)
+            clipped = tuple(0.0 if v < 0.0 else (1.0 if v > 1.0 else v) for v in u)
+        else:
+            clipped = tuple(u)
+        tx, ty, tz, t = _rotor_wrench(self._rotors, self._f, clipped)
+        un = self.units
+        sat = _saturation_signs((roll * un[0], pitch * un[1], yaw * un[2]), (tx, ty, tz), un)
+        return (clipped, (tx, ty, tz), t, sat)
 
 
 def px4_scales(mix: np.ndarray) -> tuple[float, float, float, float]:
@@ -241,36 +276,48 @@ class ArduPilotMixer:
             f * km * sum(s * w for s, w in zip(frame.spin, self.yaw_f, strict=True)),
             f * frame.rotor_count,
         )
+        self._factors = tuple(zip(self.roll_f, self.pitch_f, self.yaw_f, strict=True))
+        self._rotors = frame.rotor_terms()
+        self._f = f
 
     def allocate(self, roll: float, pitch: float, yaw: float, throttle: float) -> Allocated:
         """Mix normalized roll, pitch, yaw (each in [-1, 1]) and throttle (mean command, [0, 1])."""
-        n = self.frame.rotor_count
-        rp = [self.roll_f[i] * roll + self.pitch_f[i] * pitch for i in range(n)]
+        return Allocated(*self.allocate_values(roll, pitch, yaw, throttle))
+
+    def allocate_values(
+        self, roll: float, pitch: float, yaw: float, throttle: float
+    ) -> AllocatedValues:
+        """:meth:`allocate` as a plain tuple (the rate loop's path: no object per call)."""
+        fac = self._factors
+        rp = [r * roll + p * pitch for r, p, _ in fac]
         lo, hi = min(rp), max(rp)
         span = hi - lo
-        scale = 1.0 if span <= 1.0 else 1.0 / span  # roll/pitch alone must fit in [0, 1]
-        rp = [v * scale for v in rp]
-        hi = hi * scale
+        if not span <= 1.0:  # roll/pitch alone must fit in [0, 1]
+            scale = 1.0 / span
+            rp = [v * scale for v in rp]
+            hi = hi * scale
         # The throttle the roll/pitch mix sits on: lowered to fit, never raised (no airmode).
         thr = min(throttle, 1.0 - hi)
         # Yaw: as much as keeps every motor inside [0, 1] around that, at least the headroom.
         sign = 1.0 if yaw >= 0.0 else -1.0
         room = math.inf
-        for i in range(n):
-            base = thr + rp[i]
-            up = self.yaw_f[i] * sign
-            room = min(room, (1.0 - base) / up if up > 0.0 else base / -up)
+        for v, (_, _, yf) in zip(rp, fac, strict=True):
+            base = thr + v
+            up = yf * sign
+            r = (1.0 - base) / up if up > 0.0 else base / -up
+            if r < room:
+                room = r
         limit = max(room, self.yaw_headroom / 0.5, 0.0)
         yaw_used = sign * min(abs(yaw), limit)
-        u = [thr + rp[i] + self.yaw_f[i] * yaw_used for i in range(n)]
+        u = [thr + v + yf * yaw_used for v, (_, _, yf) in zip(rp, fac, strict=True)]
         top = max(u)
         if top > 1.0:
             u = [v - (top - 1.0) for v in u]
         clipped = tuple(0.0 if v < 0.0 else (1.0 if v > 1.0 else v) for v in u)
-        tx, ty, tz, t = self.frame.wrench(clipped)
-        asked = (roll * self.units[0], pitch * self.units[1], yaw * self.units[2])
-        sat = _saturation_signs(asked, (tx, ty, tz), self.units)
-        return Allocated(clipped, (tx, ty, tz), t, sat)
+        tx, ty, tz, t = _rotor_wrench(self._rotors, self._f, clipped)
+        un = self.units
+        sat = _saturation_signs((roll * un[0], pitch * un[1], yaw * un[2]), (tx, ty, tz), un)
+        return (clipped, (tx, ty, tz), t, sat)
 
 
 def ardupilot_torque_units(uav: UavParams) -> tuple[float, float, float, float]:

@@ -304,9 +304,8 @@ class ArduPilotFlightController:
             u.append(min(max(o, -1.0), 1.0))
         self.output = (u[0], u[1], u[2])
         thr = self._throttle_lp.update(self._throttle_cmd)
-        a = self.mixer.allocate(u[0], u[1], u[2], thr)
-        self._limit = a.saturated
-        return a.thrust_n, a.torque_b_nm
+        _, torque, thrust, self._limit = self.mixer.allocate_values(u[0], u[1], u[2], thr)
+        return thrust, torque
 
 
 def _euler_rate_to_body(roll: float, pitch: float, rate: list[float]) -> Vec3:

@@ -308,9 +308,10 @@ class Px4FlightController:
             self._int[i] = min(max(self._int[i] + f * self._ki[i] * e * dt_s, -lim), lim)
         u[2] = self._yaw_lp.update(u[2])
         self.torque_norm = (u[0], u[1], u[2])
-        a = self.alloc.allocate(u[0], u[1], u[2], self.thrust_norm)
-        self._sat = a.saturated
-        return a.thrust_n, a.torque_b_nm
+        _, torque, thrust, self._sat = self.alloc.allocate_values(
+            u[0], u[1], u[2], self.thrust_norm
+        )
+        return thrust, torque
 
 
 def _attitude_from_body_z(bz: Vec3, yaw_rad: float) -> Vec3:
