@@ -363,13 +363,50 @@ def predict_values(
     joint_torque_nm: tuple[float, float],
     g_mps2: float,
 ) -> tuple[float, ...]:
-    """:func:`predict` as one flat tuple, for the physics step (no objects per step).
+    """:func:`predict` as one flat tuple.
 
-    ``(a_w x, y, z, dOmega x, y, z, ddth1, ddth2, f x, y, z, n x, y, z, q1, q2)``.
+    ``(a_w x, y, z, dOmega x, y, z, ddth1, ddth2, f x, y, z, n x, y, z, q1, q2)``: the
+    accelerations of :func:`accelerations` and the arm's loads with them
+    (:meth:`ArmModel.loads`).
     """
     th1, th2, dth1, dth2 = th
-    c1, s1 = math.cos(th1), math.sin(th1)
-    c2, s2 = math.cos(th2), math.sin(th2)
+    a = accelerations(
+        model, r, omega_b[0], omega_b[1], omega_b[2], dth1, dth2,
+        math.cos(th1), math.sin(th1), math.cos(th2), math.sin(th2),
+        uav_mass_kg, uav_inertia, force_w, torque_b, joint_torque_nm[0], joint_torque_nm[1],
+        g_mps2,
+    )  # fmt: skip
+    loads = model.loads(r, omega_b, th, (a[0], a[1], a[2]), (a[3], a[4], a[5]), a[6], a[7], g_mps2)
+    f, n = loads.f_b, loads.n_b
+    return (*a, f[0], f[1], f[2], n[0], n[1], n[2], loads.q1_nm, loads.q2_nm)
+
+
+def accelerations(
+    model: ArmModel,
+    r: Mat3,
+    ox: float,
+    oy: float,
+    oz: float,
+    dth1: float,
+    dth2: float,
+    c1: float,
+    s1: float,
+    c2: float,
+    s2: float,
+    uav_mass_kg: float,
+    uav_inertia: Vec3,
+    force_w: Vec3,
+    torque_b: Vec3,
+    tau1: float,
+    tau2: float,
+    g_mps2: float,
+) -> tuple[float, float, float, float, float, float, float, float]:
+    """Return the accelerations of :func:`predict` (the step's path: floats in and out).
+
+    ``(a_w x, y, z, dOmega x, y, z, ddth1, ddth2)`` for body rates ``ox, oy, oz``, joint rates
+    ``dth1, dth2``, ``c1, s1, c2, s2`` the cosines and sines of the joint angles, and the servo
+    torques ``tau1, tau2``.
+    """
     ux, uy, uz = c1 * s2, s1 * s2, c2
     u1x, u1y = -s1 * s2, c1 * s2  # U1 = e_z x u (z = 0)
     u2x, u2y, u2z = c1 * c2, s1 * c2, -s2  # U2 = a2 x u
@@ -398,7 +435,6 @@ def predict_values(
     irot = model.m.rotor2_inertia_kgm2
     # Link-fixed inertia L = isph I + irot a2 a2^T (its xz, yz entries are zero).
     lxx, lyy, lzz, lxy = isph + irot * s1 * s1, isph + irot * c1 * c1, isph, -irot * s1 * c1
-    ox, oy, oz = omega_b
     # Gravity in B.
     gbx, gby, gbz = -g_mps2 * r[6], -g_mps2 * r[7], -g_mps2 * r[8]
     # Velocity-product part of the link's relative acceleration per unit length.
@@ -468,8 +504,8 @@ def predict_values(
     b0 = torque_b[0] - (jz - jy) * oy * oz - n0x - (sy * rlz - sz * rly) * im
     b1 = torque_b[1] - (jx - jz) * oz * ox - n0y - (sz * rlx - sx * rlz) * im
     b2 = torque_b[2] - (jy - jx) * ox * oy - n0z - (sx * rly - sy * rlx) * im
-    b3 = joint_torque_nm[0] - q10 - k_mu * (u1x * rlx + u1y * rly)
-    b4 = joint_torque_nm[1] - q20 - k_mu * (u2x * rlx + u2y * rly + u2z * rlz)
+    b3 = tau1 - q10 - k_mu * (u1x * rlx + u1y * rly)
+    b4 = tau2 - q20 - k_mu * (u2x * rlx + u2y * rly + u2z * rlz)
     dx, dy, dz, t1, t2 = _solve_spd5(
         (m00, m01, m02, m03, m04, m11, m12, m13, m14, m22, m23, m24, m33, m34, m44),
         (b0, b1, b2, b3, b4),
@@ -485,30 +521,7 @@ def predict_values(
     awx = r[0] * abx + r[1] * aby + r[2] * abz
     awy = r[3] * abx + r[4] * aby + r[5] * abz
     awz = r[6] * abx + r[7] * aby + r[8] * abz
-    # The arm's loads at the solution.
-    agx, agy, agz = abx - gbx, aby - gby, abz - gbz
-    fx = ma * agx + dsx + oosx + mu1 * hx
-    fy = ma * agy + dsy + oosy + mu1 * hy
-    fz = ma * agz + dsz + oosz + mu1 * hz
-    alx = dx + a2x * t2 + bax
-    aly = dy + a2y * t2 + bay
-    alz = dz + t1 + baz
-    tlx = lxx * alx + lxy * aly + (wly * iwz - wlz * iwy)
-    tly = lxy * alx + lyy * aly + (wlz * iwx - wlx * iwz)
-    tlz = lzz * alz + (wlx * iwy - wly * iwx)
-    jdx = ijxx * dx + ijxy * dy + ijxz * dz
-    jdy = ijxy * dx + ijyy * dy + ijyz * dz
-    jdz = ijxz * dx + ijyz * dy + ijzz * dz
-    nx = (sy * agz - sz * agy) + jdx + (oy * joz - oz * joy) + (py * hz - pz * hy) + tlx
-    ny = (sz * agx - sx * agz) + jdy + (oz * jox - ox * joz) + (pz * hx - px * hz) + tly
-    nz = (sx * agy - sy * agx) + jdz + (ox * joy - oy * jox) + (px * hy - py * hx) + tlz
-    dpx, dpy, dpz = dy * pz - dz * py, dz * px - dx * pz, dx * py - dy * px
-    gx = mu1 * agx + dpx + oopx + mu2 * hx
-    gy = mu1 * agy + dpy + oopy + mu2 * hy
-    gz = mu1 * agz + dpz + oopz + mu2 * hz
-    q1 = u1x * gx + u1y * gy + tlz + model.m.rotor1_inertia_kgm2 * t1
-    q2 = u2x * gx + u2y * gy + u2z * gz + a2x * tlx + a2y * tly
-    return (awx, awy, awz, dx, dy, dz, t1, t2, fx, fy, fz, nx, ny, nz, q1, q2)
+    return (awx, awy, awz, dx, dy, dz, t1, t2)
 
 
 def planar_loads(
@@ -529,9 +542,28 @@ def planar_loads(
     ``q2``. Equal to :meth:`ArmModel.loads` with those arguments, with the terms that vanish
     in the plane left out (it runs every step).
     """
+    return planar_loads_cs(
+        model, math.cos(pitch_rad), math.sin(pitch_rad), math.cos(th2), math.sin(th2),
+        omega_y, dth2, acc_x_w, acc_z_w, domega_y, ddth2, g_mps2,
+    )  # fmt: skip
+
+
+def planar_loads_cs(
+    model: ArmModel,
+    cp: float,
+    sp: float,
+    c2: float,
+    s2: float,
+    omega_y: float,
+    dth2: float,
+    acc_x_w: float,
+    acc_z_w: float,
+    domega_y: float,
+    ddth2: float,
+    g_mps2: float,
+) -> tuple[float, float, float, float]:
+    """:func:`planar_loads` with the pitch's and joint 2's cosine and sine given (the step's)."""
     m = model.m
-    cp, sp = math.cos(pitch_rad), math.sin(pitch_rad)
-    c2, s2 = math.cos(th2), math.sin(th2)
     azg = acc_z_w + g_mps2
     agx = cp * acc_x_w - sp * azg
     agz = sp * acc_x_w + cp * azg

@@ -18,6 +18,9 @@ non-zero joint 1 or the UAV's roll/yaw motion changes in x, z, pitch and on join
 difference between the arm model's loads for the true 3-D state and for that planar state,
 both at the predicted accelerations; this difference is added to pymunk's bodies. It is
 exactly zero for a planar motion, where the x/z/pitch disturbance comes from pymunk alone.
+The 3-D loads in that difference cancel against the equations the prediction solves, so the
+step applies what is left (the forces that give the predicted accelerations, the planar arm's
+loads on top) without evaluating them.
 """
 
 from __future__ import annotations
@@ -26,7 +29,13 @@ import math
 from dataclasses import dataclass
 
 from uavarm.config import ArmParams, JointParams
-from uavarm.sim.physics.armdyn import ArmLoads, ArmModel, arm_masses, planar_loads, predict_values
+from uavarm.sim.physics.armdyn import (
+    ArmLoads,
+    ArmModel,
+    accelerations,
+    arm_masses,
+    planar_loads_cs,
+)
 from uavarm.sim.physics.planar import BodyState, PlanarPhysics, space_stepper
 from uavarm.sim.physics.rotation import Mat3, Vec3, mul_mtv, mul_mv, rot_zyx
 from uavarm.sim.scenario.params import G_MPS2, UavParams
@@ -322,8 +331,23 @@ class Physics:
         tau2 = g2 * horn2
         self.joint_torque_nm = (tau1, tau2)
 
-        pitch = -ang_u
-        r = rot_zyx(self.roll_rad, pitch, self.yaw_rad)
+        # Body -> world rotation (rotation.rot_zyx inline; cos/sin of the pitch are those of
+        # pymunk's angle, whose sign it flips).
+        roll, yaw = self.roll_rad, self.yaw_rad
+        cr, sr = math.cos(roll), math.sin(roll)
+        cp, sp = ca, -sa
+        cy, sy = math.cos(yaw), math.sin(yaw)
+        r = (
+            cy * cp,
+            cy * sp * sr - sy * cr,
+            cy * sp * cr + sy * sr,
+            sy * cp,
+            sy * sp * sr + cy * cr,
+            sy * sp * cr - cy * sr,
+            -sp,
+            cp * sr,
+            cp * cr,
+        )
         omx, omz = self.omega_x, self.omega_z
         drag = self._drag
         vy = self.vy_mps
@@ -335,41 +359,32 @@ class Physics:
         self.last_force_w = force_w
         model = self.model
         g = self.g
+        m = self.uav_mass_kg
+        c2, s2 = math.cos(th2), math.sin(th2)
         # The numeric part: every acceleration of the 3-D system for this step.
-        (pax, pay, paz, pdx, pdy, pdz, ddth1, pddth2, ftx, fty, ftz, _, pny_3d, _, _, pq2_3d) = (
-            predict_values(
-                model,
-                r,
-                (omx, -w_u, omz),
-                (th1, th2, dth1, dth2),
-                self.uav_mass_kg,
-                self.inertia,
-                force_w,
-                tb,
-                (tau1, tau2),
-                g,
-            )
+        pax, pay, paz, pdx, pdy, pdz, ddth1, pddth2 = accelerations(
+            model, r, omx, -w_u, omz, dth1, dth2, math.cos(th1), math.sin(th1), c2, s2,
+            m, self.inertia, force_w, tb, tau1, tau2, g,
+        )  # fmt: skip
+        # What pymunk's planar arm lacks is the difference between the arm's loads for the true
+        # 3-D state and for the same arm held in the x-z plane, both at the predicted
+        # accelerations (zero for a planar motion; no explicit lag, so no artificial coupling).
+        # Added to the rotors' force and torque, the 3-D loads cancel against the equations the
+        # prediction solves (m a = m g + F - R f, Euler's about B, q2 = tau2), which leaves
+        # pymunk's UAV the force and the torque that give it the predicted accelerations with
+        # the planar arm's loads on it, and the link the planar arm's joint-2 torque.
+        pfx, pfz, pny, pq2 = planar_loads_cs(
+            model, cp, sp, c2, s2, -w_u, dth2, pax, paz, pdy, pddth2, g
         )
-        # What pymunk's planar arm lacks: the loads for the true 3-D state minus those of the
-        # same arm held in the x-z plane, both at the predicted accelerations (zero for a
-        # planar motion; no explicit lag, so no artificial coupling).
-        pfx, pfz, pny, pq2 = planar_loads(model, pitch, -w_u, th2, dth2, pax, paz, pdy, pddth2, g)
-        dfx = -(r[0] * ftx + r[1] * fty + r[2] * ftz) + pfx
-        dfz = -(r[6] * ftx + r[7] * fty + r[8] * ftz) + pfz
-        dmy = -pny_3d + pny
-        dq2 = pq2_3d - pq2
-        jx, _, jz = self.inertia
-        gyro_y = (jx - jz) * omx * omz
         # pymunk torques are about -y: a torque about +y enters with a minus sign. The force
         # acts at B, not at the centre of gravity: add (B - cog) x F (pymunk resets forces
         # after each step, so these are assignments).
-        fxw = force_w[0] + dfx
-        fzw = force_w[2] + dfz
+        fxw = m * pax + pfx
+        fzw = m * (paz + g) + pfz
         lever = cz * (sa * fzw + ca * fxw)
-        joint2 = tau2 - dq2
         uav.set_force((fxw, fzw))
-        uav.set_torque(lever - (tb[1] - gyro_y + dmy - joint2))
-        link.set_torque(-joint2)
+        uav.set_torque(lever - (self.inertia[1] * pdy + pny - pq2))
+        link.set_torque(-pq2)
         self._space_step(dt)
         # In-plane accelerations measured over the step.
         ang_u1 = uav.angle()
@@ -389,13 +404,12 @@ class Physics:
         self.omega_z = omz = omz + pdz * dt
         self.dtheta1 = dth1 = dth1 + ddth1 * dt
         self.theta1 = th1 + dth1 * dt
-        # ZYX Euler rates (rotation.euler_rates, roll and yaw rows, inline).
-        roll = self.roll_rad
-        sr, cr = math.sin(roll), math.cos(roll)
+        # ZYX Euler rates (rotation.euler_rates, roll and yaw rows, inline; the attitude's
+        # cosines and sines from above).
         qy = -w_u1
         tail = qy * sr + omz * cr
-        self.roll_rad = roll = roll + (omx + tail * math.tan(pitch)) * dt
-        self.yaw_rad = yaw = self.yaw_rad + tail / math.cos(pitch) * dt
+        self.roll_rad = roll = roll + (omx + tail * math.tan(-ang_u)) * dt
+        self.yaw_rad = yaw = yaw + tail / cp * dt
         # The step's accelerations: in-plane as pymunk integrated them, the rest predicted.
         self.acc_w = (ax, pay, az)
         self.domega_b = (pdx, dwy, pdz)
