@@ -33,6 +33,8 @@ BENCHMARKS: dict[str, tuple[str, str, str]] = {
              "per-cycle correction compute p99 of each method (<= 1 ms)"),
     "daemon": ("daemon_latency.py", "measure_daemon_latency",
                "daemon cycle compute p99 (<= 1 ms) and telemetry-to-correction p99 (<= 2 ms)"),
+    "identify": ("identify_speed.py", "measure_identify_speed",
+                 "uavarm identify on one 60 s flight log: CPU seconds (target <= 5 s)"),
 }
 
 
