@@ -39,6 +39,46 @@ def _arm(socket_path: Path, *args: str) -> dict[str, object]:
     return reply
 
 
+def _status(socket_path: Path) -> dict[str, object]:
+    r = subprocess.run(
+        [sys.executable, "-m", "uavarm", "arm", "status", "--json", "--daemon", str(socket_path)],
+        capture_output=True, text=True, timeout=60,
+    )  # fmt: skip
+    reply = json.loads(r.stdout or "{}")
+    assert isinstance(reply, dict)
+    return reply
+
+
+def _arm_try(socket_path: Path, *args: str) -> dict[str, object]:
+    """The daemon's JSON reply, refused or not (a NACK exits 1 with the reply on stdout)."""
+    r = subprocess.run(
+        [sys.executable, "-m", "uavarm", "arm", *args, "--daemon", str(socket_path), "--json"],
+        capture_output=True, text=True, timeout=60,
+    )  # fmt: skip
+    reply = json.loads(r.stdout or "{}")
+    assert isinstance(reply, dict), r.stderr
+    return reply
+
+
+def _mode_is(socket_path: Path, modes: tuple[str, ...], within_s: float) -> bool:
+    """True once STATUS shows one of ``modes`` (HOLD: with torque on).
+
+    A latched fault that blocks motion shows as mode FAULT; others (a LOOP_OVERRUN of the
+    SIL process on a loaded machine) leave the arm holding and moving.
+    """
+    deadline = time.monotonic() + within_s
+    while time.monotonic() < deadline:
+        fw = _status(socket_path).get("firmware")
+        if (
+            isinstance(fw, dict)
+            and fw.get("mode") in modes
+            and (fw.get("mode") != "HOLD" or fw.get("torque_on"))
+        ):
+            return True
+        time.sleep(0.1)
+    return False
+
+
 def _wait(what: str, cond, timeout_s: float = 30.0) -> None:  # type: ignore[no-untyped-def]
     deadline = time.monotonic() + timeout_s
     while not cond():
@@ -77,11 +117,17 @@ def test_readme_daemon_corrects_within_1s_of_the_first_arm_move(
             timeout_s=60,
         )  # fmt: skip
         _wait("no fresh corrections", lambda: len(shim.corrections) > 50)
-        # Virtual servos answering late on a loaded machine latch SERVO*_NO_REPLY at start:
-        # clear what has passed, as a user would, before switching the torque on.
-        _arm(control, "clear-faults")
-        torque = _arm(control, "torque", "on")
-        assert torque["outcome"] == "acked"
+        # Virtual servos answering late on a loaded machine latch SERVO*_NO_REPLY at start
+        # (and a clear-faults boots the servos again): as a user would, clear, switch the
+        # torque on and look at `uavarm arm status` until the arm holds with nothing latched.
+        deadline = time.monotonic() + 60.0
+        while True:
+            _arm(control, "clear-faults")
+            if _mode_is(control, ("IDLE", "HOLD"), within_s=5.0):
+                torque = _arm_try(control, "torque", "on")
+                if torque.get("outcome") == "acked" and _mode_is(control, ("HOLD",), 5.0):
+                    break
+            assert time.monotonic() < deadline, f"the arm never held: {_status(control)}"
         time.sleep(0.5)
         before = list(shim.corrections)
         move = _arm(control, "move", "--joints", "0.5", "2.6", "--duration", "1")
