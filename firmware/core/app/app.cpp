@@ -309,9 +309,12 @@ void App::update_measured(uint64_t now_us) {
             est_[j].update(m.joint[j].angle_rad, m.joint[j].t_us);
             // Joint 2's holding torque for the payload estimator: integer sums while still.
             if (j == 1 && pay_.window_open && arm::Trajectory::at_rest(last_plan_)) {
-                pay_.window_tick_sum += m.joint[1].tick;
+                const uint16_t tick = m.joint[1].tick;
+                pay_.window_tick_sum += tick;
                 pay_.window_load_sum += m.joint[1].load_units;
                 pay_.window_reads++;
+                if (tick < pay_.window_tick_min) pay_.window_tick_min = tick;
+                if (tick > pay_.window_tick_max) pay_.window_tick_max = tick;
             }
         }
     }

@@ -231,6 +231,8 @@ private:
         uint32_t window_tick_sum = 0;
         int32_t window_load_sum = 0;
         uint16_t window_reads = 0;
+        uint16_t window_tick_min = 0xFFFF;
+        uint16_t window_tick_max = 0;
         bool window_open = false;
         uint16_t changes = 0;
         uint16_t events_applied = 0;

@@ -19,8 +19,11 @@ namespace {
 // command was retried) takes effect on arrival, an older one is refused.
 constexpr int64_t kMaxLeadUs = 60000000;
 constexpr int64_t kMaxLateUs = 1000000;
-// Still: both joints slower than this (the estimators' filtered rates) ...
-constexpr float kStillRadS = 0.03f;
+// Still: joint 2's reads of a window within this many ticks of each other (0.22 deg at the
+// joint). Joint 1 turns about the vertical and holds no weight: its flicker by a tick (the
+// UAV's yaw jerks on its servo) does not matter, nor does a filtered rate's spike at each
+// tick flip ...
+constexpr uint16_t kStillTicks = 2;
 // ... for this long, and this long after a payload event took effect (the servo settles
 // under its new load): the tracking lag and the transient are no holding torque.
 constexpr uint64_t kSettleUs = 300000;
@@ -76,6 +79,8 @@ void App::apply_payload_events(uint64_t now_us) {
     pay_.window_reads = 0;  // the window straddles the change
     pay_.window_tick_sum = 0;
     pay_.window_load_sum = 0;
+    pay_.window_tick_min = 0xFFFF;
+    pay_.window_tick_max = 0;
 }
 
 NackCode App::on_payload_event(const proto::PayloadEvent& m, Incoming& in) {
@@ -126,19 +131,22 @@ void App::estimate_payload(uint64_t now_us) {
     const uint16_t reads = pay_.window_reads;
     const uint32_t tick_sum = pay_.window_tick_sum;
     const int32_t load_sum = pay_.window_load_sum;
+    const bool steady = reads >= kMinWindowReads &&
+                        pay_.window_tick_max - pay_.window_tick_min <= kStillTicks;
     const bool had_window = pay_.window_open;
     pay_.window_reads = 0;
     pay_.window_tick_sum = 0;
     pay_.window_load_sum = 0;
+    pay_.window_tick_min = 0xFFFF;
+    pay_.window_tick_max = 0;
 
     const dxl::Measured& m = servos_.measured();
     const bool holding = torque_wanted_ && servos_.torque_on() && servos_.ready() &&
                          m.joint[0].valid && m.joint[1].valid && est_[0].valid() &&
                          est_[1].valid() && (faults_latched_ & kSevereFaults) == 0;
-    const bool still = holding && arm::Trajectory::at_rest(last_plan_) &&
-                       std::fabs(est_[0].rate_rad_s()) < kStillRadS &&
-                       std::fabs(est_[1].rate_rad_s()) < kStillRadS;
-    pay_.window_open = still;
+    const bool resting = holding && arm::Trajectory::at_rest(last_plan_);
+    pay_.window_open = resting;  // the next window gathers while the plan rests
+    const bool still = resting && had_window && steady;
     if (!still) {
         pay_.state = holding ? PayloadEstimateState::kMoving : PayloadEstimateState::kOff;
         pay_.still_since_us = 0;
@@ -147,7 +155,7 @@ void App::estimate_payload(uint64_t now_us) {
     if (pay_.still_since_us == 0) pay_.still_since_us = now_us;
     const uint64_t settling_from =
         pay_.event_us > pay_.still_since_us ? pay_.event_us : pay_.still_since_us;
-    if (now_us < settling_from + kSettleUs || !had_window || reads < kMinWindowReads) {
+    if (now_us < settling_from + kSettleUs) {
         pay_.state = PayloadEstimateState::kMoving;  // settling
         return;
     }
