@@ -164,6 +164,12 @@ RECIPES: dict[str, Recipe] = {
     ".venv/bin/python scripts/feedforward_check.py --methods none,feedforward,oracle,thesis"
     " --model model.json": Slow(chain="identification", in_repo=False,
                                 why="whole-stack flights of every method"),
+    # docs/performance.md: the identify row (issue 22), one chain
+    ".venv/bin/uavarm sim --config configs/ident_random_both.toml --compensation none --seed 11"
+    " --log-dir perf/s11": Slow(chain="performance", why="a 60 s flight"),
+    ".venv/bin/python -m cProfile -o identify.prof -m uavarm identify perf/s11 --out model.json":
+        Slow(chain="performance", why="needs the flight before it"),
+    ".venv/bin/uavarm bench --only identify": Slow(why="flies its own 60 s log first"),
 }  # fmt: skip
 
 DOCUMENTED = documented_commands()
