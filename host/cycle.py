@@ -41,18 +41,38 @@ ZERO3: Vec3 = (0.0, 0.0, 0.0)
 
 
 @dataclass(frozen=True)
+class WrenchPayload:
+    """The payload a WRENCH frame was computed with, and the changes of it by then.
+
+    ``rev`` is the firmware's payload-schedule revision in force at the sample (a preview of
+    another revision was computed for another expected payload); ``changes`` counts the
+    changes of the payload in use that took effect by the sample, ``events`` those of them
+    that were PAYLOAD_EVENTs, announced ahead (a pick-up or release: the physical payload
+    changed). A change that is not an event is knowledge only: ``m3_kg`` set, or the online
+    estimate adopted.
+    """
+
+    mass_kg: float
+    rev: int
+    changes: int
+    events: int
+
+
+@dataclass(frozen=True)
 class WrenchSample:
     """The arm's wrench on the UAV at host time ``t_us``, in B (one half of a WRENCH frame).
 
     Force in N, torque about B's origin in N m; ``com_b_m`` is the combined UAV + arm centre
     of mass r_c. The firmware computes all of it for a level UAV (gravity along -z_B), once
-    from the measured joint state and once from the planned one.
+    from the measured joint state and once from the planned one, with the payload
+    ``payload`` (None: not known, a sample not from a WRENCH frame).
     """
 
     t_us: int
     force_b_n: Vec3
     torque_b_nm: Vec3
     com_b_m: Vec3 = ZERO3
+    payload: WrenchPayload | None = None
 
     def as_array(self) -> FloatArray:
         """Force and torque as one 6-vector (force_b_n xyz, torque_b_nm xyz)."""
@@ -80,6 +100,7 @@ class WrenchPreview:
     received_us: int
     preview_id: int = 0
     trajectory_id: int = 0
+    payload_rev: int | None = None  # the payload schedule it was computed for (None: unknown)
 
     def __post_init__(self) -> None:
         if self.step_us <= 0:
@@ -188,6 +209,39 @@ class JointSample:
     mode: int = 0
 
 
+@dataclass(frozen=True)
+class PayloadInfo:
+    """A PAYLOAD frame on the host clock.
+
+    The payload the firmware's wrench model uses, its announced changes, and the online
+    estimate from joint 2's holding torque. Times are host µs (mapped from the firmware
+    clock; None: none). ``source``, ``last_event_kind`` and ``estimate_state`` are the
+    ``PayloadSource``, ``PayloadEventKind`` and ``PayloadEstimateState`` numbers of the
+    protocol.
+    """
+
+    t_us: int
+    source: int
+    in_use_kg: float
+    in_use_radius_m: float
+    configured_kg: float
+    rev: int
+    changes: int
+    events_applied: int
+    last_change_us: int | None
+    last_event_kind: int
+    events_pending: int
+    next_event_us: int | None
+    next_event_kg: float
+    estimate_kg: float
+    estimate_sigma_kg: float
+    estimate_state: int
+    estimate_confident: bool
+    estimate_samples: int
+    estimate_restarts: int
+    hold_sin_theta2: float
+
+
 # ------------------------------------------------------------------------------ the flight stack
 
 
@@ -236,7 +290,8 @@ class Snapshot:
     whatever the step answers. ``setpoint`` and ``state`` are the flight stack's latest, with
     the host time each arrived (a state's age counts from ``state_rx_us``; when None, from its
     own ``t_us``, which must then be host time). ``payload_kg`` is a payload the daemon has
-    been told about (None: the configured one).
+    been told about (None: the configured one); ``payload`` the firmware's latest PAYLOAD
+    frame (its payload, the pending PAYLOAD_EVENTs and the online estimate; None: none yet).
 
     ``true_wrench`` and ``true_preview`` are the SIMULATOR'S GROUND TRUTH, for the labelled
     ``oracle`` method only; nothing real fills them.
@@ -256,6 +311,7 @@ class Snapshot:
     stale: bool = False
     age_us: float | None = None  # now - sample time of the newest wrench (None: none yet)
     payload_kg: float | None = None
+    payload: PayloadInfo | None = None
     # Simulator ground truth: only the oracle reads these.
     true_wrench: WrenchSample | None = None
     true_preview: WrenchPreview | None = None
@@ -284,8 +340,10 @@ class Correction:
 
     Additions to the desired attitude (rad, thesis eq. 55), a position-reference offset in W
     (m, used by ``mirrored``), the mass parameter for the altitude controller (kg; NaN: none
-    to set, the flight stack keeps its own), the method that computed it, and the status with
-    its reason. ``oracle`` marks a correction computed from the simulator's ground truth.
+    to set, the flight stack keeps its own), an addition to the collective thrust (N: the
+    weight of a payload picked up, fed forward at the pick-up; see
+    :mod:`uavarm.host.correct.mass`), the method that computed it, and the status with its
+    reason. ``oracle`` marks a correction computed from the simulator's ground truth.
     """
 
     roll_rad: float = 0.0
@@ -297,6 +355,7 @@ class Correction:
     status: CorrectionStatus = CorrectionStatus.NO_DATA
     reason: str = ""
     oracle: bool = False
+    thrust_n: float = 0.0
 
     @property
     def status_text(self) -> str:
@@ -305,7 +364,7 @@ class Correction:
 
     def finite(self) -> bool:
         """Tell whether every number is finite (a NaN mass means "unset" and is allowed)."""
-        values = (self.roll_rad, self.pitch_rad, self.yaw_rad, *self.offset_w_m)
+        values = (self.roll_rad, self.pitch_rad, self.yaw_rad, *self.offset_w_m, self.thrust_n)
         return all(math.isfinite(v) for v in values) and not math.isinf(self.mass_kg)
 
 
@@ -333,7 +392,7 @@ def correction_flags(correction: Correction, link_up: bool) -> CorrectionFlags:
         flags |= CorrectionFlags.STALE
     elif c.status.switched_off:
         flags |= CorrectionFlags.SWITCHED_OFF
-    elif any((c.roll_rad, c.pitch_rad, c.yaw_rad, *c.offset_w_m)):
+    elif any((c.roll_rad, c.pitch_rad, c.yaw_rad, *c.offset_w_m, c.thrust_n)):
         flags |= CorrectionFlags.ACTIVE
     if not link_up:
         flags |= CorrectionFlags.LINK_DOWN

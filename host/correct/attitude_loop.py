@@ -281,6 +281,23 @@ class TorqueFeedforward:
         self._held = [-torque_b_nm[0], -torque_b_nm[1], -torque_b_nm[2]]
         self._last_torque = torque_b_nm
 
+    def absorb(self, delta_nm: Vec3, elapsed_s: float) -> None:
+        """Count a torque the model did not know of as partly held by the loop's integrator.
+
+        ``delta_nm`` has acted on the vehicle for ``elapsed_s`` without being fed forward (a
+        payload picked up heavier than the firmware was told, the told mass corrected
+        since): the real integrator has gathered the part ``1 - exp(-k_i elapsed)`` of it
+        that this model's integrator would have gathered for a torque it had to hold alone;
+        the offsets cover the rest from now on. An infinite ``elapsed_s`` holds it all.
+        """
+        if self._held is None:
+            return
+        for i in range(3):
+            k = self.loop.integral_gain_per_s[i]
+            f = 1.0 if math.isinf(elapsed_s) else 1.0 - math.exp(-k * max(elapsed_s, 0.0))
+            lim = self.loop.integral_limit_nm[i]
+            self._held[i] = min(max(self._held[i] - f * delta_nm[i], -lim), lim)
+
     def step(self, t_us: int, torque_b_nm: Vec3) -> TorqueOffsets:
         """Offsets for the torque to cancel from ``t_us`` on, and the integrator advanced to it.
 

@@ -140,7 +140,7 @@ class Corrector(ABC):
         m = snapshot.measured
         if m is not None and m.t_us != self._last_checked_us:
             self._last_checked_us = m.t_us
-            self._preview_check.update(m)
+            self._preview_check.update(m, snapshot.payload)
         ratios["preview force"] = self._preview_check.force_rms_n / c.preview_force_bound_n
         ratios["preview torque"] = self._preview_check.torque_rms_nm / c.preview_torque_bound_nm
         if self.tracker is not None:
@@ -265,6 +265,7 @@ class Corrector(ABC):
             yaw_rad=yaw,
             offset_w_m=(offset[0], offset[1], offset[2]),
             mass_kg=mass.mass_kg if self.publishes_mass else math.nan,
+            thrust_n=mass.thrust_n if self.publishes_mass else 0.0,
             status=status,
             reason=reason,
             oracle=self.oracle,

@@ -10,6 +10,7 @@ from typing import Any
 from uavarm.config import ArmParams
 
 MASS_SOURCES = ("config", "estimate", "config+estimate")
+PAYLOAD_THRUST = ("auto", "on", "off")
 AUTOPILOTS = ("generic", "px4", "ardupilot")
 MODEL_CHOICES = ("thesis", "selected")
 YAW_METHODS = ("loop", "model")
@@ -100,6 +101,13 @@ class CorrectionConfig:
     mass_static_force_n: float = 0.05  # still: force within this of its running mean
     mass_min_change_kg: float = 0.02
     mass_rate_kg_s: float = 0.5
+    # A pick-up announced ahead (PAYLOAD_EVENT): its weight as a collective-thrust addition
+    # through the adder, for an autopilot whose hover-thrust change keeps the thrust (PX4):
+    # "auto" (px4 only), "on", "off" (host/correct/mass.py).
+    payload_thrust: str = "auto"
+    # A payload correction (the firmware's estimate adopted) this soon after an announced
+    # pick-up corrects the weight that event added (thrust addition and all).
+    payload_correction_s: float = 0.0
     # Thesis method (eq. 55, fig. 19).
     q_rad_per_mps2: float | None = None  # None: identified (model file), else 1/g
     thesis_model: str = "thesis"
@@ -151,6 +159,10 @@ class CorrectionConfig:
             raise ValueError("correction: attitude_tau_s and latency_s must be >= 0")
         if self.mass_source not in MASS_SOURCES:
             raise ValueError(f"correction.mass_source must be one of {MASS_SOURCES}")
+        if self.payload_thrust not in PAYLOAD_THRUST:
+            raise ValueError(f"correction.payload_thrust must be one of {PAYLOAD_THRUST}")
+        if not (math.isfinite(self.payload_correction_s) and self.payload_correction_s >= 0.0):
+            raise ValueError("correction.payload_correction_s must be >= 0")
         loop = ("yaw_tau_s", "rate_bandwidth_rad_s", "rate_integral_limit_nm")
         for name in loop:
             v = getattr(self, name)

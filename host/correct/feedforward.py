@@ -15,6 +15,18 @@ sum b ≈ 0 and the offset becomes a transient around torque changes, as it must
 path's own dynamics are in the model, so only the latency leads it (``yaw_lead_s``). The torque
 at each needed time comes from the preview where it covers it, else from the measured wrench
 (no lead; the reason says so).
+
+Payload changes: a pick-up or release announced ahead is in the preview before it happens,
+and is fed forward like any other change of the arm's wrench. A change that is knowledge only
+(the firmware adopted its online payload estimate, or ``m3_kg`` was set: WRENCH counts a
+change that was no PAYLOAD_EVENT) steps the wrench while the vehicle, which carried that
+payload all along, does not move: the autopilot's integrator has been gathering the torque
+the feed-forward did not know of. So once the preview shows the corrected payload, the torque
+feed-forward counts the correction as held by the integrator as far as the loop's integrator
+would have gathered it since the payload last changed (the announced event the correction
+corrects: ``TorqueFeedforward.absorb``; all of it when none was announced), the model's
+residual check starts over from the new wrench, and the plan's anchor ignores the previews of
+the payload before.
 """
 
 from __future__ import annotations
@@ -132,6 +144,13 @@ class FeedforwardCorrector(Corrector):
             )
         )
         self._anchor_t_us: int | None = None
+        # Payload knowledge changes (WRENCH: changes that were not events) and the payload
+        # schedule whose preview the torque feed-forward waits for to start over.
+        self._knowledge: int | None = None
+        self._rebase_rev: int | None = None
+        self._events: int | None = None  # WRENCH payload events seen
+        self._event_us: int | None = None  # when the latest of them took effect (about)
+        self._last_torque_target: Vec3 | None = None
         if model is not None and not self.oracle:
             axes = tuple(a for a in ("x", "y", "yaw") if a in model.axes)
             self.tracker = ModelTracker(model, config, thesis=False, axes=axes)
@@ -179,6 +198,9 @@ class FeedforwardCorrector(Corrector):
         taus = self._anchor_tau_s
         if taus is None or now_wrench.t_us == self._anchor_t_us:
             return
+        mp = now_wrench.payload
+        if mp is not None and p.payload_rev is not None and p.payload_rev != mp.rev:
+            return  # the plan of another payload: no offset to learn from it
         planned = self._plans.at(now_wrench.t_us)
         if planned is None:
             return
@@ -287,15 +309,44 @@ class FeedforwardCorrector(Corrector):
         if ff is None:
             return (0.0, 0.0, 0.0), ""
         target, note = self._torque_target(snapshot, now_wrench, mass_kg, command_rad)
-        # After a telemetry gap the real integrator has absorbed whatever changed meanwhile.
+        # After a telemetry gap the real integrator has absorbed whatever changed meanwhile;
+        # after a payload correction it had held the torque all along.
+        p = self._usable_preview(snapshot)
+        corrected = (
+            self._rebase_rev is not None and p is not None and p.payload_rev == self._rebase_rev
+        )
         if (snapshot.now_us - now_wrench.t_us) * 1e-6 >= self.config.stale_after_s:
             self._torque_gap = True
         elif self._torque_gap:
             self._torque_gap = False
+            self._rebase_rev = None
             ff.reset(target)
             if self._offset_torque is not None:
                 self._offset_torque.reset()
+        elif corrected and self._last_torque_target is not None:
+            self._rebase_rev = None
+            last = self._last_torque_target
+            since = (
+                math.inf if self._event_us is None else (snapshot.now_us - self._event_us) * 1e-6
+            )
+            ff.absorb((target[0] - last[0], target[1] - last[1], target[2] - last[2]), since)
+        self._last_torque_target = target
         return ff.step(snapshot.now_us, target).offset_rad, note
+
+    def _follow_payload(self, now_wrench: WrenchSample) -> None:
+        """Notice a payload correction (a change that was no event): start the checks over."""
+        mp = now_wrench.payload
+        if mp is None:
+            return
+        if self._events is not None and mp.events != self._events:
+            self._event_us = now_wrench.t_us
+        self._events = mp.events
+        knowledge = mp.changes - mp.events
+        if self._knowledge is not None and knowledge != self._knowledge:
+            self._rebase_rev = mp.rev
+            if self.tracker is not None:
+                self.tracker.rebaseline(now_wrench.as_array())
+        self._knowledge = knowledge
 
     def _torque_equivalent(self, offsets_rad: Vec3, dt_s: float) -> Vec3:
         ot = self._offset_torque
@@ -332,6 +383,7 @@ class FeedforwardCorrector(Corrector):
         now_wrench = self._wrench(snapshot)
         if now_wrench is None:
             return RawCorrection(ok=False, note="no wrench")
+        self._follow_payload(now_wrench)
         if self.tracker is not None:
             self.tracker.advance(snapshot, state, now_wrench.as_array())
         self._follow_plan(snapshot, now_wrench)

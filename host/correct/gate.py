@@ -10,6 +10,11 @@ Two checks feed :class:`ResidualGate`:
   flights had do not read as model error;
 - the WRENCH_PREVIEW check (:class:`PreviewCheck`): the wrench the firmware previewed for
   now, from a preview received at least the lead time ago, against the wrench it measures now.
+  Across a payload change it re-baselines instead of counting the change as a contradiction:
+  only a preview computed for the payload schedule the wrench was (the same ``payload_rev``:
+  a pick-up announced ahead is in it, an estimate adopted since is not) is compared, and not
+  within one preview step of the change (a preview interpolates between its samples, the
+  wrench steps).
 
 A trip latches the gate off (with the reason) until every check has stayed below 70 % of its
 bound for ``residual_recover_s``.
@@ -24,7 +29,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from uavarm.host.cycle import WrenchPreview, WrenchSample
+from uavarm.host.cycle import PayloadInfo, WrenchPreview, WrenchSample
 
 
 @dataclass(frozen=True)
@@ -149,6 +154,11 @@ class PreviewCheck:
         self.bounds = bounds
         self.offset = np.zeros(6)
         self._offset_t_us: int | None = None
+        # Host times of payload changes (announced ahead, or seen taking effect), the newest
+        # last, and the payload changes count of the last wrench compared.
+        self.changes_us: deque[int] = deque(maxlen=8)
+        self._changes_seen: int | None = None
+        self.skipped_near_change = 0
 
     def _learn(self, t_us: int, err: np.ndarray) -> None:
         tau = self.offset_tau_s
@@ -166,10 +176,38 @@ class PreviewCheck:
         if preview is not None and (not self._previews or self._previews[-1] is not preview):
             self._previews.append(preview)
 
-    def update(self, measured: WrenchSample) -> bool:
-        """Compare; returns False when no old-enough preview covers the sample."""
+    def _note_change(self, t_us: int | None) -> None:
+        if t_us is not None and t_us not in self.changes_us:
+            self.changes_us.append(t_us)
+
+    def _near_change(self, t_us: int) -> bool:
+        step = self._previews[-1].step_us if self._previews else 10_000
+        return any(abs(t_us - c) <= step for c in self.changes_us)
+
+    def update(self, measured: WrenchSample, payload: PayloadInfo | None = None) -> bool:
+        """Compare; returns False when no old-enough preview of the same payload covers it.
+
+        ``payload`` (the latest PAYLOAD) names the changes ahead and the latest one; a change
+        of ``measured.payload.changes`` is noted at the sample's time when PAYLOAD has not
+        named it (yet).
+        """
         t = measured.t_us
+        if payload is not None:
+            self._note_change(payload.next_event_us if payload.events_pending else None)
+            self._note_change(payload.last_change_us)
+        mp = measured.payload
+        if mp is not None:
+            changed = self._changes_seen is not None and mp.changes != self._changes_seen
+            if changed and (not self.changes_us or abs(self.changes_us[-1] - t) > 100_000):
+                self._note_change(t)
+            self._changes_seen = mp.changes
+        if self._near_change(t):
+            self.skipped_near_change += 1
+            return False
+        rev = mp.rev if mp is not None else None
         for p in reversed(self._previews):
+            if rev is not None and p.payload_rev is not None and p.payload_rev != rev:
+                continue  # computed for another payload schedule
             if p.received_us <= t - self.lead_us and p.covers(t):
                 err = measured.as_array() - p.at(t) - self.offset
                 self._learn(t, err)

@@ -87,6 +87,17 @@ class ModelTracker:
         self.ratios: dict[str, float] = {}
         self._still_since_s: float | None = None
 
+    def rebaseline(self, wrench_b: FloatArray) -> None:
+        """Start the predictor and the residual over from ``wrench_b`` (its running RMS stays).
+
+        For a change of the wrench that moved nothing: the firmware's payload was corrected
+        (an estimate adopted, ``m3_kg`` set), so the wrench steps while the UAV, which had
+        carried that payload all along, does not answer it.
+        """
+        self.predictor.reset(wrench_b.tolist())
+        self.residual.reset()
+        self._quiet = QuietDetector(self.config.quiet_force_n, self.config.quiet_torque_nm)
+
     def _horizon_s(self) -> float:
         c = self.config
         lead = max(c.lead_s, c.mirrored_lead_s if c.mirrored_lead_s is not None else 0.0)

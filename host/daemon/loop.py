@@ -36,6 +36,7 @@ from uavarm.host.daemon.safety import (
     final_clamp,
     nonfinite_inputs,
     output_problem,
+    thrust_limit_n,
     without_nonfinite,
 )
 from uavarm.host.daemon.telemetry import TelemetryStore
@@ -44,7 +45,15 @@ from uavarm.host.flightstack.types import CorrectionOutput, apply_correction
 from uavarm.host.link.commands import CommandResult
 from uavarm.host.link.session import Link, LinkEvent, PollResult, SchemaMismatchError
 from uavarm.host.log.writer import FlightLogWriter
-from uavarm.protocol.messages import JointState, Stop, StopKind, Torque, Wrench, WrenchPreview
+from uavarm.protocol.messages import (
+    JointState,
+    Payload,
+    Stop,
+    StopKind,
+    Torque,
+    Wrench,
+    WrenchPreview,
+)
 
 EventSink = Callable[[LinkEvent], None]
 
@@ -128,6 +137,7 @@ class DaemonLoop:
             max_yaw_rad=math.radians(config.max_yaw_deg),
             max_offset_m=config.max_offset_m,
             mass_band_kg=band,
+            max_thrust_n=thrust_limit_n(band),
         )
         self._switch_off = SwitchOff(round(config.recover_s * 1e6))
         self._input_failing = False
@@ -140,6 +150,7 @@ class DaemonLoop:
         self._off_logged = False  # a switch_off event waits for its switch_on
         self._step_failing = False
         self._last_mass_kg = math.nan
+        self._last_thrust_n = 0.0
         self._last_method = "none"
         self.new_wrench_rx_us: int | None = None  # arrival of a wrench not yet cycled on
         self.command_results: list[CommandResult] = []
@@ -195,6 +206,8 @@ class DaemonLoop:
             elif isinstance(msg, WrenchPreview):
                 for row in records.preview_rows(r, msg):
                     self._append("preview", row)
+            elif isinstance(msg, Payload) and self.store.payload is not None:
+                self._append("payload", records.payload_row(self.store.payload))
         self.command_results.extend(result.commands)
         return result
 
@@ -265,6 +278,7 @@ class DaemonLoop:
             self._n["off"] += 1
             return Correction(
                 mass_kg=self._last_mass_kg,
+                thrust_n=self._last_thrust_n,
                 method=self._last_method,
                 status=CorrectionStatus.OFF,
                 reason=reason,
@@ -272,10 +286,12 @@ class DaemonLoop:
         self._last_method = cmd.method
         if snap.stale:
             self._n["stale"] += 1
-            # Zero attitude and offset; the mass parameter stays (it is not a transient).
+            # Zero attitude and offset; the mass parameter and the thrust addition (a
+            # payload's weight) stay: they are not transients.
             return Correction(
-                mass_kg=cmd.mass_kg, method=cmd.method, status=CorrectionStatus.STALE
-            )
+                mass_kg=cmd.mass_kg, thrust_n=cmd.thrust_n, method=cmd.method,
+                status=CorrectionStatus.STALE,
+            )  # fmt: skip
         return cmd
 
     def _limit(self, now_us: int, cmd: Correction) -> Correction:
@@ -299,6 +315,8 @@ class DaemonLoop:
                 self.event(now_us, "fault", "mass parameter plausible again")
             self._mass_failing = False
             self._last_mass_kg = cmd.mass_kg  # kept through a switch-off
+        if cmd.status is not CorrectionStatus.OFF:
+            self._last_thrust_n = result.correction.thrust_n  # kept through one too
         return result.correction
 
     def _output(self, now_us: int, snap: Snapshot, cmd: Correction) -> CorrectionOutput:
@@ -310,6 +328,7 @@ class DaemonLoop:
             cmd.offset_w_m,
             cmd.mass_kg,
             correction_flags(cmd, snap.link_up),
+            thrust_n=cmd.thrust_n,
         )
         sp = snap.setpoint
         return replace(out, corrected=apply_correction(sp, out)) if sp is not None else out

@@ -15,11 +15,12 @@ from rich.panel import Panel
 from rich.table import Table
 from rich.text import Text
 
+from uavarm.host.cycle import PayloadInfo
 from uavarm.host.daemon.telemetry import TelemetryStore
 from uavarm.host.link.session import Link, LinkEvent
 from uavarm.host.link.stats import LinkStats
 from uavarm.host.log.tail import LogTail
-from uavarm.protocol.messages import FaultBit, Mode
+from uavarm.protocol.messages import FaultBit, Mode, PayloadEstimateState, PayloadSource
 
 Pairs = tuple[tuple[str, str], ...]
 
@@ -36,6 +37,7 @@ class MonitorView:
     correction: Pairs
     events: tuple[tuple[str, str, str], ...]  # time, kind, text
     telemetry_age_ms: float | None
+    payload: Pairs = ()  # the firmware's payload, the next announced change, the estimate
 
 
 def _f(value: float | str | None, fmt: str = "{:.2f}") -> str:
@@ -78,6 +80,64 @@ def _link_pairs(s: LinkStats) -> Pairs:
         ),
         ("sync uncertainty", f"{_f(s.clock_uncertainty_us, '{:.0f}')} us"),
     )
+
+
+def _enum_name(kind: type[PayloadSource] | type[PayloadEstimateState], value: float | str) -> str:
+    try:
+        return kind(int(float(value))).name.lower()
+    except ValueError:
+        return str(value)
+
+
+def payload_pairs(
+    in_use_kg: float | str,
+    configured_kg: float | str,
+    estimate: tuple[float | str, float | str, float | str, bool, float | str],
+    next_event: tuple[float | None, float | str] | None,
+    events_applied: int | str,
+    source: str = "",
+) -> Pairs:
+    """Return the payload lines: in use, configured, the estimate, the next announced change.
+
+    ``estimate`` is (kg, sigma kg, PayloadEstimateState number, confident, |sin theta2|);
+    ``next_event`` (seconds from now, kg after it), None when none is pending.
+    """
+    kg, sigma, state, confident, sin2 = estimate
+    used = f"{_f(in_use_kg, '{:.3f}')} kg" + (f" ({source})" if source else "")
+    if next_event is None:
+        nxt = "none pending"
+    else:
+        when = "-" if next_event[0] is None else f"{next_event[0]:+.2f} s"
+        nxt = f"{_f(next_event[1], '{:.3f}')} kg at {when}"
+    return (
+        ("payload in use", used),
+        ("configured (told)", f"{_f(configured_kg, '{:.3f}')} kg"),
+        (
+            "estimate",
+            f"{_f(kg, '{:.3f}')} +- {_f(sigma, '{:.3f}')} kg, "
+            f"{_enum_name(PayloadEstimateState, state)}"
+            f"{', confident' if confident else ''}, |sin theta2| {_f(sin2)}",
+        ),
+        ("next change", nxt),
+        ("events applied", str(events_applied)),
+    )
+
+
+def _payload_from_info(p: PayloadInfo, now_us: int) -> Pairs:
+    nxt = (
+        ((p.next_event_us - now_us) * 1e-6 if p.next_event_us is not None else None,
+         p.next_event_kg)
+        if p.events_pending
+        else None
+    )  # fmt: skip
+    estimate = (
+        p.estimate_kg, p.estimate_sigma_kg, p.estimate_state, p.estimate_confident,
+        p.hold_sin_theta2,
+    )  # fmt: skip
+    return payload_pairs(
+        p.in_use_kg, p.configured_kg, estimate, nxt, p.events_applied,
+        _enum_name(PayloadSource, p.source),
+    )  # fmt: skip
 
 
 def _events(events: Iterable[tuple[str, str, str]], keep: int) -> tuple[tuple[str, str, str], ...]:
@@ -132,6 +192,7 @@ def view_from_link(
         correction=(("correction", "computed by the daemon: watch it with --log FLIGHT_DIR"),),
         events=_events(((f"{e.t_us / 1e6:.3f}", e.kind, e.text) for e in events), keep),
         telemetry_age_ms=age,
+        payload=_payload_from_info(store.payload, now_us) if store.payload is not None else (),
     )
 
 
@@ -193,10 +254,28 @@ def view_from_tail(
             ),
             ("offset W [m]", _xyz([c.get(f"offset_w_m_{a}", "") for a in "xyz"])),
             ("mass [kg]", _f(c.get("mass_kg"))),
+            ("thrust addition [N]", _f(c.get("thrust_n"))),
         )
         if c
         else (("correction", "none yet"),)
     )
+    p = _row(tail, "payload")
+    payload: Pairs = ()
+    if p:
+        pending = p.get("events_pending", "0") not in ("", "0")
+        try:
+            when: float | None = (float(p.get("next_event_t_us", "nan")) - now_us) * 1e-6
+        except ValueError:
+            when = None
+        payload = payload_pairs(
+            p.get("in_use_kg", ""), p.get("configured_kg", ""),
+            (p.get("estimate_kg", ""), p.get("estimate_sigma_kg", ""),
+             p.get("estimate_state", ""), p.get("estimate_confident") == "1",
+             p.get("hold_sin_theta2", "")),
+            (None if when is None or math.isnan(when) else when, p.get("next_event_kg", ""))
+            if pending else None,
+            p.get("events_applied", "-"),
+        )  # fmt: skip
     age = (now_us - float(w["t_us"])) / 1000.0 if w else None
     return MonitorView(
         source=str(tail.directory),
@@ -207,6 +286,7 @@ def view_from_tail(
         correction=correction,
         events=_events(events, keep),
         telemetry_age_ms=age,
+        payload=payload,
     )
 
 
@@ -243,6 +323,7 @@ def render(view: MonitorView) -> Panel:
         _pairs_table("link", view.link),
         joints,
         wrench,
+        *((_pairs_table("payload", view.payload),) if view.payload else ()),
         _pairs_table("correction", view.correction),
         events,
     )

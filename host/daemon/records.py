@@ -6,7 +6,7 @@ time mapped to the host clock (arrival time until the clock fit exists).
 
 from __future__ import annotations
 
-from uavarm.host.cycle import UavStateEstimate
+from uavarm.host.cycle import PayloadInfo, UavStateEstimate
 from uavarm.host.flightstack.types import CorrectionOutput
 from uavarm.host.link.session import Received
 from uavarm.host.link.stats import LinkStats
@@ -56,6 +56,16 @@ def wrench_rows(r: Received, m: Wrench) -> tuple[Row, Row]:
     return planned, measured
 
 
+def payload_row(p: PayloadInfo) -> Row:
+    """One ``payload`` row (a PAYLOAD frame, its times on the host clock)."""
+    nxt = float(p.next_event_us) if p.next_event_us is not None else float("nan")
+    return [
+        p.t_us, p.in_use_kg, p.configured_kg, p.estimate_kg, p.estimate_sigma_kg,
+        p.estimate_state, int(p.estimate_confident), p.changes, p.events_applied,
+        p.events_pending, nxt, p.next_event_kg, p.hold_sin_theta2,
+    ]  # fmt: skip
+
+
 def preview_rows(r: Received, m: WrenchPreview) -> list[Row]:
     """One ``preview`` row per valid sample of a chunk."""
     start_t_us = sample_t_us(r)
@@ -100,6 +110,7 @@ def correction_row(out: CorrectionOutput, method: str, status: str) -> Row:
         out.yaw_rad,
         *out.offset_w_m,
         out.mass_kg,
+        out.thrust_n,
         status,
     ]
 

@@ -11,8 +11,9 @@ step does (a step is a plug-in: the shell trusts none of it):
   correction to clamp);
 - :func:`final_clamp` is the one safety limit on what is published: the tilt magnitude
   (roll and pitch together, direction kept), the yaw addition, each axis of the position
-  offset, and the mass parameter within a plausible band around the configured masses
-  (outside it, NaN: the flight stack keeps its own);
+  offset, the mass parameter within a plausible band around the configured masses
+  (outside it, NaN: the flight stack keeps its own) and the thrust addition within what a
+  mass change across that band needs (:func:`thrust_limit_n`);
 - :class:`SwitchOff` latches a switch-off until the cause has been gone for a while.
 """
 
@@ -38,14 +39,30 @@ MASS_MARGIN = 0.2
 FALLBACK_MASS_BAND_KG = (0.0, 100.0)
 
 
+# The thrust addition feeds a payload's weight forward; up to this tilt it still holds it.
+THRUST_TILT_RAD = math.radians(45.0)
+G_MPS2 = 9.81
+
+
 @dataclass(frozen=True)
 class Limits:
-    """The safety limits on a published correction (rad, m, kg)."""
+    """The safety limits on a published correction (rad, m, kg, N)."""
 
     max_tilt_rad: float
     max_yaw_rad: float
     max_offset_m: float
     mass_band_kg: tuple[float, float] = FALLBACK_MASS_BAND_KG
+    max_thrust_n: float = math.inf
+
+
+def thrust_limit_n(mass_band: tuple[float, float]) -> float:
+    """Return the largest plausible thrust addition: the weight across the mass band, tilted.
+
+    A thrust addition carries a payload's weight (``uavarm.host.correct.mass``): more than
+    the whole band of plausible masses weighs, at :data:`THRUST_TILT_RAD`, is no payload.
+    """
+    lo, hi = mass_band
+    return G_MPS2 * (hi - lo) / math.cos(THRUST_TILT_RAD)
 
 
 def mass_band_kg(uav_kg: float, arm_kg: float, payload_kg: float) -> tuple[float, float]:
@@ -131,6 +148,7 @@ def output_problem(c: object, limits: Limits) -> str:
         "pitch_rad": c.pitch_rad,
         "yaw_rad": c.yaw_rad,
         **{f"offset_w_m[{i}]": v for i, v in enumerate(c.offset_w_m)},
+        "thrust_n": c.thrust_n,
     }
     for name, v in values.items():
         if not isinstance(v, int | float) or not math.isfinite(v):
@@ -143,6 +161,7 @@ def output_problem(c: object, limits: Limits) -> str:
         ("tilt", tilt, limits.max_tilt_rad, "rad"),
         ("yaw", yaw, limits.max_yaw_rad, "rad"),
         ("offset", offset, limits.max_offset_m, "m"),
+        ("thrust", abs(c.thrust_n), limits.max_thrust_n, "N"),
     ):
         if value > k * limit and value > 0.0:
             return (
@@ -172,7 +191,8 @@ def final_clamp(c: Correction, limits: Limits) -> Clamped:
 
     Roll and pitch are scaled together so that the tilt magnitude is at most
     ``max_tilt_rad`` (direction kept), yaw is clipped to ``max_yaw_rad``, each offset axis to
-    ``max_offset_m``; a mass parameter outside ``mass_band_kg`` (or not finite) becomes NaN.
+    ``max_offset_m``, the thrust addition to ``max_thrust_n``; a mass parameter outside
+    ``mass_band_kg`` (or not finite) becomes NaN.
     """
     roll, pitch = c.roll_rad, c.pitch_rad
     if not (math.isfinite(roll) and math.isfinite(pitch)):
@@ -184,15 +204,21 @@ def final_clamp(c: Correction, limits: Limits) -> Clamped:
     yaw = _clip(c.yaw_rad, limits.max_yaw_rad)
     off = tuple(_clip(v, limits.max_offset_m) for v in c.offset_w_m)
     offset = (off[0], off[1], off[2])
+    thrust = _clip(c.thrust_n, limits.max_thrust_n)
     mass = c.mass_kg
     lo, hi = limits.mass_band_kg
     mass_refused = not math.isnan(mass) and not (math.isfinite(mass) and lo < mass <= hi)
     if mass_refused:
         mass = math.nan
-    changed = (roll, pitch, yaw, offset) != (c.roll_rad, c.pitch_rad, c.yaw_rad, c.offset_w_m)
+    changed = (roll, pitch, yaw, offset, thrust) != (
+        c.roll_rad, c.pitch_rad, c.yaw_rad, c.offset_w_m, c.thrust_n
+    )
     if not changed and not mass_refused:
         return Clamped(c, False, False)
-    out = replace(c, roll_rad=roll, pitch_rad=pitch, yaw_rad=yaw, offset_w_m=offset, mass_kg=mass)
+    out = replace(
+        c, roll_rad=roll, pitch_rad=pitch, yaw_rad=yaw, offset_w_m=offset, mass_kg=mass,
+        thrust_n=thrust,
+    )  # fmt: skip
     return Clamped(out, changed, mass_refused)
 
 

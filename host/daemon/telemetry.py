@@ -9,10 +9,13 @@ into the measured and planned :class:`~uavarm.host.cycle.WrenchSample` and the v
 the flight stack's latest inputs into the :class:`~uavarm.host.cycle.Snapshot` a correction
 step sees.
 
+A PAYLOAD becomes the :class:`~uavarm.host.cycle.PayloadInfo` of the snapshot, its firmware
+times on the host clock.
+
 A frame with a NaN or an infinity in it (the CRC only says the bytes arrived as sent) never
-reaches a snapshot: the WRENCH, JOINT_STATE or preview it would have replaced is dropped too
-(it is no longer current), and :meth:`TelemetryStore.take_nonfinite` names the fields, for
-the daemon to switch the correction off.
+reaches a snapshot: the WRENCH, JOINT_STATE, PAYLOAD or preview it would have replaced is
+dropped too (it is no longer current), and :meth:`TelemetryStore.take_nonfinite` names the
+fields, for the daemon to switch the correction off.
 """
 
 from __future__ import annotations
@@ -25,15 +28,17 @@ import numpy as np
 from uavarm.host.cycle import (
     JointSample,
     Pair,
+    PayloadInfo,
     Snapshot,
     Vec3,
     VehicleInertia,
+    WrenchPayload,
     WrenchPreview,
     WrenchSample,
 )
 from uavarm.host.flightstack.types import FlightStackInput
 from uavarm.host.link.session import Received
-from uavarm.protocol.messages import JointState, Status, Wrench
+from uavarm.protocol.messages import JointState, Payload, Status, Wrench
 from uavarm.protocol.messages import WrenchPreview as WrenchPreviewChunk
 
 
@@ -82,27 +87,73 @@ def joint_sample(msg: JointState, t_us: float, rx_us: int) -> JointSample:
 
 
 def wrench_samples(msg: Wrench, t_us: float) -> tuple[WrenchSample, WrenchSample]:
-    """Return a WRENCH sampled at host time ``t_us``: (measured, planned)."""
+    """Return a WRENCH sampled at host time ``t_us``: (measured, planned), with its payload."""
     t = round(t_us)
+    payload = WrenchPayload(
+        float(msg.payload_kg), msg.payload_rev, msg.payload_changes, msg.payload_events
+    )
     measured = WrenchSample(
         t,
         _vec3(msg.measured.force_b_n),
         _vec3(msg.measured.torque_b_nm),
         _vec3(msg.measured.combined_com_b_m),
+        payload,
     )
     planned = WrenchSample(
         t,
         _vec3(msg.planned.force_b_n),
         _vec3(msg.planned.torque_b_nm),
         _vec3(msg.planned.combined_com_b_m),
+        payload,
     )
     return measured, planned
+
+
+def _fw_delta_us(later: int, earlier: int) -> int:
+    """``later - earlier`` of two firmware u32 times, as a signed difference (wraps)."""
+    d = (later - earlier) & 0xFFFFFFFF
+    return d - (1 << 32) if d >= 1 << 31 else d
+
+
+def payload_info(msg: Payload, t_us: float) -> PayloadInfo:
+    """Return a PAYLOAD frame sampled at host time ``t_us``, its other times mapped alike.
+
+    The firmware times in it (the last change, the next event) are placed on the host clock
+    by their distance from the frame's own ``t_us`` (0 in the frame: none).
+    """
+
+    def mapped(fw_us: int) -> int | None:
+        return None if fw_us == 0 else round(t_us + _fw_delta_us(fw_us, msg.t_us))
+
+    return PayloadInfo(
+        t_us=round(t_us),
+        source=int(msg.source),
+        in_use_kg=float(msg.in_use_kg),
+        in_use_radius_m=float(msg.in_use_radius_m),
+        configured_kg=float(msg.configured_kg),
+        rev=msg.payload_rev,
+        changes=msg.changes,
+        events_applied=msg.events_applied,
+        last_change_us=mapped(msg.last_change_us),
+        last_event_kind=int(msg.last_event_kind),
+        events_pending=msg.events_pending,
+        next_event_us=mapped(msg.next_event_us) if msg.events_pending else None,
+        next_event_kg=float(msg.next_event_kg),
+        estimate_kg=float(msg.estimate_kg),
+        estimate_sigma_kg=float(msg.estimate_sigma_kg),
+        estimate_state=int(msg.estimate_state),
+        estimate_confident=bool(msg.estimate_confident),
+        estimate_samples=msg.estimate_samples,
+        estimate_restarts=msg.estimate_restarts,
+        hold_sin_theta2=float(msg.hold_sin_theta2),
+    )
 
 
 class _PreviewAssembly:
     def __init__(self, chunk: WrenchPreviewChunk, t0_us: float) -> None:
         self.id = chunk.preview_id
         self.trajectory_id = chunk.trajectory_id
+        self.payload_rev = chunk.payload_rev
         self.t0_us = t0_us
         self.dt_us = chunk.dt_us
         self.total = chunk.total_samples
@@ -114,6 +165,7 @@ class _PreviewAssembly:
         end = chunk.start_index + chunk.count
         return (
             chunk.total_samples == self.total
+            and chunk.payload_rev == self.payload_rev
             and end <= self.total
             and chunk.count * 3 <= len(chunk.force_b_n)
         )
@@ -144,6 +196,7 @@ class TelemetryStore:
         self.joint: JointSample | None = None
         self.preview: WrenchPreview | None = None
         self.status: Status | None = None
+        self.payload: PayloadInfo | None = None
         self._wrench_t_us: float | None = None  # the newest wrench's host time, unrounded
         self._assembly: _PreviewAssembly | None = None
         # Chunks that fit no preview (lost chunk, inconsistent sizes), and previews with
@@ -166,6 +219,7 @@ class TelemetryStore:
         self.joint = None
         self.preview = None
         self.status = None
+        self.payload = None
         self._wrench_t_us = None
         self._assembly = None
 
@@ -186,13 +240,15 @@ class TelemetryStore:
         """
         t_us = r.host_t_us if r.host_t_us is not None else float(r.rx_us)
         msg = r.message
-        if isinstance(msg, Wrench | JointState):
+        if isinstance(msg, Wrench | JointState | Payload):
             bad = nonfinite_fields(msg)
             if bad:
                 self._refuse_nonfinite(msg.NAME, bad)
                 if isinstance(msg, Wrench):
                     self.measured = self.planned = None
                     self.inertia = None
+                elif isinstance(msg, Payload):
+                    self.payload = None
                 else:
                     self.joint = None
                 return None
@@ -204,6 +260,8 @@ class TelemetryStore:
             self._wrench_t_us = t_us
         elif isinstance(msg, Status):
             self.status = msg
+        elif isinstance(msg, Payload):
+            self.payload = payload_info(msg, t_us)
         elif isinstance(msg, WrenchPreviewChunk):
             return self._add_chunk(msg, t_us, r.rx_us)
         return None
@@ -238,6 +296,7 @@ class TelemetryStore:
             received_us=rx_us,
             preview_id=a.id,
             trajectory_id=a.trajectory_id,
+            payload_rev=a.payload_rev,
         )
         return self.preview
 
@@ -259,4 +318,5 @@ class TelemetryStore:
             link_up=link_up,
             stale=stale,
             age_us=age,
+            payload=self.payload if link_up else None,
         )

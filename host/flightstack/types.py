@@ -30,8 +30,10 @@ class CorrectionOutput:
     """What the daemon publishes each cycle.
 
     ``corrected`` is the latest desired attitude plus the additions (yaw wrapped to
-    (-pi, pi]); ``None`` until a setpoint has arrived. ``mass_kg`` is NaN when the daemon has
-    no mass parameter to set (keep the flight stack's own).
+    (-pi, pi]; the thrust addition on its thrust); ``None`` until a setpoint has arrived.
+    ``mass_kg`` is NaN when the daemon has no mass parameter to set (keep the flight stack's
+    own). ``thrust_n`` is the addition to the collective thrust (N): a payload's weight fed
+    forward at its pick-up (0 unless one was announced; ``uavarm.host.correct.mass``).
     """
 
     t_us: int  # host time
@@ -42,6 +44,7 @@ class CorrectionOutput:
     mass_kg: float
     flags: CorrectionFlags
     corrected: AttitudeSetpoint | None = None
+    thrust_n: float = 0.0
 
 
 def wrap_angle_rad(angle_rad: float) -> float:
@@ -51,12 +54,12 @@ def wrap_angle_rad(angle_rad: float) -> float:
 
 
 def apply_correction(desired: AttitudeSetpoint, out: CorrectionOutput) -> AttitudeSetpoint:
-    """Add the correction to a desired attitude (thesis eq. 55: the adder)."""
+    """Add the correction to a desired attitude and thrust (thesis eq. 55: the adder)."""
     return AttitudeSetpoint(
         desired.t_us,
         desired.roll_rad + out.roll_rad,
         desired.pitch_rad + out.pitch_rad,
         wrap_angle_rad(desired.yaw_rad + out.yaw_rad),
-        desired.thrust_n,
+        desired.thrust_n + out.thrust_n,
         desired.seq,
     )

@@ -329,6 +329,15 @@ class Link:
         fit = self._sync.estimate()
         return fit.to_host_us(self._clock.unwrap(fw_raw_us)) if fit is not None else None
 
+    def host_to_fw_us(self, host_us: float) -> int | None:
+        """Map a host time to the firmware clock as it goes on the wire (u32, wrapping).
+
+        For commands that name a firmware time (PAYLOAD_EVENT ``AT_TIME``); None without a
+        clock fit.
+        """
+        fit = self._sync.estimate()
+        return round(fit.to_fw_us(host_us)) & 0xFFFFFFFF if fit is not None else None
+
     def stats(self, now_us: int | None = None) -> LinkStats:
         """Return a snapshot of every counter (kept across reconnects)."""
         dec = add_decoder_stats(self._decoder_base, self._decoder.stats)

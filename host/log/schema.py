@@ -14,7 +14,8 @@ import enum
 from collections.abc import Mapping
 from dataclasses import dataclass
 
-LOG_FORMAT_VERSION = 1
+# 2: correction.thrust_n (the payload's weight fed forward), the payload stream.
+LOG_FORMAT_VERSION = 2
 
 # Arm joints the firmware reports (2-DOF arm).
 JOINT_COUNT = 2
@@ -129,11 +130,12 @@ CORRECTION = StreamSchema(
     (
         _T,
         Column("method", ColumnKind.TEXT),
-        *_f("roll_rad", "pitch_rad", "yaw_rad", *_xyz("offset_w_m"), "mass_kg"),
+        *_f("roll_rad", "pitch_rad", "yaw_rad", *_xyz("offset_w_m"), "mass_kg", "thrust_n"),
         Column("status", ColumnKind.TEXT),
     ),
-    "Correction sent to the flight stack: attitude additions, position-reference offset and "
-    "the mass parameter; status says whether it was active, zeroed (stale) or switched off.",
+    "Correction sent to the flight stack: attitude additions, position-reference offset, "
+    "the mass parameter and the thrust addition (a payload's weight fed forward at its "
+    "pick-up); status says whether it was active, zeroed (stale) or switched off.",
 )
 
 EVENTS = StreamSchema(
@@ -178,10 +180,29 @@ AUTOPILOT_CLOCK = StreamSchema(
     optional=True,
 )
 
+PAYLOAD = StreamSchema(
+    "payload",
+    (
+        _T,
+        *_f("in_use_kg", "configured_kg", "estimate_kg", "estimate_sigma_kg"),
+        *(Column(n, ColumnKind.INT) for n in ("estimate_state", "estimate_confident")),
+        *(Column(n, ColumnKind.INT) for n in ("changes", "events_applied", "events_pending")),
+        *_f("next_event_t_us", "next_event_kg", "hold_sin_theta2"),
+    ),
+    "PAYLOAD: the payload the firmware's wrench model uses, the one it is configured with (m3_kg "
+    "as the PAYLOAD_EVENTs that took effect left it), the online estimate from joint 2's "
+    "holding torque with its sigma and PayloadEstimateState, and the next announced change "
+    "(its host time, NaN when none is pending).",
+    optional=True,
+)
+
 STREAMS: Mapping[str, StreamSchema] = {
     s.name: s
-    for s in (UAV_STATE, WRENCH, JOINT_STATE, PREVIEW, CORRECTION, EVENTS, LINK, AUTOPILOT_CLOCK)
-}
+    for s in (
+        UAV_STATE, WRENCH, JOINT_STATE, PREVIEW, CORRECTION, EVENTS, LINK, AUTOPILOT_CLOCK,
+        PAYLOAD,
+    )
+}  # fmt: skip
 
 # Wrench.source values.
 WRENCH_SOURCE_PLANNED = 0

@@ -86,7 +86,7 @@ def _flight(directory: Path) -> Path:
             w.append("uav_state", [t] + [0.01 * i] * 16)
             w.append("wrench", [t, 1, 0, 0, -4.9, 0, 0.01, 0, 0, 0, -0.1])
             w.append("joint_state", [t, t + 5] + [0.1] * 14)
-            w.append("correction", [t, "thesis", 0.01, 0, 0, 0, 0, 0, 2.0, "active"])
+            w.append("correction", [t, "thesis", 0.01, 0, 0, 0, 0, 0, 2.0, 0.0, "active"])
     return directory
 
 

@@ -154,7 +154,7 @@ def _flight(tmp_path: Path) -> Path:
             w.append("wrench", [t_us, 1, *wrench])
             w.append("wrench", [t_us, 0, *wrench])
             w.append("joint_state", [t_us, t_us + 5] + [0.1] * 14)
-            w.append("correction", [t_us, "thesis", 0.01, 0, 0, 0, 0, 0, 2.0, "active"])
+            w.append("correction", [t_us, "thesis", 0.01, 0, 0, 0, 0, 0, 2.0, 0.0, "active"])
         w.event(500_000, "link", "down: read error")
     return d
 

@@ -16,7 +16,7 @@ def _flight(tmp_path: Path) -> Path:
             w.append("wrench", [t, 1, 0, 0, -4.9, 0, 0.01, 0, 0, 0, -0.1])
             w.append("wrench", [t, 0, 0, 0, -4.9, 0, 0.01, 0, 0, 0, -0.1])
             w.append("joint_state", [t, t + 5] + [0.1] * 14)
-            w.append("correction", [t, "thesis", 0.01, 0, 0, 0, 0, 0, 2.0, "active"])
+            w.append("correction", [t, "thesis", 0.01, 0, 0, 0, 0, 0, 2.0, 0.0, "active"])
         w.event(500_000, "link", "down: read error")
         w.event(800_000, "link", "up: boot 2")
     return d

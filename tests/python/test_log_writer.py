@@ -35,7 +35,7 @@ def test_round_trip_every_stream(tmp_path: Path) -> None:
         w.append("wrench", [20, 1, 0.1, -0.2, -4.9, 0.01, 0.02, -0.03, 0.0, 0.0, -0.1])
         w.append("joint_state", [30, 123456789012] + [0.5] * 14)
         w.append("preview", [40, 7, 50, 10000, 3, 1, 2, 3, 4, 5, 6])
-        w.append("correction", [60, "thesis", 0.01, -0.02, 0.0, 0, 0, 0, 2.5, "active"])
+        w.append("correction", [60, "thesis", 0.01, -0.02, 0.0, 0, 0, 0, 2.5, 0.0, "active"])
         w.event(70, "link", 'up: fw "1.0", boot 7\nsecond line')
         w.append("link", [80, "up", 1, 2, 3, 4, 5, 6, 100.0, 900.0, -1.5e9, 12.5])
     log = read_log(d)
@@ -67,7 +67,7 @@ def test_identification_columns_are_exactly_the_agreed_ones() -> None:
     )  # fmt: skip
     assert STREAMS["correction"].column_names == (
         "t_us", "method", "roll_rad", "pitch_rad", "yaw_rad", "offset_w_m_x", "offset_w_m_y",
-        "offset_w_m_z", "mass_kg", "status",
+        "offset_w_m_z", "mass_kg", "thrust_n", "status",
     )  # fmt: skip
     assert STREAMS["events"].column_names == ("t_us", "kind", "text")
     assert STREAMS["joint_state"].column_names[:2] == ("t_us", "fw_t_us")
