@@ -471,6 +471,26 @@ def add_profile_option(
     )  # fmt: skip
 
 
+def add_payload_options(parser: Options) -> None:
+    """Add ``--payload-error`` and ``--payload-source``: what the simulated firmware is told.
+
+    Both change the scenarios as flown (``uavarm.sim.scenario.config.with_payload_error`` and
+    ``with_payload_source``); the truth stays the scenario's.
+    """
+    from uavarm.sim.scenario.config import PAYLOAD_SOURCES
+
+    parser.add_argument(
+        "--payload-error", type=float, default=None, metavar="FRACTION",
+        help="tell the firmware (1 + FRACTION) x every true payload (at the start and at each "
+        "pick-up; -1: 0 kg), over [arm] m3_told_kg and told_kg",
+    )  # fmt: skip
+    parser.add_argument(
+        "--payload-source", choices=PAYLOAD_SOURCES, default=None,
+        help="the firmware's payload_source: the payload it is told, or its online estimate "
+        "from joint 2's holding torque (default: the scenario's [sim] payload_source)",
+    )  # fmt: skip
+
+
 def add_flight_stack_option(parser: Options, purpose: str) -> None:
     """Add ``--flight-stack sim|mavlink``: how the simulated daemon reaches the autopilot."""
     parser.add_argument(

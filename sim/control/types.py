@@ -29,8 +29,9 @@ class AttitudeCommand:
 
 @dataclass(frozen=True)
 class Correction:
-    """Euler-angle additions the adder puts on the desired attitude (rad)."""
+    """Additions the adder puts on the desired attitude (rad) and collective thrust (N)."""
 
     roll_rad: float = 0.0
     pitch_rad: float = 0.0
     yaw_rad: float = 0.0
+    thrust_n: float = 0.0

@@ -15,8 +15,9 @@ API (what the whole-stack runner drives)
 ``bus`` / ``servos``
     The virtual servo bus (firmware bytes: ``bus.write(data, t_us)``,
     ``bus.read_until(t_us)``; advance the world first) and the servo objects (joint 1, 2).
-``set_correction(roll, pitch, yaw)``
-    Euler-angle additions (rad) for the adder, used from the next control cycle on.
+``set_correction(roll, pitch, yaw[, thrust_n])``
+    Euler-angle additions (rad) and a collective-thrust addition (N) for the adder, used from
+    the next control cycle on.
 ``set_mass_parameter(kg)`` / ``mass_parameter_kg``
     The mass the position controller uses (thesis 8.4).
 ``set_position_offset((dx, dy, dz))``
@@ -98,6 +99,8 @@ class World:
             VirtualXL320(arm.joint1.servo_id),
             VirtualXL320(arm.joint2.servo_id),
         )
+        for k, servo in enumerate(self.servos):
+            servo.dynamics.set_load_noise(sim.servo_load_noise_units, seed * 16 + 7 + k)
         self.bus = ServoBus(list(self.servos))
         self.physics = Physics(
             scenario.uav,
@@ -329,9 +332,11 @@ class World:
         self.control_cycles += 1
 
     # -- inputs ---------------------------------------------------------------------------
-    def set_correction(self, roll_rad: float, pitch_rad: float, yaw_rad: float) -> None:
-        """Euler-angle corrections for the adder (rad)."""
-        self.adder.set_correction(roll_rad, pitch_rad, yaw_rad)
+    def set_correction(
+        self, roll_rad: float, pitch_rad: float, yaw_rad: float, thrust_n: float = 0.0
+    ) -> None:
+        """Euler-angle corrections (rad) and a collective-thrust addition (N) for the adder."""
+        self.adder.set_correction(roll_rad, pitch_rad, yaw_rad, thrust_n)
 
     def set_mass_parameter(self, mass_kg: float) -> None:
         """Mass the position controller uses (kg; PX4 and ArduPilot: their hover thrust)."""

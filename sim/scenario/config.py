@@ -4,6 +4,7 @@
 name = "thesis x swing"         # optional
 [arm]                            # uavarm.config (shared with `uavarm arm`)
 m3_kg = 0.3                      # each key's default: protocol/schema.toml
+m3_told_kg = 0.25                # the simulator's own: what the firmware is told (default m3_kg)
 [uav]                            # UavParams fields (sim/scenario/params.py)
 mass_kg = 2.6
 [controller]                     # ControllerParams fields; profile = "px4" | "ardupilot" | "stiff"
@@ -21,13 +22,19 @@ theta2_deg = 130.0               # and/or theta1_deg; duration (s) optional
 ```
 
 Other kinds: ``cartesian`` (``target_m = [x, y, z]`` in frame M, ``duration``),
-``payload`` (``mass_kg``, 0 = release; ``radius_m``), ``goal`` (``pos_m = [x, y, z]`` world,
+``payload`` (``mass_kg``, 0 = release; ``radius_m``; ``told_kg``, what the firmware is told,
+default ``mass_kg``), ``goal`` (``pos_m = [x, y, z]`` world,
 ``yaw_deg``), ``random`` (``until``, ``theta1_deg = [lo, hi]`` and/or ``theta2_deg = [lo, hi]``,
 ``min_interval``, ``max_interval``, ``max_hold``, ``seed``).
 Unknown keys (in every table, nested ones included), unknown sections, values of the wrong
 type and out-of-range values are errors (:class:`uavarm.config.ConfigError`, one line that
 names the key; :func:`load_scenario` puts the file in front). The daemon's tables
 (``[daemon]``, ``[link]``, ``[correction]``: one file may configure both) are left to it.
+
+What the firmware is told about the payload is the scenario's too: the truth is ``[arm] m3_kg``
+and each payload maneuver's ``mass_kg``; the firmware gets ``m3_told_kg`` and ``told_kg``
+(default: the truth), or, with :attr:`Scenario.payload_error` (``--payload-error``), the truth
+times ``1 + payload_error`` everywhere (:func:`told_payload_kg`).
 
 Scenarios that cannot fly are refused at load as well: a joint target or random range beyond
 the joint's limits (the firmware would refuse the move in flight), and a vehicle whose rotors
@@ -47,6 +54,7 @@ from pathlib import Path
 from typing import Any
 
 from uavarm.config import ArmParams, ConfigError, arm_params_from_table, load_toml
+from uavarm.protocol.messages import PARAMS_BY_NAME
 from uavarm.sim.scenario.maneuvers import (
     CartesianMove,
     JointMove,
@@ -67,6 +75,8 @@ from uavarm.sim.scenario.params import (
 )
 
 _TOP_KEYS = {"name", "arm", "uav", "controller", "sensors", "sim", "maneuver"}
+# The most the firmware takes as a payload (m3_kg's limit).
+M3_TOLD_MAX_KG = float(PARAMS_BY_NAME["m3_kg"].max)
 # The daemon's sections (host/daemon/config.py): a file may hold a scenario and a daemon
 # configuration, each tool reads its own tables. Any other section is an error.
 _OTHER_TOOLS_SECTIONS = {"daemon", "link", "correction"}
@@ -86,6 +96,10 @@ class Scenario:
     maneuvers: tuple[Maneuver, ...] = ()
     duration_s: float = 10.0
     start_theta_rad: tuple[float, float] = (0.0, math.pi)
+    # What the firmware is told about the payload at the start (None: [arm] m3_kg), and a
+    # relative error of everything it is told (None: as the file says; -1: told 0 kg).
+    m3_told_kg: float | None = None
+    payload_error: float | None = None
 
 
 def _dataclass_from(cls: Any, table: Any, where: str) -> Any:
@@ -177,7 +191,7 @@ def _range_deg(table: dict[str, Any], key: str, where: str) -> tuple[float, floa
 _KIND_KEYS = {
     "joint": {"theta1_deg", "theta2_deg", "duration"},
     "cartesian": {"target_m", "duration"},
-    "payload": {"mass_kg", "radius_m"},
+    "payload": {"mass_kg", "radius_m", "told_kg"},
     "goal": {"pos_m", "yaw_deg"},
     "random": {
         "until",
@@ -227,10 +241,11 @@ def parse_maneuver(entry: Any, index: int) -> Maneuver:
     if kind == "payload":
         mass = _num(entry, "mass_kg", where)
         radius = _num(entry, "radius_m", where, 0.0)
-        for key, value in (("mass_kg", mass), ("radius_m", radius)):
-            if value < 0.0:
+        told = _opt_num(entry, "told_kg", where)
+        for key, value in (("mass_kg", mass), ("radius_m", radius), ("told_kg", told)):
+            if value is not None and value < 0.0:
                 raise ConfigError(f"{where}: '{key}' must be >= 0, got {value:g}")
-        return PayloadEvent(t, mass, radius)
+        return PayloadEvent(t, mass, radius, told)
     if kind == "goal":
         yaw = _opt_num(entry, "yaw_deg", where)
         return UavGoal(t, _vec3(entry, "pos_m", where), None if yaw is None else math.radians(yaw))
@@ -273,7 +288,8 @@ def scenario_from_table(table: dict[str, Any], default_name: str = "default") ->
     arm_table = table.get("arm", {})
     if not isinstance(arm_table, dict):
         raise ConfigError("[arm] must be a table")
-    arm = arm_params_from_table(arm_table)
+    m3_told = _opt_num(arm_table, "m3_told_kg", "[arm]")
+    arm = arm_params_from_table({k: v for k, v in arm_table.items() if k != "m3_told_kg"})
     uav: UavParams = _dataclass_from(UavParams, table.get("uav", {}), "uav")
     ctrl: ControllerParams = _dataclass_from(
         ControllerParams, table.get("controller", {}), "controller"
@@ -296,7 +312,9 @@ def scenario_from_table(table: dict[str, Any], default_name: str = "default") ->
     name = table.get("name", default_name)
     if not isinstance(name, str):
         raise ConfigError("name must be a string")
-    scenario = Scenario(name, arm, uav, ctrl, sensors, sim, maneuvers, duration, (th1, th2))
+    scenario = Scenario(
+        name, arm, uav, ctrl, sensors, sim, maneuvers, duration, (th1, th2), m3_told
+    )
     validate_scenario(scenario)
     return scenario
 
@@ -376,9 +394,81 @@ def validate_scenario(s: Scenario) -> None:
         problems = joint_limit_problems(s.arm, maneuver) + reach_problems(s.arm, maneuver)
         if problems:
             raise ConfigError(f"{_maneuver_where(i, maneuver)}: {'; '.join(problems)}")
+    payload_problem = _payload_knowledge_problem(s)
+    if payload_problem is not None:
+        raise ConfigError(payload_problem)
     lift = lift_reserve_problem(s)
     if lift is not None:
         raise ConfigError(lift)
+
+
+PAYLOAD_SOURCES = ("configured", "estimated", "estimated_when_confident")
+
+
+def _payload_knowledge_problem(s: Scenario) -> str | None:
+    """Say what is wrong with what the firmware is told about the payload (None: nothing)."""
+    if s.m3_told_kg is not None and not 0.0 <= s.m3_told_kg <= M3_TOLD_MAX_KG:
+        return f"[arm] m3_told_kg must be in [0, {M3_TOLD_MAX_KG:g}] kg, got {s.m3_told_kg:g}"
+    if s.payload_error is not None and not (
+        math.isfinite(s.payload_error) and s.payload_error >= -1.0
+    ):
+        return f"payload error must be a finite fraction >= -1, got {s.payload_error:g}"
+    if s.sim.payload_source not in PAYLOAD_SOURCES:
+        return (
+            f"[sim] payload_source must be one of {', '.join(PAYLOAD_SOURCES)}, "
+            f"got {s.sim.payload_source!r}"
+        )
+    if not s.sim.payload_notice_s >= 0.0:
+        return "[sim] payload_notice_s must be >= 0"
+    if not s.sim.servo_load_noise_units >= 0.0:
+        return "[sim] servo_load_noise_units must be >= 0"
+    return None
+
+
+def told_payload_kg(s: Scenario, true_kg: float, told_kg: float | None) -> float:
+    """Return what the firmware is told of a payload of ``true_kg`` (the file said ``told_kg``).
+
+    With :attr:`Scenario.payload_error` the truth times ``1 + payload_error`` (clipped to the
+    firmware's limits), else ``told_kg``, else the truth.
+    """
+    if s.payload_error is not None:
+        return min(max(true_kg * (1.0 + s.payload_error), 0.0), M3_TOLD_MAX_KG)
+    return true_kg if told_kg is None else told_kg
+
+
+def told_m3_kg(s: Scenario) -> float:
+    """Return the payload the firmware is told at the start (``[arm] m3_told_kg``)."""
+    return told_payload_kg(s, s.arm.m3_kg, s.m3_told_kg)
+
+
+def with_payload_error(base: Scenario, fraction: float | None) -> Scenario:
+    """Return the base with the firmware told ``1 + fraction`` of every payload (None: as is).
+
+    Raises
+    ------
+    uavarm.config.ConfigError
+        For a fraction below -1 or not finite.
+    """
+    if fraction is None:
+        return base
+    flown = replace(base, payload_error=float(fraction))
+    validate_scenario(flown)
+    return flown
+
+
+def with_payload_source(base: Scenario, source: str | None) -> Scenario:
+    """Return the base with the firmware's ``payload_source`` set (None: as is).
+
+    Raises
+    ------
+    uavarm.config.ConfigError
+        For a source that is not one of :data:`PAYLOAD_SOURCES`.
+    """
+    if source is None:
+        return base
+    flown = replace(base, sim=replace(base.sim, payload_source=source))
+    validate_scenario(flown)
+    return flown
 
 
 _KIND_OF = {

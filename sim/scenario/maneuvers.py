@@ -49,11 +49,16 @@ class CartesianMove:
 
 @dataclass(frozen=True)
 class PayloadEvent:
-    """Attach a payload of ``mass_kg`` (picked up at rest) or release it (``mass_kg = 0``)."""
+    """Attach a payload of ``mass_kg`` (picked up at rest) or release it (``mass_kg = 0``).
+
+    ``told_kg`` is the mass the firmware is told (None: the true one, unless the scenario's
+    ``payload_error`` says otherwise).
+    """
 
     t_s: float
     mass_kg: float
     radius_m: float = 0.0
+    told_kg: float | None = None
 
 
 @dataclass(frozen=True)

@@ -410,3 +410,13 @@ class SimParams:
     joint_max_accel_rad_s2: float = 6.0
     # Start the run in a trimmed hover (no start-up transient).
     start_trimmed: bool = True
+    # Present Load noise of the virtual XL-320s, register units (0.1 % of stall), one draw
+    # per register refresh: the register is the servo's estimate from its motor current, not
+    # a torque sensor (the e-manual gives no figure; 5 units is 2 mN m at the horn).
+    servo_load_noise_units: float = 5.0
+    # The firmware's payload_source (protocol/schema.toml): "configured" (what it is told),
+    # "estimated" or "estimated_when_confident" (its online estimate from joint 2's load).
+    payload_source: str = "configured"
+    # How long before a pick-up or release the host tells the firmware (PAYLOAD_EVENT at the
+    # event's time): a gripper the host commands is known ahead. 0: told when it happens.
+    payload_notice_s: float = 1.0

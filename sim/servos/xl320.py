@@ -31,7 +31,11 @@ Model (SI units; every number is a field of :class:`XL320Params`)
 - Gear train: Coulomb friction with stiction; optional backlash and series compliance,
   quasi-static: ``horn = gear + (backlash/2)*tanh(tau_ext/tau_b) + tau_ext/k``.
 - Present Load: the motor torque as a fraction of stall (1023 = 100 %), bit 10 set when the
-  torque is clockwise. Present Speed: 0.111 rpm units, bit 10 set when turning clockwise.
+  torque is clockwise, rounded to the register's unit (0.1 % of stall); optionally with
+  Gaussian noise of ``load_noise_units`` (the register is the servo's estimate from its motor
+  current, not a torque sensor; :meth:`XL320Dynamics.set_load_noise`). It is what the motor
+  applies in the simulated physics, never a model's guess. Present Speed: 0.111 rpm units,
+  bit 10 set when turning clockwise.
 - Overload: the duty sits at its limit and the motor torque at >= 90 % of what that limit
   allows (stalled or back-driven) for ``overload_time_s``.
   Overheating: a first-order thermal model heated by ``(tau / tau_stall)^2``.
@@ -41,6 +45,7 @@ Model (SI units; every number is a field of :class:`XL320Params`)
 from __future__ import annotations
 
 import math
+import random
 from dataclasses import dataclass
 
 # Position: 0..1023 ticks span 0..300 degrees of horn travel (joint mode).
@@ -150,6 +155,8 @@ class XL320Dynamics:
         self._overload = False
         self._last_goal_tick = self.command.goal_tick
         self._was_enabled = False
+        self._load_noise_units = 0.0
+        self._load_rng: random.Random | None = None
 
     @property
     def params(self) -> XL320Params:
@@ -211,11 +218,30 @@ class XL320Dynamics:
         magnitude = min(1023, round(abs(self._rate_rad_s) / SPEED_UNIT_RAD_S))
         return magnitude | (1024 if self._rate_rad_s < 0.0 and magnitude else 0)
 
+    def set_load_noise(self, sigma_units: float, seed: int) -> None:
+        """Add Gaussian noise of ``sigma_units`` Present Load units to every refresh (0: none).
+
+        The draws are seeded (``seed``), one per refresh of the present values, so a flight
+        is repeatable.
+        """
+        if not (math.isfinite(sigma_units) and sigma_units >= 0.0):
+            raise ValueError(f"load noise must be >= 0 units, got {sigma_units!r}")
+        self._load_noise_units = sigma_units
+        self._load_rng = random.Random(seed) if sigma_units > 0.0 else None
+        self._present_key = None
+
+    def _load_register(self, torque_nm: float) -> int:
+        """Present Load for a motor torque: rounded units (with the noise), bit 10 = clockwise."""
+        units = torque_nm / self._stall_nm * 1023.0
+        if self._load_rng is not None:
+            units += self._load_rng.gauss(0.0, self._load_noise_units)
+        magnitude = min(1023, round(abs(units)))
+        return magnitude | (1024 if units < 0.0 and magnitude else 0)
+
     @property
     def present_load_raw(self) -> int:
         """Present Load register value: magnitude in ~0.1 % of stall, bit 10 = clockwise."""
-        magnitude = min(1023, round(abs(self._motor_torque_nm) / self._stall_nm * 1023.0))
-        return magnitude | (1024 if self._motor_torque_nm < 0.0 and magnitude else 0)
+        return self.present_values()[2]
 
     @property
     def moving(self) -> bool:
@@ -242,9 +268,7 @@ class XL320Dynamics:
         speed = min(1023, round(abs(rate) / SPEED_UNIT_RAD_S))
         if rate < 0.0 and speed:
             speed |= 1024
-        load = min(1023, round(abs(torque) / self._stall_nm * 1023.0))
-        if torque < 0.0 and load:
-            load |= 1024
+        load = self._load_register(torque)
         moving = cmd.torque_enabled and (
             abs(self._setpoint_tick - cmd.goal_tick) > 0.5 or abs(rate) > 2.0 * SPEED_UNIT_RAD_S
         )

@@ -9,7 +9,9 @@ Every part runs on simulated time:
   flight-stack adapter, whose output this module copies into the world's adder;
 - the mission (who asks the arm to move, as a user would) sends the scenario's arm moves to
   the firmware through the daemon's link, after configuring the firmware's parameters for
-  the scenario's arm.
+  the scenario's arm, and announces each pick-up and release (the gripper's, which the host
+  commands) as a PAYLOAD_EVENT at the event's time, ``[sim] payload_notice_s`` ahead, with
+  the payload the firmware is told (``[arm] m3_told_kg``, ``told_kg``, ``--payload-error``).
 
 The compensation sees only what the real daemon would: firmware telemetry and the noisy,
 delayed state estimate. Only ``oracle`` is handed the true wrench (and says so).
@@ -20,7 +22,7 @@ from __future__ import annotations
 import math
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -36,7 +38,7 @@ from uavarm.protocol import messages as m
 from uavarm.sim.flight.physics_only import FlightResult, joint_moves
 from uavarm.sim.flight.recorder import Recorder, summarize
 from uavarm.sim.flight.world import World
-from uavarm.sim.scenario.config import Scenario
+from uavarm.sim.scenario.config import Scenario, told_m3_kg, told_payload_kg
 from uavarm.sim.scenario.maneuvers import CartesianMove, JointMove, PayloadEvent
 from uavarm.sim.wholestack.firmware_process import FirmwareProcess
 from uavarm.sim.wholestack.stack import LockstepStack
@@ -55,10 +57,12 @@ def firmware_params(scenario: Scenario) -> list[tuple[int, float]]:
     A user configures the firmware for the arm it drives; the simulator does the same, so the
     firmware's model of the arm is the configured one, not the simulator's truth: every
     ``[arm]`` parameter SET_PARAM takes with torque on (the generated mapping; the servo
-    settings, torque-off only, are the virtual servos' as built), then the UAV and the joint
-    speed limits the scenario flies with.
+    settings, torque-off only, are the virtual servos' as built), the payload as the
+    firmware is told it (``[arm] m3_told_kg``), then the UAV, the joint speed limits the
+    scenario flies with and ``[sim] payload_source``.
     """
-    arm = m.param_values(m.PARAM_FIELDS["arm"], scenario.arm, policy="any_time")
+    told = replace(scenario.arm, m3_kg=told_m3_kg(scenario))
+    arm = m.param_values(m.PARAM_FIELDS["arm"], told, policy="any_time")
     u = scenario.uav
     p = m.ParamId
     values: list[tuple[int, float]] = [
@@ -69,8 +73,31 @@ def firmware_params(scenario: Scenario) -> list[tuple[int, float]]:
         (p.J2_MAX_VEL_RAD_S, scenario.sim.joint_max_speed_rad_s),
         (p.J1_MAX_ACCEL_RAD_S2, scenario.sim.joint_max_accel_rad_s2),
         (p.J2_MAX_ACCEL_RAD_S2, scenario.sim.joint_max_accel_rad_s2),
+        (p.PAYLOAD_SOURCE, int(m.PayloadSource[scenario.sim.payload_source.upper()])),
     ]
     return arm + [(int(pid), float(v)) for pid, v in values]
+
+
+def payload_command(
+    event: PayloadEvent, told_kg: float, before_kg: float, fw_t_us: int | None, delay_us: int
+) -> m.PayloadEvent:
+    """Return the PAYLOAD_EVENT announcing ``event``: at firmware ``fw_t_us``, else after a delay.
+
+    A pick-up is a payload from none, a release none from one; anything else (the told
+    payload changes, or stays what it was, as when the firmware is told 0 kg) a change.
+    """
+    if told_kg > 0.0 and before_kg == 0.0:
+        kind = m.PayloadEventKind.PICK_UP
+    elif told_kg == 0.0 and before_kg > 0.0:
+        kind = m.PayloadEventKind.RELEASE
+    else:
+        kind = m.PayloadEventKind.CHANGE
+    if fw_t_us is None:
+        timing, t = m.PayloadTiming.AFTER_DELAY, max(0, delay_us)
+    else:
+        timing, t = m.PayloadTiming.AT_TIME, fw_t_us
+    return m.PayloadEvent(t_us=t, timing=timing, kind=kind, mass_kg=told_kg,
+                          radius_m=event.radius_m)
 
 
 @dataclass
@@ -80,9 +107,13 @@ class Mission:
     moves: list[JointMove | CartesianMove]
     params: list[tuple[int, float]]
     start_theta_rad: tuple[float, float]
-    # Payload pick-ups and releases: the mission knows what it picked up and tells the
-    # firmware (its wrench model, hence the daemon's mass estimate, follows).
+    # Payload pick-ups and releases: the mission commands the gripper, so it tells the
+    # firmware ahead (notice_us) what it will pick up, as far as it knows (told_kg: the
+    # payload after each event; told0_kg: at the start).
     payloads: list[PayloadEvent] = field(default_factory=list)
+    told_kg: list[float] = field(default_factory=list)
+    told0_kg: float = 0.0
+    notice_us: int = 0
     next_payload: int = 0
     torque_sent: bool = False
     next_move: int = 0
@@ -118,12 +149,15 @@ class Mission:
             self.target_rad = list(self.start_theta_rad)
             return
         while (self.next_payload < len(self.payloads)
-               and self.payloads[self.next_payload].t_s * 1e6 <= t_us):
-            event = self.payloads[self.next_payload]
+               and self.payloads[self.next_payload].t_s * 1e6 - self.notice_us <= t_us):
+            k = self.next_payload
+            event = self.payloads[k]
             self.next_payload += 1
-            self._send(link, m.SetParam(param_id=int(m.ParamId.M3_KG), value=event.mass_kg), t_us)
-            self._send(link, m.SetParam(param_id=int(m.ParamId.PAYLOAD_RADIUS_M),
-                                        value=event.radius_m), t_us)
+            at_us = round(event.t_s * 1e6)
+            before = self.told_kg[k - 1] if k > 0 else self.told0_kg
+            fw_t = link.host_to_fw_us(at_us) if at_us > t_us else None
+            self._send(link, payload_command(event, self.told_kg[k], before, fw_t, at_us - t_us),
+                       t_us)  # fmt: skip
         while self.next_move < len(self.moves) and self.moves[self.next_move].t_s * 1e6 <= t_us:
             move = self.moves[self.next_move]
             self.next_move += 1
@@ -155,6 +189,8 @@ def _describe(msg: m.Message) -> str:
         return f"{msg.NAME} ([{x:g}, {y:g}, {z:g}] m)"
     if isinstance(msg, m.SetParam):
         return f"{msg.NAME} (param {msg.param_id} = {msg.value:g})"
+    if isinstance(msg, m.PayloadEvent):
+        return f"{msg.NAME} ({msg.kind.name} {msg.mass_kg:g} kg, {msg.timing.name} {msg.t_us})"
     return msg.NAME
 
 
@@ -205,7 +241,7 @@ class AdderBridge:
         if out is None or now - out.t_us > 50_000:
             world.set_correction(0.0, 0.0, 0.0)
             return
-        world.set_correction(out.roll_rad, out.pitch_rad, out.yaw_rad)
+        world.set_correction(out.roll_rad, out.pitch_rad, out.yaw_rad, out.thrust_n)
         world.set_position_offset(out.offset_w_m)
         if math.isfinite(out.mass_kg):
             world.set_mass_parameter(out.mass_kg)
@@ -281,9 +317,14 @@ def fly(
         if loop.log is not None:
             loop.log.update_meta(scenario=scenario.name, seed=seed, compensation=compensation,
                                  mass_parameter_kg=world.mass_parameter_kg)
-        mission = Mission(joint_moves(scenario, seed), firmware_params(scenario),
-                          scenario.start_theta_rad,
-                          [e for e in scenario.maneuvers if isinstance(e, PayloadEvent)])
+        payloads = sorted(
+            (e for e in scenario.maneuvers if isinstance(e, PayloadEvent)), key=lambda e: e.t_s
+        )
+        mission = Mission(
+            joint_moves(scenario, seed), firmware_params(scenario), scenario.start_theta_rad,
+            payloads, [told_payload_kg(scenario, e.mass_kg, e.told_kg) for e in payloads],
+            told_m3_kg(scenario), round(scenario.sim.payload_notice_s * 1e6),
+        )  # fmt: skip
         end_us = round(duration * 1e6)
         t_us = 0
         while t_us < end_us:

@@ -15,7 +15,12 @@ from pathlib import Path
 from uavarm.host.cycle import CorrectionStep
 from uavarm.sim.flight.physics_only import FlightResult, run_physics_only
 from uavarm.sim.flight.world import World
-from uavarm.sim.scenario.config import Scenario, with_profile
+from uavarm.sim.scenario.config import (
+    Scenario,
+    with_payload_error,
+    with_payload_source,
+    with_profile,
+)
 from uavarm.sim.wholestack.compensation import make_step_factory
 from uavarm.sim.wholestack.flight import StepFactory, fly
 
@@ -55,6 +60,11 @@ class FlightOptions:
         With ``mavlink``: record the vehicle's MAVLink traffic here.
     progress
         Whole stack: called at every control cycle of the world with the simulated time (s).
+    payload_error
+        Tell the firmware ``1 + payload_error`` of every true payload (None: as the scenario
+        says; :func:`~uavarm.sim.scenario.config.with_payload_error`).
+    payload_source
+        The firmware's ``payload_source`` (None: the scenario's ``[sim] payload_source``).
     """
 
     compensation: str = "none"
@@ -69,16 +79,20 @@ class FlightOptions:
     mavlink_mode: str = "proxy"
     tlog: Path | None = None
     progress: Callable[[float], None] | None = None
+    payload_error: float | None = None
+    payload_source: str | None = None
 
     def scenario(self, base: Scenario) -> Scenario:
-        """Return ``base`` as these options fly it (with :attr:`profile`).
+        """Return ``base`` as these options fly it (:attr:`profile`, the payload options).
 
         Raises
         ------
         uavarm.config.ConfigError
-            When the scenario cannot fly with that profile.
+            When the scenario cannot fly with that profile, or a payload option is bad.
         """
-        return base if self.profile is None else with_profile(base, self.profile)
+        flown = base if self.profile is None else with_profile(base, self.profile)
+        flown = with_payload_error(flown, self.payload_error)
+        return with_payload_source(flown, self.payload_source)
 
     def flight_duration_s(self, base: Scenario) -> float:
         """Return the simulated seconds the flight lasts."""

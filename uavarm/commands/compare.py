@@ -7,6 +7,9 @@ frame and the change against ``none`` (rich tables, or one JSON object with ``--
 Unless ``--model`` is given, the model comes from random-excitation identification flights on
 seeds disjoint from the evaluation seeds. Finished runs are cached (``--cache``) and reused.
 ``--out DIR`` writes ``compare.json`` and one error-over-time figure per scenario.
+``--payload-error FRACTION`` tells the firmware (1 + FRACTION) of every true payload and
+``--payload-source`` switches its online payload estimate on (every scenario; the identification
+flights stay as they are).
 ``--profile`` flies every scenario with that flight-controller profile (px4, ardupilot, stiff;
 default: each scenario's own, px4 unless the file says otherwise); ``--profile all`` flies
 each profile with a model identified from its own flights and prints one block per profile
@@ -33,6 +36,7 @@ from uavarm.cliutil import (
     add_json,
     add_model_option,
     add_out_option,
+    add_payload_options,
     add_profile_option,
     add_seeds_option,
     check_input_file,
@@ -64,7 +68,12 @@ from uavarm.sim.experiments.pool import PoolOptions, run_all
 from uavarm.sim.experiments.runs import RunOutcome, group_failures
 from uavarm.sim.experiments.tables import rich_tables
 from uavarm.sim.flight.physics_only import PHYSICS_ONLY_COMPENSATIONS
-from uavarm.sim.scenario.config import Scenario, with_profile
+from uavarm.sim.scenario.config import (
+    Scenario,
+    with_payload_error,
+    with_payload_source,
+    with_profile,
+)
 from uavarm.sim.scenario.params import PROFILES
 
 EXIT_FAILED = 1
@@ -93,6 +102,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "per profile, each with its own identified model", allow_all=True,
     )  # fmt: skip
     add_flight_stack_option(parser, "mavlink proxies the simulated offboard application")
+    add_payload_options(parser)
 
 
 def _model(
@@ -163,7 +173,10 @@ def run(args: argparse.Namespace) -> int:
             raise ValueError("--flight-stack mavlink needs the whole stack (not --physics-only)")
         for config in args.config or ():
             check_input_file(config, "--config")
-        scenarios = load_scenarios(args.config or list(DEFAULT_SCENARIOS))
+        scenarios = tuple(
+            with_payload_source(with_payload_error(s, args.payload_error), args.payload_source)
+            for s in load_scenarios(args.config or list(DEFAULT_SCENARIOS))
+        )
     except (ConfigError, ValueError) as exc:
         print(f"uavarm compare: {exc}", file=sys.stderr)
         return EXIT_BAD_INPUT

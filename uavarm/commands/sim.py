@@ -33,6 +33,7 @@ from uavarm.cliutil import (
     add_log_dir_option,
     add_model_option,
     add_out_option,
+    add_payload_options,
     add_profile_option,
     add_seed_option,
     add_verbosity,
@@ -113,6 +114,7 @@ def add_flight_arguments(parser: argparse.ArgumentParser) -> None:
     add_model_option(parser, "for thesis, mirrored and feedforward")
     add_log_dir_option(parser, "whole stack: a new directory for this flight's log")
     add_profile_option(parser, "default: the scenario's own, px4 unless it says")
+    add_payload_options(parser)
     add_flight_stack_option(parser, "whole stack")
     parser.add_argument(
         "--mavlink-mode", choices=MAVLINK_MODES, default="proxy",
@@ -151,7 +153,8 @@ def _options(args: argparse.Namespace) -> FlightOptions:
         compensation=args.compensation, mode=args.mode, duration_s=args.duration,
         seed=args.seed, eval_from_s=args.eval_from, model_path=args.model,
         log_dir=args.log_dir, profile=args.profile, flight_stack=args.flight_stack,
-        mavlink_mode=args.mavlink_mode, tlog=args.tlog,
+        mavlink_mode=args.mavlink_mode, tlog=args.tlog, payload_error=args.payload_error,
+        payload_source=args.payload_source,
     )  # fmt: skip
 
 
