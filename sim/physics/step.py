@@ -27,8 +27,10 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Any
 
 from uavarm.config import ArmParams, JointParams
+from uavarm.sim.physics import native
 from uavarm.sim.physics.armdyn import (
     ArmLoads,
     ArmModel,
@@ -80,6 +82,120 @@ class TrueWrench:
     force_b_n: Vec3
     torque_b_nm: Vec3
     joint_torque_nm: tuple[float, float]
+
+
+@dataclass(frozen=True)
+class PlantConstants:
+    """What :func:`plant_forces` needs besides the state: the arm model and the vehicle."""
+
+    model: ArmModel
+    uav_mass_kg: float
+    inertia: Vec3
+    drag_n_per_mps: float
+    cog_z_m: float  # the pymunk UAV body's centre of gravity in B (z)
+    g_mps2: float
+
+    def values(self) -> dict[str, float]:
+        """Return the compiled kernel's constants by ``native.FIELDS`` name."""
+        a = self.model
+        return {
+            "mu0": a.mu0, "mu1": a.mu1, "mu2": a.mu2, "zm": a.zm, "sfz": a.sfz, "jf": a.jf,
+            "m_arm": a.m_arm, "isph": a.m.sphere_inertia_kgm2,
+            "irot1": a.m.rotor1_inertia_kgm2, "irot2": a.m.rotor2_inertia_kgm2,
+            "m": self.uav_mass_kg, "jx": self.inertia[0], "jy": self.inertia[1],
+            "jz": self.inertia[2], "drag": self.drag_n_per_mps, "cz": self.cog_z_m,
+            "g": self.g_mps2,
+        }  # fmt: skip
+
+
+def plant_forces(
+    k: PlantConstants,
+    roll: float,
+    yaw: float,
+    ang_u: float,
+    w_u: float,
+    omx: float,
+    omz: float,
+    th1: float,
+    th2: float,
+    dth1: float,
+    dth2: float,
+    vcx: float,
+    vcz: float,
+    vy: float,
+    thrust: float,
+    tbx: float,
+    tby: float,
+    tbz: float,
+    tau1: float,
+    tau2: float,
+) -> tuple[float, ...]:
+    """Return the numeric part of one step: the accelerations and what pymunk's bodies get.
+
+    State: roll, yaw, pymunk's UAV angle ``ang_u`` (``-pitch``) and rate ``w_u``, the body
+    rates ``omx, omz``, the joints, the pymunk UAV's centre-of-gravity velocity ``vcx, vcz``
+    and the numeric ``vy``; inputs: the applied thrust and rotor torques, the servo torques.
+
+    Returns ``(vx, vz, cos roll, sin roll, cos pitch, F_w x, y, z, a_w y, dOmega x, z,
+    ddth1, pymunk UAV force x, z, its torque, the link's torque)``: B's in-plane velocity,
+    what the Euler rates reuse, the rotors' force (thrust + drag, world), the predicted
+    accelerations the numeric states integrate, and pymunk's inputs.
+    """
+    model = k.model
+    g = k.g_mps2
+    m = k.uav_mass_kg
+    cz = k.cog_z_m
+    ca, sa = math.cos(ang_u), math.sin(ang_u)
+    vx = vcx + w_u * cz * ca  # pymunk's velocity is the cog's; add omega x (B - cog)
+    vz = vcz + w_u * cz * sa
+    # Body -> world rotation (rotation.rot_zyx inline; cos/sin of the pitch are those of
+    # pymunk's angle, whose sign it flips).
+    cr, sr = math.cos(roll), math.sin(roll)
+    cp, sp = ca, -sa
+    cy, sy = math.cos(yaw), math.sin(yaw)
+    r = (
+        cy * cp,
+        cy * sp * sr - sy * cr,
+        cy * sp * cr + sy * sr,
+        sy * cp,
+        sy * sp * sr + cy * cr,
+        sy * sp * cr - cy * sr,
+        -sp,
+        cp * sr,
+        cp * cr,
+    )
+    drag = k.drag_n_per_mps
+    force_w = (
+        r[2] * thrust - drag * vx,
+        r[5] * thrust - drag * vy,
+        r[8] * thrust - drag * vz,
+    )
+    c2, s2 = math.cos(th2), math.sin(th2)
+    # Every acceleration of the 3-D system for this step.
+    pax, pay, paz, pdx, pdy, pdz, ddth1, pddth2 = accelerations(
+        model, r, omx, -w_u, omz, dth1, dth2, math.cos(th1), math.sin(th1), c2, s2,
+        m, k.inertia, force_w, (tbx, tby, tbz), tau1, tau2, g,
+    )  # fmt: skip
+    # What pymunk's planar arm lacks is the difference between the arm's loads for the true
+    # 3-D state and for the same arm held in the x-z plane, both at the predicted
+    # accelerations (zero for a planar motion; no explicit lag, so no artificial coupling).
+    # Added to the rotors' force and torque, the 3-D loads cancel against the equations the
+    # prediction solves (m a = m g + F - R f, Euler's about B, q2 = tau2), which leaves
+    # pymunk's UAV the force and the torque that give it the predicted accelerations with
+    # the planar arm's loads on it, and the link the planar arm's joint-2 torque.
+    pfx, pfz, pny, pq2 = planar_loads_cs(
+        model, cp, sp, c2, s2, -w_u, dth2, pax, paz, pdy, pddth2, g
+    )
+    # pymunk torques are about -y: a torque about +y enters with a minus sign. The force
+    # acts at B, not at the centre of gravity: add (B - cog) x F (pymunk resets forces
+    # after each step, so these are assignments).
+    fxw = m * pax + pfx
+    fzw = m * (paz + g) + pfz
+    lever = cz * (sa * fzw + ca * fxw)
+    return (
+        vx, vz, cr, sr, cp, force_w[0], force_w[1], force_w[2], pay, pdx, pdz, ddth1,
+        fxw, fzw, lever - (k.inertia[1] * pdy + pny - pq2), -pq2,
+    )  # fmt: skip
 
 
 class Physics:
@@ -149,6 +265,13 @@ class Physics:
         self._alpha = 1.0 - math.exp(-dt_s / uav.motor_time_constant_s)
         self._max_thrust = uav.max_thrust_n
         self._drag = uav.drag_n_per_mps
+        # The numeric part compiled (physics/native.py), when it can be had: the same numbers.
+        kern = native.kernel()
+        self._kernel = kern
+        self._cplant: Any = None if kern is None else kern.lib.uavarm_plant_forces
+        self._cout: Any = None if kern is None else kern.output()
+        self._unpack: Any = None if kern is None else kern.ffi.unpack
+        self._consts = self._plant_constants()
         j1, j2 = arm.joint1, arm.joint2
         self._g1 = j1.direction * j1.gear_ratio
         self._g2 = j2.direction * j2.gear_ratio
@@ -279,10 +402,18 @@ class Physics:
         """Attach a payload (``mass_kg > 0``; picked up at rest) or release it (0)."""
         self.masses = self.masses.with_payload(max(0.0, mass_kg), radius_m)
         self.model = ArmModel(self.masses)
+        self._consts = self._plant_constants()
         if mass_kg > 0.0:
             self.planar.attach_payload(mass_kg, self.masses.sphere_inertia_kgm2, at_rest)
         else:
             self.planar.detach_payload()
+
+    def _plant_constants(self) -> PlantConstants:
+        k = PlantConstants(
+            self.model, self.uav_mass_kg, self.inertia, self._drag, self._cog_z, self.g
+        )
+        self._cconsts: Any = None if self._kernel is None else self._kernel.constants(k.values())
+        return k
 
     # -- stepping -------------------------------------------------------------------------
     def trim(self, thrust_n: float) -> None:
@@ -311,10 +442,6 @@ class Physics:
         th2 = ang_u - link.angle()
         dth2 = w_u - link.angular_velocity()
         v = uav.velocity()
-        cz = self._cog_z
-        ca, sa = math.cos(ang_u), math.sin(ang_u)
-        vx = v.x + w_u * cz * ca  # pymunk's velocity is the cog's; add omega x (B - cog)
-        vz = v.y + w_u * cz * sa
         # Servo torques at the joints (horn torque through the gear stage). The servos'
         # register sync (command in, present values out) runs every few steps, their
         # controllers every step; bus instructions refresh the registers themselves.
@@ -330,67 +457,33 @@ class Physics:
         tau1 = g1 * horn1
         tau2 = g2 * horn2
         self.joint_torque_nm = (tau1, tau2)
-
-        # Body -> world rotation (rotation.rot_zyx inline; cos/sin of the pitch are those of
-        # pymunk's angle, whose sign it flips).
-        roll, yaw = self.roll_rad, self.yaw_rad
-        cr, sr = math.cos(roll), math.sin(roll)
-        cp, sp = ca, -sa
-        cy, sy = math.cos(yaw), math.sin(yaw)
-        r = (
-            cy * cp,
-            cy * sp * sr - sy * cr,
-            cy * sp * cr + sy * sr,
-            sy * cp,
-            sy * sp * sr + cy * cr,
-            sy * sp * cr - cy * sr,
-            -sp,
-            cp * sr,
-            cp * cr,
-        )
         omx, omz = self.omega_x, self.omega_z
-        drag = self._drag
         vy = self.vy_mps
-        force_w = (
-            r[2] * t - drag * vx,
-            r[5] * t - drag * vy,
-            r[8] * t - drag * vz,
-        )
-        self.last_force_w = force_w
-        model = self.model
-        g = self.g
-        m = self.uav_mass_kg
-        c2, s2 = math.cos(th2), math.sin(th2)
-        # The numeric part: every acceleration of the 3-D system for this step.
-        pax, pay, paz, pdx, pdy, pdz, ddth1, pddth2 = accelerations(
-            model, r, omx, -w_u, omz, dth1, dth2, math.cos(th1), math.sin(th1), c2, s2,
-            m, self.inertia, force_w, tb, tau1, tau2, g,
-        )  # fmt: skip
-        # What pymunk's planar arm lacks is the difference between the arm's loads for the true
-        # 3-D state and for the same arm held in the x-z plane, both at the predicted
-        # accelerations (zero for a planar motion; no explicit lag, so no artificial coupling).
-        # Added to the rotors' force and torque, the 3-D loads cancel against the equations the
-        # prediction solves (m a = m g + F - R f, Euler's about B, q2 = tau2), which leaves
-        # pymunk's UAV the force and the torque that give it the predicted accelerations with
-        # the planar arm's loads on it, and the link the planar arm's joint-2 torque.
-        pfx, pfz, pny, pq2 = planar_loads_cs(
-            model, cp, sp, c2, s2, -w_u, dth2, pax, paz, pdy, pddth2, g
-        )
-        # pymunk torques are about -y: a torque about +y enters with a minus sign. The force
-        # acts at B, not at the centre of gravity: add (B - cog) x F (pymunk resets forces
-        # after each step, so these are assignments).
-        fxw = m * pax + pfx
-        fzw = m * (paz + g) + pfz
-        lever = cz * (sa * fzw + ca * fxw)
+        roll, yaw = self.roll_rad, self.yaw_rad
+        vcx, vcz = v.x, v.y
+        cplant = self._cplant
+        if cplant is not None and not cplant(
+            self._cconsts, roll, yaw, ang_u, w_u, omx, omz, th1, th2, dth1, dth2,
+            vcx, vcz, vy, t, tb[0], tb[1], tb[2], tau1, tau2, self._cout,
+        ):  # fmt: skip
+            out = self._unpack(self._cout, 16)
+        else:  # no kernel, or the kernel's status says the Python code raises here
+            out = plant_forces(
+                self._consts, roll, yaw, ang_u, w_u, omx, omz, th1, th2, dth1, dth2,
+                vcx, vcz, vy, t, tb[0], tb[1], tb[2], tau1, tau2,
+            )  # fmt: skip
+        (vx, vz, cr, sr, cp, fwx, fwy, fwz, pay, pdx, pdz, ddth1, fxw, fzw, tq_uav, tq_link) = out
+        self.last_force_w = (fwx, fwy, fwz)
         uav.set_force((fxw, fzw))
-        uav.set_torque(lever - (self.inertia[1] * pdy + pny - pq2))
-        link.set_torque(-pq2)
+        uav.set_torque(tq_uav)
+        link.set_torque(tq_link)
         self._space_step(dt)
         # In-plane accelerations measured over the step.
         ang_u1 = uav.angle()
         w_u1 = uav.angular_velocity()
         dth2_1 = w_u1 - link.angular_velocity()
         v = uav.velocity()
+        cz = self._cog_z
         vx1 = v.x + w_u1 * cz * math.cos(ang_u1)
         vz1 = v.y + w_u1 * cz * math.sin(ang_u1)
         ax = (vx1 - vx) / dt
