@@ -103,7 +103,11 @@ def test_correction_factory_is_loaded_from_the_config() -> None:
     fixed = build_step({"method": "none", "uav_mass_kg": 2.5}, None, ArmParams(m3_kg=0.25))
     none = fixed(hovering)
     assert none.method == "none" and none.roll_rad == none.pitch_rad == none.yaw_rad == 0.0
-    assert none.mass_kg == pytest.approx(2.5 + 0.125 + 0.06 + 0.25)  # UAV + [arm] m1 m2 m3
+    assert math.isnan(none.mass_kg)  # no compensation at all: no mass parameter either
+    mass = build_step({"method": "mass_only", "uav_mass_kg": 2.5}, None, ArmParams(m3_kg=0.25))
+    only = mass(hovering)
+    assert only.method == "mass_only" and only.roll_rad == only.pitch_rad == 0.0
+    assert only.mass_kg == pytest.approx(2.5 + 0.125 + 0.06 + 0.25)  # UAV + [arm] m1 m2 m3
     with pytest.raises(ConfigError, match=r"package\.module:function"):
         build_step({"factory": "nocolon"}, None)
     with pytest.raises(ConfigError, match="cannot import"):
