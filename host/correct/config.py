@@ -14,6 +14,7 @@ PAYLOAD_THRUST = ("auto", "on", "off")
 AUTOPILOTS = ("generic", "px4", "ardupilot")
 MODEL_CHOICES = ("thesis", "selected")
 YAW_METHODS = ("loop", "model")
+SAWTOOTH_ONSETS = ("motion", "prediction")
 
 
 @dataclass(frozen=True)
@@ -110,9 +111,16 @@ class CorrectionConfig:
     payload_correction_s: float = 0.0
     # Thesis method (eq. 55, fig. 19).
     q_rad_per_mps2: float | None = None  # None: identified (model file), else 1/g
-    thesis_model: str = "thesis"
+    # The model: the identification's selected structures, or the thesis's own forms (eq. 42
+    # shared by x and y, eq. 46), which cannot follow an arm torque's transient here
+    # (docs/identification.md).
+    thesis_model: str = "selected"
     sawtooth: bool = True
-    sawtooth_s: float = 2.0
+    sawtooth_s: float = 1.5  # one tooth's length, tuned on the variant scenarios
+    # What starts a tooth: "motion" (every arm motion the firmware's JOINT_STATE shows; the
+    # prediction's trigger without one), "prediction" (the predicted acceleration above
+    # sawtooth_trigger_mps2 after sawtooth_rearm_s below it).
+    sawtooth_onset: str = "motion"
     sawtooth_trigger_mps2: float = 0.05
     sawtooth_rearm_s: float = 0.5
     # Mirrored method (8.2).
@@ -195,6 +203,8 @@ class CorrectionConfig:
             )
             if not ok:
                 raise ValueError(f"correction.{name} must be {rule} (or NaN: unknown)")
+        if self.sawtooth_onset not in SAWTOOTH_ONSETS:
+            raise ValueError(f"correction.sawtooth_onset must be one of {SAWTOOTH_ONSETS}")
         for name in ("thesis_model", "mirrored_model", "yaw_model"):
             if getattr(self, name) not in MODEL_CHOICES:
                 raise ValueError(f"correction.{name} must be one of {MODEL_CHOICES}")

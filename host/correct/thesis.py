@@ -1,17 +1,25 @@
 """Method ``thesis``: Euler-angle adjustment of eq. 55 with the sawtooth of fig. 19.
 
-The identified model (by default the thesis's own forms: eq. 42 shared by x and y, eq. 46)
-predicts the acceleration and yaw deviation the arm causes; their mirror images are the
-corrections. Eq. 55 in this repository's convention (the thesis's θ is pitch, ψ roll, ϕ yaw)::
+The identified model predicts the acceleration and yaw deviation the arm causes (eq. 53 from
+the zero state of eq. 54, through WRENCH_PREVIEW when there is one); their mirror images are
+the corrections. Eq. 55 in this repository's convention (the thesis's θ is pitch, ψ roll, ϕ
+yaw)::
 
     pitch_add = q * ẍ_C,   roll_add = -q * ÿ_C,   yaw_add = ϕ_C,
-    ẍ_C = -w(t) ẍ_pred(t + lead),  ÿ_C = -w(t) ÿ_pred(t + lead),  ϕ_C = -ϕ_pred(t + lead)
+    ẍ_C = -w(t) ẍ_pred(t + lead),  ÿ_C = -w(t) ÿ_pred(t + lead),  ϕ_C = -ϕ_pred(t + yaw_lead)
 
 Positive pitch tilts the thrust toward +x and positive roll toward -y (z-up B), hence the sign
-of the roll term. w is the sawtooth weight. q comes from the configuration, else from the model
-file (identified from tilt and acceleration: physically 1/g), else 1/g; the thesis's 1/6.35 can
-be configured to reproduce its tuning. The prediction is read a lead ahead (attitude time
-constant + latency), through WRENCH_PREVIEW when there is one.
+of the roll term. w is the sawtooth weight: a tooth from 1 to 0 over ``sawtooth_s`` from the
+start of every arm motion (:mod:`uavarm.host.correct.sawtooth`). q comes from the
+configuration, else from the model file (identified from tilt and acceleration: physically
+1/g), else 1/g; the thesis's 1/6.35 can be configured to reproduce its tuning.
+
+The accelerations are read ``lead_s`` ahead (the attitude loop's response time + latency), the
+yaw deviation ``yaw_tau_s + latency_s`` ahead: the yaw reference reaches the UAV through the
+slower yaw loop. The model is the identification's selected structure of each axis by default
+(``thesis_model = "selected"``); the thesis's own forms (eq. 42 shared by x and y, eq. 46) are
+``thesis_model = "thesis"``. docs/identification.md says why: on this flight stack eq. 42 cannot
+follow the transient an arm torque causes, and predicts a tenth of the acceleration.
 """
 
 from __future__ import annotations
@@ -22,7 +30,7 @@ from uavarm.host.correct.base import Corrector, RawCorrection
 from uavarm.host.correct.config import CorrectionConfig
 from uavarm.host.correct.frames import G_MPS2
 from uavarm.host.correct.mass import MassState
-from uavarm.host.correct.sawtooth import Sawtooth
+from uavarm.host.correct.sawtooth import MotionOnset, Sawtooth
 from uavarm.host.cycle import Snapshot, UavStateEstimate
 from uavarm.host.ident.model import DisturbanceModel
 from uavarm.host.ident.modelfile import Q_RANGE_RAD_PER_MPS2
@@ -63,9 +71,32 @@ class ThesisCorrector(Corrector):
         self.sawtooth = Sawtooth(
             config.sawtooth_s, config.sawtooth_trigger_mps2, config.sawtooth_rearm_s
         )
+        self._onset = MotionOnset()
 
     def _describe(self) -> str:
-        return f"eq. 55 with the sawtooth; q = {self.q_rad_per_mps2:.4f} ({self.q_source})"
+        teeth = (
+            f"a {self.config.sawtooth_s:g} s tooth per arm motion"
+            if self.config.sawtooth_onset == "motion"
+            else "teeth from the predicted acceleration"
+        )
+        return (
+            f"eq. 55 with the sawtooth ({teeth}); q = {self.q_rad_per_mps2:.4f} "
+            f"({self.q_source}); {self.config.thesis_model} model"
+        )
+
+    def _weight(self, snapshot: Snapshot, magnitude: float) -> float:
+        """Return the sawtooth weight: a tooth per arm motion, else from the prediction.
+
+        The motions come from the firmware's JOINT_STATE; without one (or with
+        ``sawtooth_onset = "prediction"``) the predicted acceleration's ``magnitude`` starts
+        the teeth.
+        """
+        t_s = snapshot.now_us * 1e-6
+        if self.config.sawtooth_onset == "motion" and snapshot.joint is not None:
+            if self._onset.update(snapshot.joint):
+                self.sawtooth.start(t_s)
+            return self.sawtooth.weight(t_s)
+        return self.sawtooth.step(t_s, magnitude)
 
     def _compute(
         self, snapshot: Snapshot, state: UavStateEstimate, mass: MassState
@@ -78,18 +109,16 @@ class ThesisCorrector(Corrector):
             return RawCorrection(ok=False, note="no wrench")
         tracker.advance(snapshot, state, wrench.as_array())
         horizon, previewed = tracker.horizon(snapshot)
-        t_rel = c.lead_s + tracker.time_since_step_s(snapshot.now_us)
+        since_step_s = tracker.time_since_step_s(snapshot.now_us)
+        t_rel = c.lead_s + since_step_s
         acc_x = horizon["x"].at("acc", t_rel) if "x" in horizon else 0.0
         acc_y = horizon["y"].at("acc", t_rel) if "y" in horizon else 0.0
-        w = (
-            self.sawtooth.step(snapshot.now_us * 1e-6, math.hypot(acc_x, acc_y))
-            if c.sawtooth
-            else 1.0
-        )
+        w = self._weight(snapshot, math.hypot(acc_x, acc_y)) if c.sawtooth else 1.0
         x_c = -w * acc_x
         y_c = -w * acc_y
         q = self.q_rad_per_mps2
-        yaw = -horizon["yaw"].at("ang", t_rel) if "yaw" in horizon else 0.0
+        t_yaw = c.yaw_tau_s + c.latency_s + since_step_s
+        yaw = -horizon["yaw"].at("ang", t_yaw) if "yaw" in horizon else 0.0
         note = f"q = {q:.4f} ({self.q_source}), sawtooth {w:.2f}"
         if not previewed:
             note += "; no preview: wrench held"

@@ -14,6 +14,7 @@ from uavarm.host.correct.base import Corrector
 from uavarm.host.cycle import (
     Correction,
     CorrectionStatus,
+    JointSample,
     Snapshot,
     UavStateEstimate,
     WrenchPreview,
@@ -336,7 +337,9 @@ def _step_force(fx: float, fy: float, mz: float = 0.0) -> Callable[[int], Snapsh
 
 def test_thesis_signs_follow_eq_55() -> None:
     # Eq. 42 with the thesis's shared parameters: +F_x -> +x acceleration predicted.
-    cfg = CorrectionConfig(uav_mass_kg=2.0, residual_switch=False, sawtooth=False)
+    cfg = CorrectionConfig(
+        uav_mass_kg=2.0, residual_switch=False, sawtooth=False, thesis_model="thesis"
+    )
     out = run(make_corrector("thesis", cfg, truth_model()), 60, _step_force(1.0, 0.0))
     assert out[-1].pitch_rad < 0.0  # mirrored: -x acceleration wanted -> pitch back
     assert abs(out[-1].roll_rad) < 1e-12
@@ -344,9 +347,7 @@ def test_thesis_signs_follow_eq_55() -> None:
     assert out[-1].roll_rad > 0.0  # -y acceleration wanted -> positive roll
     corr = make_corrector("thesis", cfg, truth_model())
     assert corr.q_rad_per_mps2 == pytest.approx(1 / 9.80665)  # type: ignore[attr-defined]
-    cfg_q = CorrectionConfig(
-        uav_mass_kg=2.0, residual_switch=False, sawtooth=False, q_rad_per_mps2=1 / 6.35
-    )
+    cfg_q = replace(cfg, q_rad_per_mps2=1 / 6.35)
     small = _step_force(0.02, 0.0)  # small enough to stay inside the 5 degree clamp
     out_q = run(make_corrector("thesis", cfg_q, truth_model()), 60, small)
     out_g = run(make_corrector("thesis", cfg, truth_model()), 60, small)
@@ -355,24 +356,70 @@ def test_thesis_signs_follow_eq_55() -> None:
 
 
 def test_thesis_yaw_mirrors_the_predicted_yaw() -> None:
-    cfg = CorrectionConfig(uav_mass_kg=2.0, residual_switch=False, sawtooth=False)
+    cfg = CorrectionConfig(
+        uav_mass_kg=2.0, residual_switch=False, sawtooth=False, thesis_model="thesis"
+    )
     out = run(make_corrector("thesis", cfg, truth_model()), 100, _step_force(0.0, 0.0, mz=0.05))
     # Eq. 46 with p7 > 0: +M_z -> +yaw deviation predicted -> negative yaw correction.
     assert out[-1].yaw_rad < 0.0
 
 
 def test_thesis_sawtooth_weakens_the_correction() -> None:
+    # Without JOINT_STATE the predicted acceleration starts the tooth.
     cfg = CorrectionConfig(
-        uav_mass_kg=2.0, residual_switch=False, sawtooth_s=0.5, tilt_rate_rad_s=100.0
-    )
+        uav_mass_kg=2.0, residual_switch=False, sawtooth_s=0.5, tilt_rate_rad_s=100.0,
+        thesis_model="thesis",
+    )  # fmt: skip
     out = run(make_corrector("thesis", cfg, truth_model()), 150, _step_force(1.0, 0.0))
     pitch = np.array([o.pitch_rad for o in out])
     peak = int(np.argmin(pitch))
     assert pitch[peak] < 0.0
     assert abs(pitch[peak + 60]) < 0.05 * abs(pitch[peak])  # the tooth is over after 0.5 s
-    cfg_off = CorrectionConfig(uav_mass_kg=2.0, residual_switch=False, sawtooth=False)
+    cfg_off = replace(cfg, sawtooth=False)
     flat = run(make_corrector("thesis", cfg_off, truth_model()), 150, _step_force(1.0, 0.0))
     assert abs(flat[peak + 60].pitch_rad) > 0.2 * abs(pitch[peak])
+
+
+def _joint(t_us: int, rate_rad_s: float, trajectory: int) -> JointSample:
+    zero = (0.0, 0.0)
+    return JointSample(
+        t_us, t_us, zero, zero, zero, (0.0, math.pi), (0.0, rate_rad_s), zero, zero, trajectory
+    )
+
+
+def _two_moves(t_us: int, joint_state: bool = True) -> Snapshot:
+    """Two arm motions (0.5-1.0 s out, 2.0-2.5 s back), the force following each."""
+    t = t_us * 1e-6
+    first, second = 0.5 <= t < 1.0, 2.0 <= t < 2.5
+    out = min(max((t - 0.5) / 0.5, 0.0), 1.0) - min(max((t - 2.0) / 0.5, 0.0), 1.0)
+    joint = _joint(t_us, 1.0 if first or second else 0.0, 2 if t >= 2.0 else 1 if t >= 0.5 else 0)
+    return Snapshot(t_us, wrench(t_us, fx=0.5 * out), joint=joint if joint_state else None)
+
+
+def _weights(out: list[Correction]) -> np.ndarray:
+    return np.array([float(o.reason.split("sawtooth ")[1][:4]) for o in out])
+
+
+def test_thesis_sawtooth_starts_a_tooth_with_every_arm_motion() -> None:
+    # A model that predicts small accelerations (a tenth of the thesis's F_x gain): the
+    # prediction never reaches the 0.05 m/s^2 trigger, yet every commanded motion gets a tooth.
+    base = truth_model()
+    weak = replace(base, thesis=replace(base.thesis, shared_xy=(0.9718, -0.1876, 0.002, 0.0)))
+    cfg = CorrectionConfig(
+        uav_mass_kg=2.0, residual_switch=False, thesis_model="thesis", sawtooth_s=1.0
+    )
+    out = run(make_corrector("thesis", cfg, weak), 300, _two_moves)
+    w = _weights(out)
+    pitch = np.array([o.pitch_rad for o in out])
+    assert np.all(w[:50] == 0.0)  # no motion yet
+    assert w[51] > 0.95 and w[201] > 0.95  # a tooth from each onset
+    assert 0.0 < w[140] < 0.2 and w[160] == 0.0  # gone 1 s after the first onset
+    assert np.all(pitch[55:100] < 0.0) and np.all(pitch[205:250] > 0.0)  # active, mirrored
+    # The same flight triggered by the prediction's size (no JOINT_STATE): never a tooth.
+    blind = run(make_corrector("thesis", cfg, weak), 300, lambda t: _two_moves(t, False))
+    assert np.all(_weights(blind) == 0.0) and all(o.pitch_rad == 0.0 for o in blind)
+    prediction = replace(cfg, sawtooth_onset="prediction")
+    assert np.all(_weights(run(make_corrector("thesis", prediction, weak), 300, _two_moves)) == 0)
 
 
 def test_mirrored_offsets_the_reference_against_the_predicted_deviation() -> None:

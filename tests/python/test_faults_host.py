@@ -395,7 +395,10 @@ def test_a_mass_parameter_outside_the_configured_band_is_not_published(mass: flo
 
 
 def _bad_model(kind: str):  # type: ignore[no-untyped-def]
-    """An in-memory model the loader would refuse (it has to get past nothing here)."""
+    """An in-memory model the loader would refuse (it has to get past nothing here).
+
+    Its thesis forms are broken: the thesis method flies them with ``thesis_model = "thesis"``.
+    """
     m = truth_model()
     shared = list(m.thesis.shared_xy or ())
     if kind == "huge":
@@ -407,7 +410,7 @@ def _bad_model(kind: str):  # type: ignore[no-untyped-def]
 
 @pytest.mark.parametrize("kind", ["huge", "unstable"])
 def test_no_correction_above_the_clamp_from_a_huge_or_unstable_model(kind: str) -> None:
-    cfg = CorrectionConfig(uav_mass_kg=2.5, residual_switch=False)
+    cfg = CorrectionConfig(uav_mass_kg=2.5, residual_switch=False, thesis_model="thesis")
     f = Flight(make_corrector("thesis", cfg, _bad_model(kind)))
     cycles = f.fly(1000, fx=lambda k: 1.5 if (k // 150) % 2 else -1.5)
     assert above_clamp(cycles) == 0
@@ -873,7 +876,7 @@ def _fly(tmp_path: Path, kind: str):  # type: ignore[no-untyped-def]
     scenario = load_scenario(SWING)
 
     def factory(world, scn):  # type: ignore[no-untyped-def]
-        cfg = correction_config_from_table(correction_options(scn))
+        cfg = correction_config_from_table({**correction_options(scn), "thesis_model": "thesis"})
         model = truth_model() if kind in ("bursts", "none") else _bad_model(kind)
         step = make_corrector("none" if kind == "none" else "thesis", cfg, model, scn.arm)
         return Bursts(step) if kind == "bursts" else step
