@@ -35,7 +35,7 @@ import math
 from uavarm.sim.control import quat
 from uavarm.sim.control.allocation import ArduPilotMixer, airframe
 from uavarm.sim.control.base import check_mass
-from uavarm.sim.control.filters import Butterworth2, LowPass, lowpass_alpha
+from uavarm.sim.control.filters import Butterworth2x3, LowPass, lowpass_alpha
 from uavarm.sim.control.types import AttitudeCommand, Reference, Vec3
 from uavarm.sim.physics.rotation import wrap_pi
 from uavarm.sim.scenario.params import G_MPS2, ArduPilotParams, UavParams
@@ -181,7 +181,7 @@ class ArduPilotFlightController:
             ApPid(ld, p.atc_rat_yaw_p, p.atc_rat_yaw_i, p.atc_rat_yaw_d, p.atc_rat_yaw_imax,
                   p.atc_rat_yaw_fltt, p.atc_rat_yaw_flte, p.atc_rat_yaw_fltd),
         ]  # fmt: skip
-        self._gyro_lp = [Butterworth2(1.0 / ld, p.ins_gyro_filter) for _ in range(3)]
+        self._gyro_lp = Butterworth2x3(1.0 / ld, p.ins_gyro_filter)
         self._throttle_lp = LowPass(ld, p.throttle_cutoff_hz, self.throttle_hover)
         self._limit = (0, 0, 0)
         self.output: Vec3 = (0.0, 0.0, 0.0)
@@ -297,10 +297,10 @@ class ArduPilotFlightController:
     def rate_update(self, dt_s: float, rate_b: Vec3) -> tuple[float, Vec3]:
         """Run the rate PIDs on the low-passed gyro, then the mixer."""
         sp = self.rate_cmd_b
+        w = self._gyro_lp.update(rate_b)
         u = []
         for i in range(3):
-            w = self._gyro_lp[i].update(rate_b[i])
-            o = self._rate_pid[i].update(sp[i], w, dt_s, self._limit[i] != 0)
+            o = self._rate_pid[i].update(sp[i], w[i], dt_s, self._limit[i] != 0)
             u.append(min(max(o, -1.0), 1.0))
         self.output = (u[0], u[1], u[2])
         thr = self._throttle_lp.update(self._throttle_cmd)

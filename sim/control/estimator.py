@@ -78,6 +78,10 @@ class AttitudeEstimator:
         self.q: Quat = quat_from_euler(*attitude_rad)
         self.bias_rad_s: Vec3 = bias_rad_s
         self.attitude_rad: Vec3 = attitude_rad
+        # The rotation matrix of ``q``, kept from the last update (the next one starts with it);
+        # recomputed when ``q`` is another object.
+        self._r_of: Quat | None = None
+        self._r: tuple[float, ...] = ()
 
     def update(
         self,
@@ -88,7 +92,7 @@ class AttitudeEstimator:
         accel_comp_w_mps2: Vec3 = (0.0, 0.0, 0.0),
     ) -> Vec3:
         """Advance by ``dt_s`` and return the estimated (roll, pitch, yaw)."""
-        r = quat_to_matrix(self.q)
+        r = self._r if self._r_of is self.q else quat_to_matrix(self.q)
         # The world's up axis in body coordinates (third row of R).
         kx, ky, kz = r[6], r[7], r[8]
         cx = cy = cz = 0.0
@@ -114,9 +118,16 @@ class AttitudeEstimator:
         b = self.bias_rad_s
         lim = self.bias_max
         k = self.w_gyro_bias * dt_s
-        bx = min(max(b[0] + cx * k, -lim), lim)
-        by = min(max(b[1] + cy * k, -lim), lim)
-        bz = min(max(b[2] + cz * k, -lim), lim)
+        # Each bias clamped to +-lim (min(max(v, -lim), lim), as comparisons).
+        bx = b[0] + cx * k
+        bx = -lim if bx < -lim else bx
+        bx = lim if bx > lim else bx
+        by = b[1] + cy * k
+        by = -lim if by < -lim else by
+        by = lim if by > lim else by
+        bz = b[2] + cz * k
+        bz = -lim if bz < -lim else bz
+        bz = lim if bz > lim else bz
         self.bias_rad_s = (bx, by, bz)
         wx = gyro_b_rad_s[0] + bx + cx
         wy = gyro_b_rad_s[1] + by + cy
@@ -128,8 +139,9 @@ class AttitudeEstimator:
         n2 = q2 + h * (q0 * wy - q1 * wz + q3 * wx)
         n3 = q3 + h * (q0 * wz + q1 * wy - q2 * wx)
         inv = 1.0 / math.sqrt(n0 * n0 + n1 * n1 + n2 * n2 + n3 * n3)
-        self.q = (n0 * inv, n1 * inv, n2 * inv, n3 * inv)
-        m = quat_to_matrix(self.q)
+        self.q = q = (n0 * inv, n1 * inv, n2 * inv, n3 * inv)
+        m = quat_to_matrix(q)
+        self._r_of, self._r = q, m
         self.attitude_rad = euler_zyx(m)  # type: ignore[arg-type]
         return self.attitude_rad
 

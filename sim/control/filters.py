@@ -99,3 +99,50 @@ class Butterworth2:
         self._d1 = d0
         self.value = y
         return y
+
+
+class Butterworth2x3:
+    """Three :class:`Butterworth2` with one cutoff filtering a 3-vector (one call per sample).
+
+    The same arithmetic per axis as :class:`Butterworth2`; one call instead of three for the
+    autopilots' gyro filters, which run at every rate-loop step.
+
+    Parameters
+    ----------
+    sample_hz
+        Sample rate.
+    cutoff_hz
+        Cutoff frequency (0 or at/above Nyquist: no filtering).
+    value
+        Initial (steady) output, every axis.
+    """
+
+    def __init__(self, sample_hz: float, cutoff_hz: float, value: float = 0.0) -> None:
+        one = Butterworth2(sample_hz, cutoff_hz, value)
+        self.passthrough = one.passthrough
+        self.b0, self.b1, self.b2, self.a1, self.a2 = one.b0, one.b1, one.b2, one.a1, one.a2
+        d = one._d1
+        self._d1 = (d, d, d)
+        self._d2 = (d, d, d)
+        self.value = (value, value, value)
+
+    def update(self, x: tuple[float, float, float]) -> tuple[float, float, float]:
+        """Filter one sample of each axis and return the outputs."""
+        if self.passthrough:
+            self.value = x
+            return x
+        a1, a2, b0, b1, b2 = self.a1, self.a2, self.b0, self.b1, self.b2
+        p0, p1, p2 = self._d1
+        q0, q1, q2 = self._d2
+        d0 = x[0] - p0 * a1 - q0 * a2
+        d1 = x[1] - p1 * a1 - q1 * a2
+        d2 = x[2] - p2 * a1 - q2 * a2
+        y = (
+            d0 * b0 + p0 * b1 + q0 * b2,
+            d1 * b0 + p1 * b1 + q1 * b2,
+            d2 * b0 + p2 * b1 + q2 * b2,
+        )
+        self._d2 = (p0, p1, p2)
+        self._d1 = (d0, d1, d2)
+        self.value = y
+        return y

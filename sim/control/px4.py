@@ -43,7 +43,7 @@ import math
 from uavarm.sim.control import quat
 from uavarm.sim.control.allocation import Px4Allocation, airframe
 from uavarm.sim.control.base import check_mass
-from uavarm.sim.control.filters import Butterworth2, LowPass
+from uavarm.sim.control.filters import Butterworth2x3, LowPass
 from uavarm.sim.control.types import AttitudeCommand, Reference, Vec3
 from uavarm.sim.physics.rotation import euler_zyx
 from uavarm.sim.scenario.params import G_MPS2, Px4Params, UavParams
@@ -146,6 +146,10 @@ class Px4FlightController:
         )
         self.rate_cmd_b: Vec3 = (0.0, 0.0, 0.0)
         self.thrust_norm = h
+        # The last setpoint's quaternion and body z axis, and the command they came from.
+        self._qd_of: AttitudeCommand | None = None
+        self._qd: quat.Quat = (1.0, 0.0, 0.0, 0.0)
+        self._qd_z: Vec3 = (0.0, 0.0, 1.0)
         # Rate stage.
         k = (p.mc_rollrate_k, p.mc_pitchrate_k, p.mc_yawrate_k)
         self._kp = (k[0] * p.mc_rollrate_p, k[1] * p.mc_pitchrate_p, k[2] * p.mc_yawrate_p)
@@ -154,8 +158,8 @@ class Px4FlightController:
         self._kff = (p.mc_rollrate_ff, p.mc_pitchrate_ff, p.mc_yawrate_ff)
         self._int_lim = (p.mc_rr_int_lim, p.mc_pr_int_lim, p.mc_yr_int_lim)
         fs = 1.0 / rate_dt_s
-        self._gyro_lp = [Butterworth2(fs, p.imu_gyro_cutoff) for _ in range(3)]
-        self._dgyro_lp = [Butterworth2(fs, p.imu_dgyro_cutoff) for _ in range(3)]
+        self._gyro_lp = Butterworth2x3(fs, p.imu_gyro_cutoff)
+        self._dgyro_lp = Butterworth2x3(fs, p.imu_dgyro_cutoff)
         self._prev_rate: Vec3 | None = None
         self._yaw_lp = LowPass(rate_dt_s, p.mc_yaw_tq_cutoff)
         self._int = [0.0, 0.0, 0.0]
@@ -267,11 +271,18 @@ class Px4FlightController:
     def attitude_update(self, dt_s: float, cmd: AttitudeCommand, attitude_rad: Vec3) -> None:
         """PX4's quaternion attitude P with the reduced (tilt-first) setpoint and yaw weight."""
         q = quat.quat_from_euler(*attitude_rad)
-        qd = quat.quat_from_euler(cmd.roll_rad, cmd.pitch_rad, cmd.yaw_rad)
-        qd_red = quat.mul(quat.shortest_arc(quat.z_axis(q), quat.z_axis(qd)), q)
+        if cmd is not self._qd_of:  # a new setpoint (the loop runs faster than it changes)
+            qd = quat.quat_from_euler(cmd.roll_rad, cmd.pitch_rad, cmd.yaw_rad)
+            self._qd_of, self._qd, self._qd_z = cmd, qd, quat.z_axis(qd)
+        qd = self._qd
+        qd_red = quat.mul(quat.shortest_arc(quat.z_axis(q), self._qd_z), q)
         dyaw = quat.canonical(quat.mul(quat.conj(qd_red), qd))
-        w = min(max(dyaw[0], -1.0), 1.0)
-        z = min(max(dyaw[3], -1.0), 1.0)
+        w = dyaw[0]  # both clamped to [-1, 1] (min(max(v, -1), 1), as comparisons)
+        w = -1.0 if w < -1.0 else w
+        w = 1.0 if w > 1.0 else w
+        z = dyaw[3]
+        z = -1.0 if z < -1.0 else z
+        z = 1.0 if z > 1.0 else z
         yw = self._yaw_w
         turn = (math.cos(yw * math.acos(w)), 0.0, 0.0, math.sin(yw * math.asin(z)))
         qd_w = quat.mul(qd_red, turn)
@@ -292,20 +303,41 @@ class Px4FlightController:
         prev = self._prev_rate
         self._prev_rate = rate_b
         sp = self.rate_cmd_b
+        w = self._gyro_lp.update(rate_b)
+        if prev is None:
+            dw = self._dgyro_lp.update((0.0, 0.0, 0.0))
+        else:
+            dw = self._dgyro_lp.update(
+                (
+                    (rate_b[0] - prev[0]) / dt_s,
+                    (rate_b[1] - prev[1]) / dt_s,
+                    (rate_b[2] - prev[2]) / dt_s,
+                )
+            )
+        kp, ki, kd, kff = self._kp, self._ki, self._kd, self._kff
+        sat, lims, integ = self._sat, self._int_lim, self._int
         u = [0.0, 0.0, 0.0]
         for i in range(3):
-            w = self._gyro_lp[i].update(rate_b[i])
-            dw = self._dgyro_lp[i].update(0.0 if prev is None else (rate_b[i] - prev[i]) / dt_s)
-            e = sp[i] - w
-            u[i] = self._kp[i] * e + self._int[i] - self._kd[i] * dw + self._kff[i] * sp[i]
-            if self._sat[i] > 0:
-                e = min(e, 0.0)
-            elif self._sat[i] < 0:
-                e = max(e, 0.0)
+            s = sp[i]
+            e = s - w[i]
+            u[i] = kp[i] * e + integ[i] - kd[i] * dw[i] + kff[i] * s
+            # No integration in the direction the allocation saturated.
+            if sat[i] > 0:
+                if e > 0.0:
+                    e = 0.0
+            elif sat[i] < 0 and e < 0.0:
+                e = 0.0
             f = e / I_FACTOR_RATE_RAD_S
-            f = max(0.0, 1.0 - f * f)
-            lim = self._int_lim[i]
-            self._int[i] = min(max(self._int[i] + f * self._ki[i] * e * dt_s, -lim), lim)
+            f = 1.0 - f * f
+            if not f > 0.0:
+                f = 0.0
+            v = integ[i] + f * ki[i] * e * dt_s
+            lim = lims[i]
+            if v < -lim:
+                v = -lim
+            if v > lim:
+                v = lim
+            integ[i] = v
         u[2] = self._yaw_lp.update(u[2])
         self.torque_norm = (u[0], u[1], u[2])
         _, torque, thrust, self._sat = self.alloc.allocate_values(

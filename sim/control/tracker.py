@@ -58,15 +58,20 @@ class Tracker:
     def update(self, dt_s: float) -> Reference:
         """Advance the filter by ``dt_s`` and return the reference."""
         w = self._w
+        amax, vmax = self._amax, self._vmax
+        pos, vel = self._pos, self._vel
         for i in range(3):
             target = self.goal_w_m[i] + self.offset_w_m[i]
-            a = w * w * (target - self._pos[i]) - 2.0 * w * self._vel[i]
-            a = max(-self._amax, min(self._amax, a))
-            v = self._vel[i] + a * dt_s
-            v = max(-self._vmax, min(self._vmax, v))
-            self._acc[i] = (v - self._vel[i]) / dt_s
-            self._vel[i] = v
-            self._pos[i] += v * dt_s
+            a = w * w * (target - pos[i]) - 2.0 * w * vel[i]
+            # max(-amax, min(amax, a)) and the same for v, as comparisons.
+            a = a if a < amax else amax
+            a = a if a > -amax else -amax
+            v = vel[i] + a * dt_s
+            v = v if v < vmax else vmax
+            v = v if v > -vmax else -vmax
+            self._acc[i] = (v - vel[i]) / dt_s
+            vel[i] = v
+            pos[i] += v * dt_s
         # Yaw: first order toward the goal along the short way round.
         err = wrap_pi(self.goal_yaw_rad - self._yaw)
         self._yaw = wrap_pi(self._yaw + err * (1.0 - math.exp(-dt_s * w)))

@@ -153,15 +153,24 @@ class GoalDriver:
             )
 
     def update(self, t_s: float) -> None:
-        """Start due moves, advance the profiles and write the goals."""
+        """Start due moves, advance the profiles and write the goals.
+
+        Goals that did not move give the ticks already written, so the goals are only
+        converted to ticks when one moved.
+        """
         while self._next < len(self._moves) and self._moves[self._next].t_s <= t_s + 1e-9:
             self._start(self._moves[self._next], t_s)
             self._next += 1
+        moved = False
         for i in range(2):
             prof = self._profiles[i]
             if prof is not None:
-                self.goal_rad[i] = prof.at(t_s)
-        self._write_goals()
+                goal = prof.at(t_s)
+                if goal != self.goal_rad[i]:
+                    self.goal_rad[i] = goal
+                    moved = True
+        if moved:
+            self._write_goals()
 
     def _write_goals(self) -> None:
         for i in range(2):

@@ -241,9 +241,8 @@ class World:
                 rate = self.estimator.corrected_rate(self._gyro_now)
                 self._thrust_n, self.torque_cmd_b = fc.rate_update(self.rate_dt_s, rate)
             ph.step(self._thrust_n, self.torque_cmd_b)
-            snap = ph.snapshot
-            e = self.estimated_attitude_rad
-            self.sensors.record((snap[0], snap[1], snap[2], snap[3], snap[4], snap[5], *e))
+            # The truth with the estimator's attitude in place of the true one.
+            self.sensors.record(ph.snapshot[:6] + self.estimated_attitude_rad)
         for div, hook in self._step_hooks:
             if ph.steps % div == 0:
                 hook(self)
@@ -301,7 +300,7 @@ class World:
     def _control_cycle(self) -> None:
         t = self.t_s
         snap = self.physics.snapshot
-        if not all(math.isfinite(v) for v in snap) or abs(snap[7]) > 1.4 or abs(snap[6]) > 1.4:
+        if not all(map(math.isfinite, snap)) or abs(snap[7]) > 1.4 or abs(snap[6]) > 1.4:
             raise SimulationDiverged(
                 f"t = {t:.3f} s: UAV state {snap} is not finite or tilted past 80 degrees"
             )
