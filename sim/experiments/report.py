@@ -199,7 +199,9 @@ def compare_section(inputs: ReportInputs) -> str:
         "",
         _target_text(c.methods) + _gyro_pointer(inputs),
         _floor_text(floor_finding(c.methods)),
-        "Against the thesis's published results (its Gazebo simulation, section 8.3.2):\n",
+        "Against the thesis's published results (its Gazebo simulation, section 8.3.2; why "
+        "the figures differ: [identification.md](identification.md#thesis-section-83-eq-55-"
+        "fig-19), \"Against the thesis's -40 %\"):\n",
         thesis_table(c.methods),
         "",
     ]
