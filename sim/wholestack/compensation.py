@@ -32,7 +32,7 @@ from uavarm.host.cycle import (
 )
 from uavarm.sim.control.allocation import ardupilot_torque_units, px4_torque_units
 from uavarm.sim.flight.world import World
-from uavarm.sim.scenario.config import Scenario
+from uavarm.sim.scenario.config import Scenario, told_m3_kg
 from uavarm.sim.wholestack.flight import DAEMON_PERIOD_US
 
 StepFactory = Callable[[World, Scenario], CorrectionStep]
@@ -232,7 +232,10 @@ def make_step_factory(method: str, model_path: Path | None) -> StepFactory:
 
     def factory(world: World, scenario: Scenario) -> CorrectionStep:
         options = correction_options(scenario)
-        corrector = build_corrector(method, options, model_path, scenario.arm)
+        # The daemon is configured with the payload the firmware is told (the same user
+        # configures both; the truth is the simulator's).
+        told = replace(scenario.arm, m3_kg=told_m3_kg(scenario))
+        corrector = build_corrector(method, options, model_path, told)
         if method == "oracle":
             return OracleStep(corrector, world, rehearse(scenario, world.seed, model_path))
         return corrector
