@@ -29,7 +29,7 @@ from .runtime.prelude import param_defaults as param_defaults
 from .runtime.prelude import param_values as param_values
 
 PROTOCOL_VERSION: Final = 1
-SCHEMA_HASH: Final = 0xDB5A3AFA
+SCHEMA_HASH: Final = 0xDED6364D
 HEADER_BYTES: Final = 4
 CRC_BYTES: Final = 4
 MAX_BODY_BYTES: Final = 496
@@ -190,8 +190,9 @@ class PayloadEventKind(OpenEnum):
     NONE = 0  # no event has taken effect yet (telemetry only; refused in PAYLOAD_EVENT)
     PICK_UP = 1  # the gripper takes a payload: mass_kg > 0
     RELEASE = 2  # the payload is let go: mass_kg = 0
-    CHANGE = 3  # the payload becomes mass_kg otherwise (a partial release, a corrected mass)
+    CHANGE = 3  # the payload becomes mass_kg otherwise (a partial release)
     CANCEL = 4  # drops every pending event; the other fields are ignored
+    CORRECT = 5  # the payload was mass_kg all along: what the firmware was told is corrected (an estimate of the host's), knowledge, not new weight (WRENCH counts it a change, not an event)
 
 
 class PayloadTiming(OpenEnum):
@@ -832,7 +833,7 @@ class Wrench(Message):
         FieldSpec('payload_kg', 'f32', 0, 'kg', 'payload mass both halves were computed with (the one in use at t_us)', None, None, False, 197),
         FieldSpec('payload_rev', 'u16', 0, '', 'payload schedule in force at t_us (compare a preview of the same payload_rev only)', None, None, False, 201),
         FieldSpec('payload_changes', 'u16', 0, '', 'changes of the payload in use that took effect by t_us', None, None, False, 203),
-        FieldSpec('payload_events', 'u16', 0, '', 'of them, PAYLOAD_EVENTs (announced ahead, in the previews before they took effect); the others are m3_kg set or an estimate adopted', None, None, False, 205),
+        FieldSpec('payload_events', 'u16', 0, '', 'of them, PAYLOAD_EVENTs but CORRECT (announced ahead, in the previews before they took effect): new weight; the others (m3_kg set, an estimate adopted, a CORRECT) are knowledge', None, None, False, 205),
     )
 
     t_us: int = 0  # firmware time of the joint state used, modulo 2^32 [us]
@@ -842,7 +843,7 @@ class Wrench(Message):
     payload_kg: float = 0.0  # payload mass both halves were computed with (the one in use at t_us) [kg]
     payload_rev: int = 0  # payload schedule in force at t_us (compare a preview of the same payload_rev only)
     payload_changes: int = 0  # changes of the payload in use that took effect by t_us
-    payload_events: int = 0  # of them, PAYLOAD_EVENTs (announced ahead, in the previews before they took effect); the others are m3_kg set or an estimate adopted
+    payload_events: int = 0  # of them, PAYLOAD_EVENTs but CORRECT (announced ahead, in the previews before they took effect): new weight; the others (m3_kg set, an estimate adopted, a CORRECT) are knowledge
 
     def __post_init__(self) -> None:
         object.__setattr__(self, 'model', WrenchModel(self.model))
@@ -1076,7 +1077,7 @@ class Payload(Message):
         FieldSpec('changes', 'u16', 0, '', 'changes of the payload in use that took effect', None, None, False, 19),
         FieldSpec('last_change_us', 'u32', 0, 'us', 'firmware time the latest of them took effect, modulo 2^32 (0: none)', None, None, False, 21),
         FieldSpec('last_event_kind', 'u8', 0, '', 'kind of the latest PAYLOAD_EVENT that took effect', 'PayloadEventKind', None, False, 25),
-        FieldSpec('events_applied', 'u16', 0, '', 'PAYLOAD_EVENTs that took effect', None, None, False, 26),
+        FieldSpec('events_applied', 'u16', 0, '', 'PAYLOAD_EVENTs that took effect (CORRECT not counted: a correction, not new weight)', None, None, False, 26),
         FieldSpec('events_pending', 'u8', 0, '', 'PAYLOAD_EVENTs waiting for their time (<= PAYLOAD_MAX_PENDING)', None, None, False, 28),
         FieldSpec('next_event_us', 'u32', 0, 'us', 'firmware time of the next pending event, modulo 2^32 (0: none)', None, None, False, 29),
         FieldSpec('next_event_kg', 'f32', 0, 'kg', 'payload mass after the next pending event', None, None, False, 33),
@@ -1098,7 +1099,7 @@ class Payload(Message):
     changes: int = 0  # changes of the payload in use that took effect
     last_change_us: int = 0  # firmware time the latest of them took effect, modulo 2^32 (0: none) [us]
     last_event_kind: PayloadEventKind = PayloadEventKind.NONE  # kind of the latest PAYLOAD_EVENT that took effect (PayloadEventKind)
-    events_applied: int = 0  # PAYLOAD_EVENTs that took effect
+    events_applied: int = 0  # PAYLOAD_EVENTs that took effect (CORRECT not counted: a correction, not new weight)
     events_pending: int = 0  # PAYLOAD_EVENTs waiting for their time (<= PAYLOAD_MAX_PENDING)
     next_event_us: int = 0  # firmware time of the next pending event, modulo 2^32 (0: none) [us]
     next_event_kg: float = 0.0  # payload mass after the next pending event [kg]

@@ -214,3 +214,30 @@ TEST_CASE("app payload: the estimate from joint 2's Present Load, adopted when a
     CHECK(rig.view.last_payload.estimate_state == proto::PayloadEstimateState::kNotObservable);
     CHECK_NEAR(rig.view.last_payload.estimate_kg, 0.3f, 0.01f);
 }
+
+TEST_CASE("app payload: a CORRECT event is knowledge: a change of the payload, not an event") {
+    AppRig& rig = fresh_rig();
+    reach_out(rig);
+    const proto::Wrench before = rig.view.last_wrench;
+    rig.send(event(proto::PayloadEventKind::kPickUp, 0.2f, 100000));
+    rig.run_for(300000);
+    const uint16_t events = rig.view.last_wrench.payload_events;
+    CHECK_EQ(events, before.payload_events + 1);
+    const uint16_t applied = rig.view.last_payload.events_applied;
+    // The host found the payload is 0.35 kg (it had been all along): announced ahead too, so
+    // the previews hold it, but counted as a correction.
+    const uint16_t rev = rig.view.last_preview.payload_rev;
+    rig.send(event(proto::PayloadEventKind::kCorrect, 0.35f, 200000));
+    rig.run_for(100000);
+    CHECK(rig.view.last_preview.payload_rev != rev);
+    CHECK_EQ(rig.view.last_payload.events_pending, 1);
+    rig.run_for(300000);
+    const proto::Wrench& w = rig.view.last_wrench;
+    CHECK_EQ(w.payload_kg, 0.35f);
+    CHECK_EQ(w.payload_changes, before.payload_changes + 2);
+    CHECK_EQ(w.payload_events, events);  // not new weight
+    const proto::Payload& p = rig.view.last_payload;
+    CHECK_EQ(p.events_applied, applied);
+    CHECK(p.last_event_kind == proto::PayloadEventKind::kPickUp);
+    CHECK_EQ(p.configured_kg, 0.35f);  // the estimator's new prior
+}

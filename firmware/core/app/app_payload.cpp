@@ -64,14 +64,23 @@ void App::change_payload_now(float mass_kg, float radius_m, uint64_t now_us) {
 }
 
 void App::apply_payload_events(uint64_t now_us) {
+    // Corrections (CORRECT) among the due ones are changes of the payload in use, not events:
+    // the weight did not change, only what the firmware knows of it.
+    int corrections = 0;
+    for (int i = 0; i < payload_.pending() && payload_.pending_at(i).t_us <= now_us; ++i)
+        if (payload_.pending_at(i).tag == static_cast<uint8_t>(PayloadEventKind::kCorrect)) ++corrections;
     const int n = payload_.advance(now_us);
     if (n == 0) return;
     const arm::PayloadSchedule::Slot& s = payload_.in_use();
-    pay_.events_applied = static_cast<uint16_t>(pay_.events_applied + n);
+    const bool correction = s.tag == static_cast<uint8_t>(PayloadEventKind::kCorrect);
+    pay_.events_applied = static_cast<uint16_t>(pay_.events_applied + n - corrections);
     pay_.changes = static_cast<uint16_t>(pay_.changes + n);
-    pay_.latest_is_event = true;
-    pay_.last_change_us = pay_.event_us = s.t_us;
-    pay_.last_kind = static_cast<PayloadEventKind>(s.tag);
+    pay_.latest_is_event = !correction;
+    pay_.last_change_us = s.t_us;
+    if (!correction) {
+        pay_.event_us = s.t_us;  // the load moved: let it settle before the next window
+        pay_.last_kind = static_cast<PayloadEventKind>(s.tag);
+    }
     // The event is the configuration from now on, and the estimator's new prior.
     pay_.configured_kg = s.mass_kg;
     pay_.configured_radius_m = s.radius_m;

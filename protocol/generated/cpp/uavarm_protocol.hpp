@@ -15,7 +15,7 @@
 namespace uavarm::proto {
 
 constexpr uint8_t kProtocolVersion = 1;
-constexpr uint32_t kSchemaHash = 0xDB5A3AFAu;
+constexpr uint32_t kSchemaHash = 0xDED6364Du;
 constexpr size_t kHeaderBytes = 4;  // version, id, sequence
 constexpr size_t kCrcBytes = 4;     // CRC-32C
 constexpr size_t kMaxBodyBytes = 496;
@@ -411,8 +411,9 @@ enum class PayloadEventKind : uint8_t {
     kNone = 0,  // no event has taken effect yet (telemetry only; refused in PAYLOAD_EVENT)
     kPickUp = 1,  // the gripper takes a payload: mass_kg > 0
     kRelease = 2,  // the payload is let go: mass_kg = 0
-    kChange = 3,  // the payload becomes mass_kg otherwise (a partial release, a corrected mass)
+    kChange = 3,  // the payload becomes mass_kg otherwise (a partial release)
     kCancel = 4,  // drops every pending event; the other fields are ignored
+    kCorrect = 5,  // the payload was mass_kg all along: what the firmware was told is corrected (an estimate of the host's), knowledge, not new weight (WRENCH counts it a change, not an event)
 };
 constexpr bool is_valid(PayloadEventKind v) {
     switch (v) {
@@ -421,6 +422,7 @@ constexpr bool is_valid(PayloadEventKind v) {
         case PayloadEventKind::kRelease:
         case PayloadEventKind::kChange:
         case PayloadEventKind::kCancel:
+        case PayloadEventKind::kCorrect:
             return true;
     }
     return false;
@@ -432,6 +434,7 @@ constexpr const char* to_string(PayloadEventKind v) {
         case PayloadEventKind::kRelease: return "RELEASE";
         case PayloadEventKind::kChange: return "CHANGE";
         case PayloadEventKind::kCancel: return "CANCEL";
+        case PayloadEventKind::kCorrect: return "CORRECT";
     }
     return "?";
 }
@@ -1706,7 +1709,7 @@ struct Wrench {
     float payload_kg{};  // payload mass both halves were computed with (the one in use at t_us) [kg]
     uint16_t payload_rev{};  // payload schedule in force at t_us (compare a preview of the same payload_rev only)
     uint16_t payload_changes{};  // changes of the payload in use that took effect by t_us
-    uint16_t payload_events{};  // of them, PAYLOAD_EVENTs (announced ahead, in the previews before they took effect); the others are m3_kg set or an estimate adopted
+    uint16_t payload_events{};  // of them, PAYLOAD_EVENTs but CORRECT (announced ahead, in the previews before they took effect): new weight; the others (m3_kg set, an estimate adopted, a CORRECT) are knowledge
 };
 static_assert(Wrench::kPayloadEventsOffset + 2 == Wrench::kBodyBytes,
               "fields packed up to the size");
@@ -2219,7 +2222,7 @@ struct Payload {
     uint16_t changes{};  // changes of the payload in use that took effect
     uint32_t last_change_us{};  // firmware time the latest of them took effect, modulo 2^32 (0: none) [us]
     PayloadEventKind last_event_kind{};  // kind of the latest PAYLOAD_EVENT that took effect
-    uint16_t events_applied{};  // PAYLOAD_EVENTs that took effect
+    uint16_t events_applied{};  // PAYLOAD_EVENTs that took effect (CORRECT not counted: a correction, not new weight)
     uint8_t events_pending{};  // PAYLOAD_EVENTs waiting for their time (<= PAYLOAD_MAX_PENDING)
     uint32_t next_event_us{};  // firmware time of the next pending event, modulo 2^32 (0: none) [us]
     float next_event_kg{};  // payload mass after the next pending event [kg]
