@@ -240,6 +240,7 @@ class PayloadInfo:
     estimate_samples: int
     estimate_restarts: int
     hold_sin_theta2: float
+    next_event_kind: int = 0  # PayloadEventKind of the next pending event (0: none)
 
 
 # ------------------------------------------------------------------------------ the flight stack

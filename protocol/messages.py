@@ -29,7 +29,7 @@ from .runtime.prelude import param_defaults as param_defaults
 from .runtime.prelude import param_values as param_values
 
 PROTOCOL_VERSION: Final = 1
-SCHEMA_HASH: Final = 0xDED6364D
+SCHEMA_HASH: Final = 0xB71B95F3
 HEADER_BYTES: Final = 4
 CRC_BYTES: Final = 4
 MAX_BODY_BYTES: Final = 496
@@ -1065,8 +1065,8 @@ class Payload(Message):
     NAME: ClassVar[str] = 'PAYLOAD'
     DIRECTION: ClassVar[Direction] = Direction.FW_TO_HOST
     REPLY: ClassVar[str | None] = None
-    BODY_BYTES: ClassVar[int] = 55
-    _STRUCT: ClassVar[struct.Struct] = struct.Struct('<IBfffHHIBHBIfffBBHHf')
+    BODY_BYTES: ClassVar[int] = 56
+    _STRUCT: ClassVar[struct.Struct] = struct.Struct('<IBfffHHIBHBIfBffBBHHf')
     FIELDS: ClassVar[tuple[FieldSpec, ...]] = (
         FieldSpec('t_us', 'u32', 0, 'us', 'firmware clock, modulo 2^32', None, None, False, 0),
         FieldSpec('source', 'u8', 0, '', 'which payload the wrench model uses (payload_source)', 'PayloadSource', None, False, 4),
@@ -1081,13 +1081,14 @@ class Payload(Message):
         FieldSpec('events_pending', 'u8', 0, '', 'PAYLOAD_EVENTs waiting for their time (<= PAYLOAD_MAX_PENDING)', None, None, False, 28),
         FieldSpec('next_event_us', 'u32', 0, 'us', 'firmware time of the next pending event, modulo 2^32 (0: none)', None, None, False, 29),
         FieldSpec('next_event_kg', 'f32', 0, 'kg', 'payload mass after the next pending event', None, None, False, 33),
-        FieldSpec('estimate_kg', 'f32', 0, 'kg', 'payload mass estimated from the joint-2 holding torque (first moment / l2_m)', None, None, False, 37),
-        FieldSpec('estimate_sigma_kg', 'f32', 0, 'kg', 'standard deviation of the estimate', None, None, False, 41),
-        FieldSpec('estimate_state', 'u8', 0, '', 'what the estimator is doing', 'PayloadEstimateState', None, False, 45),
-        FieldSpec('estimate_confident', 'u8', 0, '', '1 when estimate_sigma_kg is within 0.02 kg after at least 5 updates', None, None, False, 46),
-        FieldSpec('estimate_samples', 'u16', 0, '', 'estimator updates since its last (re)start (saturates)', None, None, False, 47),
-        FieldSpec('estimate_restarts', 'u16', 0, '', 'restarts on a jump of the holding torque: a payload change no PAYLOAD_EVENT announced', None, None, False, 49),
-        FieldSpec('hold_sin_theta2', 'f32', 0, '1', '|sin theta2| of the latest still window: the gravity torque, hence the observability, scales with it', None, None, False, 51),
+        FieldSpec('next_event_kind', 'u8', 0, '', 'kind of the next pending event (NONE: none pending)', 'PayloadEventKind', None, False, 37),
+        FieldSpec('estimate_kg', 'f32', 0, 'kg', 'payload mass estimated from the joint-2 holding torque (first moment / l2_m)', None, None, False, 38),
+        FieldSpec('estimate_sigma_kg', 'f32', 0, 'kg', 'standard deviation of the estimate', None, None, False, 42),
+        FieldSpec('estimate_state', 'u8', 0, '', 'what the estimator is doing', 'PayloadEstimateState', None, False, 46),
+        FieldSpec('estimate_confident', 'u8', 0, '', '1 when estimate_sigma_kg is within 0.02 kg after at least 5 updates', None, None, False, 47),
+        FieldSpec('estimate_samples', 'u16', 0, '', 'estimator updates since its last (re)start (saturates)', None, None, False, 48),
+        FieldSpec('estimate_restarts', 'u16', 0, '', 'restarts on a jump of the holding torque: a payload change no PAYLOAD_EVENT announced', None, None, False, 50),
+        FieldSpec('hold_sin_theta2', 'f32', 0, '1', '|sin theta2| of the latest still window: the gravity torque, hence the observability, scales with it', None, None, False, 52),
     )
 
     t_us: int = 0  # firmware clock, modulo 2^32 [us]
@@ -1103,6 +1104,7 @@ class Payload(Message):
     events_pending: int = 0  # PAYLOAD_EVENTs waiting for their time (<= PAYLOAD_MAX_PENDING)
     next_event_us: int = 0  # firmware time of the next pending event, modulo 2^32 (0: none) [us]
     next_event_kg: float = 0.0  # payload mass after the next pending event [kg]
+    next_event_kind: PayloadEventKind = PayloadEventKind.NONE  # kind of the next pending event (NONE: none pending) (PayloadEventKind)
     estimate_kg: float = 0.0  # payload mass estimated from the joint-2 holding torque (first moment / l2_m) [kg]
     estimate_sigma_kg: float = 0.0  # standard deviation of the estimate [kg]
     estimate_state: PayloadEstimateState = PayloadEstimateState.OFF  # what the estimator is doing (PayloadEstimateState)
@@ -1114,14 +1116,15 @@ class Payload(Message):
     def __post_init__(self) -> None:
         object.__setattr__(self, 'source', PayloadSource(self.source))
         object.__setattr__(self, 'last_event_kind', PayloadEventKind(self.last_event_kind))
+        object.__setattr__(self, 'next_event_kind', PayloadEventKind(self.next_event_kind))
         object.__setattr__(self, 'estimate_state', PayloadEstimateState(self.estimate_state))
 
     def _flat(self) -> tuple[Any, ...]:
-        return (self.t_us, self.source, self.in_use_kg, self.in_use_radius_m, self.configured_kg, self.payload_rev, self.changes, self.last_change_us, self.last_event_kind, self.events_applied, self.events_pending, self.next_event_us, self.next_event_kg, self.estimate_kg, self.estimate_sigma_kg, self.estimate_state, self.estimate_confident, self.estimate_samples, self.estimate_restarts, self.hold_sin_theta2)
+        return (self.t_us, self.source, self.in_use_kg, self.in_use_radius_m, self.configured_kg, self.payload_rev, self.changes, self.last_change_us, self.last_event_kind, self.events_applied, self.events_pending, self.next_event_us, self.next_event_kg, self.next_event_kind, self.estimate_kg, self.estimate_sigma_kg, self.estimate_state, self.estimate_confident, self.estimate_samples, self.estimate_restarts, self.hold_sin_theta2)
 
     @classmethod
     def _from_values(cls, v: tuple[Any, ...]) -> Self:
-        return cls(t_us=v[0], source=v[1], in_use_kg=v[2], in_use_radius_m=v[3], configured_kg=v[4], payload_rev=v[5], changes=v[6], last_change_us=v[7], last_event_kind=v[8], events_applied=v[9], events_pending=v[10], next_event_us=v[11], next_event_kg=v[12], estimate_kg=v[13], estimate_sigma_kg=v[14], estimate_state=v[15], estimate_confident=v[16], estimate_samples=v[17], estimate_restarts=v[18], hold_sin_theta2=v[19])
+        return cls(t_us=v[0], source=v[1], in_use_kg=v[2], in_use_radius_m=v[3], configured_kg=v[4], payload_rev=v[5], changes=v[6], last_change_us=v[7], last_event_kind=v[8], events_applied=v[9], events_pending=v[10], next_event_us=v[11], next_event_kg=v[12], next_event_kind=v[13], estimate_kg=v[14], estimate_sigma_kg=v[15], estimate_state=v[16], estimate_confident=v[17], estimate_samples=v[18], estimate_restarts=v[19], hold_sin_theta2=v[20])
 
 
 MESSAGES: Final[dict[int, type[Message]]] = {

@@ -109,6 +109,12 @@ class CorrectionConfig:
     # A payload correction (the firmware's estimate adopted) this soon after an announced
     # pick-up corrects the weight that event added (thrust addition and all).
     payload_correction_s: float = 0.0
+    # The payload from the hover thrust (host/correct/payload.py): averaged over this long of
+    # still hover; a firmware payload further off than min_kg (and no confident estimate of
+    # its own) is corrected with a PAYLOAD_EVENT CORRECT, when its payload_source estimates.
+    payload_from_thrust: bool = True
+    payload_from_thrust_s: float = 1.0
+    payload_from_thrust_min_kg: float = 0.05
     # Thesis method (eq. 55, fig. 19).
     q_rad_per_mps2: float | None = None  # None: identified (model file), else 1/g
     # The model: the identification's selected structures, or the thesis's own forms (eq. 42
@@ -171,6 +177,12 @@ class CorrectionConfig:
             raise ValueError(f"correction.payload_thrust must be one of {PAYLOAD_THRUST}")
         if not (math.isfinite(self.payload_correction_s) and self.payload_correction_s >= 0.0):
             raise ValueError("correction.payload_correction_s must be >= 0")
+        if not (math.isfinite(self.payload_from_thrust_s) and self.payload_from_thrust_s > 0.0):
+            raise ValueError("correction.payload_from_thrust_s must be positive")
+        if not (
+            math.isfinite(self.payload_from_thrust_min_kg) and self.payload_from_thrust_min_kg >= 0
+        ):
+            raise ValueError("correction.payload_from_thrust_min_kg must be >= 0")
         loop = ("yaw_tau_s", "rate_bandwidth_rad_s", "rate_integral_limit_nm")
         for name in loop:
             v = getattr(self, name)

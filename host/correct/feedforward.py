@@ -52,6 +52,7 @@ from uavarm.host.correct.frames import (
     yaw_torque_of_effective_gravity,
 )
 from uavarm.host.correct.mass import MassState
+from uavarm.host.correct.payload import HoverPayload
 from uavarm.host.correct.plan import PlanHistory
 from uavarm.host.correct.tracking import ModelTracker
 from uavarm.host.cycle import (
@@ -63,6 +64,7 @@ from uavarm.host.cycle import (
 )
 from uavarm.host.ident.arrays import FloatArray
 from uavarm.host.ident.model import DisturbanceModel
+from uavarm.protocol.messages import Message
 
 
 @dataclass(frozen=True)
@@ -151,6 +153,7 @@ class FeedforwardCorrector(Corrector):
         self._events: int | None = None  # WRENCH payload events seen
         self._event_us: int | None = None  # when the latest of them took effect (about)
         self._last_torque_target: Vec3 | None = None
+        self.hover_payload = HoverPayload(config)
         if model is not None and not self.oracle:
             axes = tuple(a for a in ("x", "y", "yaw") if a in model.axes)
             self.tracker = ModelTracker(model, config, thesis=False, axes=axes)
@@ -333,6 +336,14 @@ class FeedforwardCorrector(Corrector):
         self._last_torque_target = target
         return ff.step(snapshot.now_us, target).offset_rad, note
 
+    def take_commands(self) -> list[Message]:
+        """Return the firmware commands this method asks for (the daemon sends them once).
+
+        A PAYLOAD_EVENT CORRECT when the payload from the hover thrust says the firmware's is
+        off (:class:`~uavarm.host.correct.payload.HoverPayload`).
+        """
+        return list(self.hover_payload.take_commands())
+
     def _follow_payload(self, now_wrench: WrenchSample) -> None:
         """Notice a payload correction (a change that was no event): start the checks over."""
         mp = now_wrench.payload
@@ -384,6 +395,7 @@ class FeedforwardCorrector(Corrector):
         if now_wrench is None:
             return RawCorrection(ok=False, note="no wrench")
         self._follow_payload(now_wrench)
+        self.hover_payload.update(snapshot, mass.thrust_n)
         if self.tracker is not None:
             self.tracker.advance(snapshot, state, now_wrench.as_array())
         self._follow_plan(snapshot, now_wrench)

@@ -4,7 +4,8 @@ The thesis fixed a long altitude settling after attaching the arm by setting the
 mass parameter right. Here it follows the payload: from the configuration (UAV + arm + the
 payload the firmware's wrench model uses, else the one the daemon is told about), and/or
 estimated from the measured static vertical force of the arm (-F_z / g while the arm is still,
-since the firmware's F_z holds the arm's weight). The parameter moves only for changes above
+since the firmware's F_z holds the arm's weight; without the firmware's PAYLOAD only: with it,
+the firmware's payload, its online estimate included, is the estimate). The parameter moves only for changes above
 ``mass_min_change_kg`` and at most at ``mass_rate_kg_s`` so that the thrust never steps.
 
 A pick-up or release announced ahead (a PAYLOAD_EVENT pending in the firmware, which PAYLOAD
@@ -16,7 +17,9 @@ collective-thrust addition (:attr:`MassState.thrust_n`): PX4 keeps its thrust co
 its hover thrust changes (``PositionControl::updateHoverThrust`` moves the velocity integrator
 instead), so there the new hover thrust alone would leave the weight to the integrator.
 ``payload_thrust`` says where: ``auto`` (the default) for ``autopilot = "px4"``, ``on``,
-``off``. The addition sums the announced changes (the weight of what was picked up, less what
+``off``. There the mass parameter also steps for a change that was not announced (no ramp: the
+autopilot keeps its thrust anyway, and every change restarts its hover-thrust estimator).
+The addition sums the announced changes (the weight of what was picked up, less what
 was released), held while the payload is: the autopilot never had to learn it. A change that
 was not announced (``m3_kg`` set, the online estimate adopted) is knowledge, not weight: the
 vehicle had carried that weight all along, its integrators hold it, and it adds no thrust;
@@ -34,6 +37,7 @@ from uavarm.host.correct.config import CorrectionConfig
 from uavarm.host.correct.frames import G_MPS2
 from uavarm.host.correct.shaping import RateLimiter
 from uavarm.host.cycle import PayloadInfo, Snapshot
+from uavarm.protocol import messages as m
 
 # Tilts beyond this do not scale the thrust addition further (the tilt limit is far below).
 _MIN_COS_TILT = 0.5
@@ -157,9 +161,10 @@ class MassUpdater:
                     # The told payload of the event corrected: that weight is new as well.
                     self._events_kg += info.in_use_kg - self._payload_kg
                 self._payload_kg = info.in_use_kg
-            nxt = info.next_event_us if info.events_pending else None
+            correction = info.next_event_kind == int(m.PayloadEventKind.CORRECT)
+            nxt = info.next_event_us if info.events_pending and not correction else None
             if nxt is None:
-                self._pending = None  # none pending, or cancelled
+                self._pending = None  # none pending (a CORRECT is knowledge), or cancelled
             elif nxt != self._applied_t_us:
                 self._pending = _Announced(nxt, info.next_event_kg)
         p = self._pending
@@ -195,10 +200,13 @@ class MassUpdater:
         from_config = self._config_mass(told if due_kg is None else due_kg)
         from_estimate = c.uav_mass_kg + arm_est
         if due_kg is not None or c.mass_source == "config" or (
-            c.mass_source == "config+estimate" and not math.isfinite(from_estimate)
+            c.mass_source == "config+estimate"
+            and (snapshot.payload is not None or not math.isfinite(from_estimate))
         ):
             # An announced change: the configured masses and the new payload, at once (the
-            # static-force estimate still holds the old payload's weight).
+            # static-force estimate still holds the old payload's weight). With PAYLOAD the
+            # firmware's payload is the estimate (its own, or the host's CORRECT): the static
+            # force is only that payload's modelled weight, half a second later.
             candidate, source = from_config, "config"
         else:
             candidate, source = from_estimate, "estimate"
@@ -214,6 +222,10 @@ class MassUpdater:
             self._static = StaticForceEstimator(c.mass_static_s, c.mass_static_force_n)
         elif abs(candidate - self._target) > c.mass_min_change_kg:
             self._target = candidate
+            if self._thrust:
+                # The autopilot keeps its thrust across a change of its mass parameter: a
+                # step costs nothing, a ramp would restart its hover-thrust estimate each cycle.
+                self._limiter.value = candidate
         dt = 0.0 if self._last_t is None else t_s - self._last_t
         self._last_t = t_s
         mass = self._limiter.step(self._target, dt)

@@ -48,6 +48,7 @@ from uavarm.host.log.writer import FlightLogWriter
 from uavarm.protocol.messages import (
     JointState,
     Payload,
+    PayloadEvent,
     Stop,
     StopKind,
     Torque,
@@ -230,6 +231,7 @@ class DaemonLoop:
             self._append("uav_state", row)
         snap = self.store.snapshot(now_us, self.link.is_up, flight)
         cmd = self._limit(now_us, self._correct(snap))
+        self._send_step_commands(now_us)
         out = self._output(now_us, snap, cmd)
         self.flight_stack.publish(out)
         t_end = time.perf_counter_ns()
@@ -245,6 +247,29 @@ class DaemonLoop:
         result = CycleResult(snap, cmd, out, compute_us)
         self.last_cycle = result
         return result
+
+    def _send_step_commands(self, now_us: int) -> None:
+        """Send what the step asks the firmware for: PAYLOAD_EVENTs only (a step is a plug-in).
+
+        A step may have ``take_commands()`` (feedforward's payload from the hover thrust); each
+        command is sent once, and logged as a ``payload`` event.
+        """
+        take = getattr(self.step, "take_commands", None)
+        if not callable(take):
+            return
+        try:
+            wanted = list(take())
+        except Exception as exc:  # a failing step must not stop the daemon
+            self.event(now_us, "fault", f"step's commands raised {type(exc).__name__}: {exc}")
+            return
+        for msg in wanted:
+            if not isinstance(msg, PayloadEvent) or not self.link.is_up:
+                continue
+            seq = self.link.send_command(msg, now_us)
+            self.event(
+                now_us, "payload",
+                f"{msg.kind.name} {msg.mass_kg:.3f} kg ({msg.timing.name} {msg.t_us}), seq {seq}",
+            )  # fmt: skip
 
     def _correct(self, snap: Snapshot) -> Correction:
         """Call the step and apply the rules: switch-off, staleness (the clamp comes after)."""

@@ -146,6 +146,7 @@ def payload_info(msg: Payload, t_us: float) -> PayloadInfo:
         estimate_samples=msg.estimate_samples,
         estimate_restarts=msg.estimate_restarts,
         hold_sin_theta2=float(msg.hold_sin_theta2),
+        next_event_kind=int(msg.next_event_kind),
     )
 
 

@@ -197,3 +197,48 @@ def test_torque_feedforward_counts_a_corrected_torque_as_partly_held() -> None:
     assert replace(CorrectionConfig(), payload_thrust="off").payload_thrust == "off"
     with pytest.raises(ValueError, match="payload_thrust"):
         CorrectionConfig(payload_thrust="sometimes")
+
+
+def _hover_snap(now_us: int, thrust_n: float, source: int, moving: bool = False,
+                confident: bool = False) -> Snapshot:
+    from uavarm.host.cycle import AttitudeSetpoint, JointSample
+
+    info = replace(_info(now_us, 0.0, None, 0.0), source=source, estimate_confident=confident)
+    rate = (0.3, 0.0) if moving else (0.0, 0.0)
+    joint = JointSample(now_us, now_us, (0.0, math.pi), rate, (0.0, 0.0), (0.0, math.pi), rate,
+                        (0.0, 0.0), (0.0, 0.0))  # fmt: skip
+    return Snapshot(
+        now_us, state=UavStateEstimate(now_us), state_rx_us=now_us, joint=joint, payload=info,
+        setpoint=AttitudeSetpoint(now_us, 0.0, 0.0, 0.0, thrust_n), setpoint_rx_us=now_us,
+    )  # fmt: skip
+
+
+def test_the_hover_thrust_corrects_a_payload_the_firmware_was_told_wrong() -> None:
+    from uavarm.host.correct.payload import HoverPayload
+
+    c = _config("px4")
+    est = int(m.PayloadSource.ESTIMATED_WHEN_CONFIDENT)
+    weight_n = (2.785 + 0.5) * G  # the vehicle carries 0.5 kg; the firmware was told 0
+    hp = HoverPayload(c)
+    sent: list[m.PayloadEvent] = []
+    for t in range(0, 3_000_000, STEP_US):
+        hp.update(_hover_snap(t, weight_n, est), 0.0)
+        sent += hp.take_commands()
+    assert len(sent) == 1  # one window of still hover, then it waits for the change
+    cmd = sent[0]
+    assert cmd.kind == m.PayloadEventKind.CORRECT and cmd.timing == m.PayloadTiming.AFTER_DELAY
+    assert cmd.mass_kg == pytest.approx(0.5, abs=1e-3)
+    assert hp.estimate_kg == pytest.approx(0.5, abs=1e-3)
+    # Not while the payload told is the one to use, the arm moves, or the firmware's own
+    # estimate is confident; and the thrust addition counts as thrust.
+    for kwargs in ({"source": int(m.PayloadSource.CONFIGURED)}, {"source": est, "moving": True},
+                   {"source": est, "confident": True}):  # fmt: skip
+        quiet = HoverPayload(c)
+        for t in range(0, 3_000_000, STEP_US):
+            quiet.update(_hover_snap(t, weight_n, **kwargs), 0.0)  # type: ignore[arg-type]
+            assert quiet.take_commands() == []
+    fed = HoverPayload(c)
+    for t in range(0, 1_200_000, STEP_US):
+        fed.update(_hover_snap(t, weight_n - 0.5 * G, est), 0.5 * G)
+    assert fed.estimate_kg == pytest.approx(0.5, abs=1e-3)
+    assert not HoverPayload(replace(c, uav_mass_kg=math.nan)).enabled

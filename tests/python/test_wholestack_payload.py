@@ -82,3 +82,23 @@ def test_a_payload_nobody_weighed_is_estimated_from_the_servo_load(tmp_path: Pat
     assert abs(est - 0.4) < 0.03
     assert abs(float(after[-1]["in_use_kg"]) - 0.4) < 0.03  # adopted into the wrench model
     assert float(after[-1]["configured_kg"]) == 0.0  # what it was told
+
+
+def test_a_payload_told_0_kg_is_corrected_from_the_hover_thrust_before_the_arm_moves(
+    tmp_path: Path,
+) -> None:
+    # The arm hangs straight down (no holding torque to read); the thrust that holds the
+    # vehicle says 0.5 kg more than the firmware was told, and the daemon corrects it.
+    scenario = with_payload_source(
+        with_payload_error(load_scenario(ROOT / "configs" / "thesis_x_swing.toml"), -1.0),
+        "estimated_when_confident",
+    )
+    log = tmp_path / "hover"
+    fly(scenario, duration_s=2.0, seed=1, compensation="feedforward",
+        step_factory=make_step_factory("feedforward", None), log_dir=log)  # fmt: skip
+    sent = [row for row in _rows(log, "events") if row["kind"] == "payload"]
+    assert len(sent) == 1 and sent[0]["text"].startswith("CORRECT 0.5")
+    last = _rows(log, "payload")[-1]
+    assert abs(float(last["in_use_kg"]) - 0.5) < 0.02
+    assert last["events_applied"] == "0"  # a correction, not new weight
+    assert all(float(row["thrust_n"]) == 0.0 for row in _rows(log, "correction"))

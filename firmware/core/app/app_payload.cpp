@@ -216,6 +216,7 @@ void App::send_payload(uint64_t now_us) {
     if (payload_.pending() > 0) {
         p.next_event_us = static_cast<uint32_t>(payload_.pending_at(0).t_us);
         p.next_event_kg = payload_.pending_at(0).mass_kg;
+        p.next_event_kind = static_cast<PayloadEventKind>(payload_.pending_at(0).tag);
     }
     p.estimate_kg = payload_est_.mass_kg();
     p.estimate_sigma_kg = payload_est_.sigma_kg();

@@ -15,7 +15,7 @@
 namespace uavarm::proto {
 
 constexpr uint8_t kProtocolVersion = 1;
-constexpr uint32_t kSchemaHash = 0xDED6364Du;
+constexpr uint32_t kSchemaHash = 0xB71B95F3u;
 constexpr size_t kHeaderBytes = 4;  // version, id, sequence
 constexpr size_t kCrcBytes = 4;     // CRC-32C
 constexpr size_t kMaxBodyBytes = 496;
@@ -2191,7 +2191,7 @@ inline bool operator!=(const TimeSync& a, const TimeSync& b) { return !(a == b);
 struct Payload {
     static constexpr MsgId kId = MsgId::kPayload;
     static constexpr Direction kDirection = Direction::kFwToHost;
-    static constexpr size_t kBodyBytes = 55;
+    static constexpr size_t kBodyBytes = 56;
     static constexpr const char* kName = "PAYLOAD";
     static constexpr size_t kTUsOffset = 0;
     static constexpr size_t kSourceOffset = 4;
@@ -2206,13 +2206,14 @@ struct Payload {
     static constexpr size_t kEventsPendingOffset = 28;
     static constexpr size_t kNextEventUsOffset = 29;
     static constexpr size_t kNextEventKgOffset = 33;
-    static constexpr size_t kEstimateKgOffset = 37;
-    static constexpr size_t kEstimateSigmaKgOffset = 41;
-    static constexpr size_t kEstimateStateOffset = 45;
-    static constexpr size_t kEstimateConfidentOffset = 46;
-    static constexpr size_t kEstimateSamplesOffset = 47;
-    static constexpr size_t kEstimateRestartsOffset = 49;
-    static constexpr size_t kHoldSinTheta2Offset = 51;
+    static constexpr size_t kNextEventKindOffset = 37;
+    static constexpr size_t kEstimateKgOffset = 38;
+    static constexpr size_t kEstimateSigmaKgOffset = 42;
+    static constexpr size_t kEstimateStateOffset = 46;
+    static constexpr size_t kEstimateConfidentOffset = 47;
+    static constexpr size_t kEstimateSamplesOffset = 48;
+    static constexpr size_t kEstimateRestartsOffset = 50;
+    static constexpr size_t kHoldSinTheta2Offset = 52;
     uint32_t t_us{};  // firmware clock, modulo 2^32 [us]
     PayloadSource source{};  // which payload the wrench model uses (payload_source)
     float in_use_kg{};  // payload mass the wrench model and the preview use now [kg]
@@ -2226,6 +2227,7 @@ struct Payload {
     uint8_t events_pending{};  // PAYLOAD_EVENTs waiting for their time (<= PAYLOAD_MAX_PENDING)
     uint32_t next_event_us{};  // firmware time of the next pending event, modulo 2^32 (0: none) [us]
     float next_event_kg{};  // payload mass after the next pending event [kg]
+    PayloadEventKind next_event_kind{};  // kind of the next pending event (NONE: none pending)
     float estimate_kg{};  // payload mass estimated from the joint-2 holding torque (first moment / l2_m) [kg]
     float estimate_sigma_kg{};  // standard deviation of the estimate [kg]
     PayloadEstimateState estimate_state{};  // what the estimator is doing
@@ -2252,6 +2254,7 @@ inline void put_fields(const Payload& m, uint8_t* out) {
     wire::put_u8(out + Payload::kEventsPendingOffset, m.events_pending);
     wire::put_u32(out + Payload::kNextEventUsOffset, m.next_event_us);
     wire::put_f32(out + Payload::kNextEventKgOffset, m.next_event_kg);
+    wire::put_u8(out + Payload::kNextEventKindOffset, static_cast<uint8_t>(m.next_event_kind));
     wire::put_f32(out + Payload::kEstimateKgOffset, m.estimate_kg);
     wire::put_f32(out + Payload::kEstimateSigmaKgOffset, m.estimate_sigma_kg);
     wire::put_u8(out + Payload::kEstimateStateOffset, static_cast<uint8_t>(m.estimate_state));
@@ -2276,6 +2279,7 @@ inline void get_fields(const uint8_t* in, Payload& m) {
     m.events_pending = wire::get_u8(in + Payload::kEventsPendingOffset);
     m.next_event_us = wire::get_u32(in + Payload::kNextEventUsOffset);
     m.next_event_kg = wire::get_f32(in + Payload::kNextEventKgOffset);
+    m.next_event_kind = static_cast<PayloadEventKind>(wire::get_u8(in + Payload::kNextEventKindOffset));
     m.estimate_kg = wire::get_f32(in + Payload::kEstimateKgOffset);
     m.estimate_sigma_kg = wire::get_f32(in + Payload::kEstimateSigmaKgOffset);
     m.estimate_state = static_cast<PayloadEstimateState>(wire::get_u8(in + Payload::kEstimateStateOffset));
@@ -2305,9 +2309,9 @@ inline int first_nonfinite_field(const Payload& m) {
     if (!std::isfinite(m.in_use_radius_m)) return 3;
     if (!std::isfinite(m.configured_kg)) return 4;
     if (!std::isfinite(m.next_event_kg)) return 12;
-    if (!std::isfinite(m.estimate_kg)) return 13;
-    if (!std::isfinite(m.estimate_sigma_kg)) return 14;
-    if (!std::isfinite(m.hold_sin_theta2)) return 19;
+    if (!std::isfinite(m.estimate_kg)) return 14;
+    if (!std::isfinite(m.estimate_sigma_kg)) return 15;
+    if (!std::isfinite(m.hold_sin_theta2)) return 20;
     return -1;
 }
 
@@ -2325,6 +2329,7 @@ inline bool operator==(const Payload& a, const Payload& b) {
     if (!(a.events_pending == b.events_pending)) return false;
     if (!(a.next_event_us == b.next_event_us)) return false;
     if (!(a.next_event_kg == b.next_event_kg)) return false;
+    if (!(a.next_event_kind == b.next_event_kind)) return false;
     if (!(a.estimate_kg == b.estimate_kg)) return false;
     if (!(a.estimate_sigma_kg == b.estimate_sigma_kg)) return false;
     if (!(a.estimate_state == b.estimate_state)) return false;
@@ -2620,7 +2625,7 @@ constexpr MessageInfo kMessages[] = {
     {0x88, Direction::kFwToHost, 12, "PARAM_VALUE"},
     {0x89, Direction::kFwToHost, 72, "LOG"},
     {0x8A, Direction::kFwToHost, 14, "TIME_SYNC"},
-    {0x8B, Direction::kFwToHost, 55, "PAYLOAD"},
+    {0x8B, Direction::kFwToHost, 56, "PAYLOAD"},
 };
 constexpr size_t kMessageCount = 23;
 
