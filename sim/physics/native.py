@@ -1,8 +1,15 @@
-"""The physics step's numeric part compiled: :func:`~uavarm.sim.physics.step.plant_forces` in C.
+"""The physics step compiled, but for the servos: the same arithmetic in C.
 
 The plant (the 3-D prediction, the planar arm's loads and what pymunk's bodies get, about 600
-floating-point operations) is most of a physics step's own time in Python. This module holds
-the same arithmetic in C, built with cffi the first time a :class:`~uavarm.sim.physics.step
+floating-point operations) is most of a physics step's own time in Python, and the rest of
+the step (a dozen calls into Chipmunk, the read-out and the numeric integration) most of what
+is left. This module holds both in C: ``uavarm_plant_forces`` is
+:func:`~uavarm.sim.physics.step.plant_forces`; ``uavarm_step_forward`` is
+:meth:`~uavarm.sim.physics.step.Physics.step` from the plant on, calling Chipmunk's own
+functions through the addresses pymunk's cffi module gives
+(:func:`~uavarm.sim.physics.planar.chipmunk_addresses`) where pymunk's ``Space.step`` has
+nothing queued. The servos (Python objects) run between the step's read of the bodies and
+this call. The kernel is built with cffi the first time a :class:`~uavarm.sim.physics.step
 .Physics` is made and kept in a directory of compiled kernels (``build/sim-kernel`` of the
 checkout, else ``uavarm-sim-kernel-<uid>`` in the temporary directory; ``$UAVARM_NATIVE_DIR``
 overrides), under a name that hashes the source and the compiler flags, so an edit builds a
@@ -39,6 +46,11 @@ FIELDS = (
     "m", "jx", "jy", "jz", "drag", "cz", "g",
 )  # fmt: skip
 OUTPUTS = 16  # the length of plant_forces' tuple
+STEP_OUTPUTS = 24  # uavarm_step_forward's
+CHIPMUNK_FIELDS = (
+    "angle", "angular_velocity", "velocity", "position", "set_force", "set_torque",
+    "space_step", "space", "uav", "link",
+)  # fmt: skip
 
 CDEF = """
 struct uavarm_plant {
@@ -49,6 +61,22 @@ int uavarm_plant_forces(const struct uavarm_plant *k, double roll, double yaw,
     double ang_u, double w_u, double omx, double omz, double th1, double th2, double dth1,
     double dth2, double vcx, double vcz, double vy, double thrust, double tbx, double tby,
     double tbz, double tau1, double tau2, double *out);
+typedef struct { double x, y; } uavarm_vect;
+struct uavarm_chipmunk {
+    double (*angle)(void *);
+    double (*angular_velocity)(void *);
+    uavarm_vect (*velocity)(void *);
+    uavarm_vect (*position)(void *);
+    void (*set_force)(void *, uavarm_vect);
+    void (*set_torque)(void *, double);
+    void (*space_step)(void *, double);
+    void *space, *uav, *link;
+};
+int uavarm_step_forward(const struct uavarm_chipmunk *cm, const struct uavarm_plant *k,
+    double roll, double yaw, double ang_u, double w_u, double omx, double omz, double th1,
+    double th2, double dth1, double dth2, double vcx, double vcz, double vy, double thrust,
+    double tbx, double tby, double tbz, double tau1, double tau2, double y, double dt,
+    double *out);
 """
 
 # Each block follows its Python original line by line (sim/physics/step.py plant_forces,
@@ -285,7 +313,7 @@ static void planar_loads(const struct uavarm_plant *k, double cp, double sp, dou
 }
 
 /* step.plant_forces; 0, or non-zero where the Python code raises. */
-int uavarm_plant_forces(const struct uavarm_plant *k, double roll, double yaw,
+static int plant_forces(const struct uavarm_plant *k, double roll, double yaw,
     double ang_u, double w_u, double omx, double omz, double th1, double th2, double dth1,
     double dth2, double vcx, double vcz, double vy, double thrust, double tbx, double tby,
     double tbz, double tau1, double tau2, double *out)
@@ -346,6 +374,103 @@ int uavarm_plant_forces(const struct uavarm_plant *k, double roll, double yaw,
     out[15] = -pq2;
     return 0;
 }
+
+int uavarm_plant_forces(const struct uavarm_plant *k, double roll, double yaw,
+    double ang_u, double w_u, double omx, double omz, double th1, double th2, double dth1,
+    double dth2, double vcx, double vcz, double vy, double thrust, double tbx, double tby,
+    double tbz, double tau1, double tau2, double *out)
+{
+    return plant_forces(k, roll, yaw, ang_u, w_u, omx, omz, th1, th2, dth1, dth2, vcx, vcz,
+        vy, thrust, tbx, tby, tbz, tau1, tau2, out);
+}
+
+typedef struct { double x, y; } uavarm_vect;
+struct uavarm_chipmunk {
+    double (*angle)(void *);
+    double (*angular_velocity)(void *);
+    uavarm_vect (*velocity)(void *);
+    uavarm_vect (*position)(void *);
+    void (*set_force)(void *, uavarm_vect);
+    void (*set_torque)(void *, double);
+    void (*space_step)(void *, double);
+    void *space, *uav, *link;
+};
+
+/* step.Physics.step from the plant on: pymunk's inputs, its step, the read-out and the
+   numeric integration. 0; 1 or 2 before anything is changed where the Python code raises
+   (the caller runs it); 3 after pymunk's step where Python's cos raises on the UAV's angle.
+   out: F_w x, y, z, vy, y, omega x, z, dth1, th1, roll, yaw, a_w x, y, z, dOmega x, y, z,
+   ddth1, ddth2, then the snapshot's x, z, vx, vz, pitch. */
+int uavarm_step_forward(const struct uavarm_chipmunk *cm, const struct uavarm_plant *k,
+    double roll, double yaw, double ang_u, double w_u, double omx, double omz, double th1,
+    double th2, double dth1, double dth2, double vcx, double vcz, double vy, double thrust,
+    double tbx, double tby, double tbz, double tau1, double tau2, double y, double dt,
+    double *out)
+{
+    double pl[16];
+    int status = plant_forces(k, roll, yaw, ang_u, w_u, omx, omz, th1, th2, dth1, dth2, vcx,
+        vcz, vy, thrust, tbx, tby, tbz, tau1, tau2, pl);
+    if (status)
+        return status;
+    const double vx = pl[0], vz = pl[1], cr = pl[2], sr = pl[3], cp = pl[4];
+    if (cp == 0.0 || dt == 0.0)
+        return 1; /* tail / cp, x / dt */
+    const double pay = pl[8], pdx = pl[9], pdz = pl[10], ddth1 = pl[11];
+    out[0] = pl[5];
+    out[1] = pl[6];
+    out[2] = pl[7];
+    uavarm_vect force = {pl[12], pl[13]};
+    cm->set_force(cm->uav, force);
+    cm->set_torque(cm->uav, pl[14]);
+    cm->set_torque(cm->link, pl[15]);
+    cm->space_step(cm->space, dt);
+    const double ang_u1 = cm->angle(cm->uav);
+    const double w_u1 = cm->angular_velocity(cm->uav);
+    const double dth2_1 = w_u1 - cm->angular_velocity(cm->link);
+    const uavarm_vect v = cm->velocity(cm->uav);
+    if (isinf(ang_u1))
+        return 3;
+    const double cz = k->cz;
+    const double vx1 = v.x + w_u1 * cz * cos(ang_u1);
+    const double vz1 = v.y + w_u1 * cz * sin(ang_u1);
+    const double ax = (vx1 - vx) / dt;
+    const double az = (vz1 - vz) / dt;
+    const double dwy = -(w_u1 - w_u) / dt;
+    const double ddth2 = (dth2_1 - dth2) / dt;
+    vy = vy + pay * dt;
+    y = y + vy * dt;
+    omx = omx + pdx * dt;
+    omz = omz + pdz * dt;
+    dth1 = dth1 + ddth1 * dt;
+    th1 = th1 + dth1 * dt;
+    const double qy = -w_u1;
+    const double tail = qy * sr + omz * cr;
+    roll = roll + (omx + tail * tan(-ang_u)) * dt;
+    yaw = yaw + tail / cp * dt;
+    const uavarm_vect p = cm->position(cm->uav);
+    out[3] = vy;
+    out[4] = y;
+    out[5] = omx;
+    out[6] = omz;
+    out[7] = dth1;
+    out[8] = th1;
+    out[9] = roll;
+    out[10] = yaw;
+    out[11] = ax;
+    out[12] = pay;
+    out[13] = az;
+    out[14] = pdx;
+    out[15] = dwy;
+    out[16] = pdz;
+    out[17] = ddth1;
+    out[18] = ddth2;
+    out[19] = p.x;
+    out[20] = p.y;
+    out[21] = vx1;
+    out[22] = vz1;
+    out[23] = -ang_u1;
+    return 0;
+}
 """
 
 # Doubles as the Python code has them: no fused multiply-add (aarch64 and any -march with
@@ -369,8 +494,18 @@ class Kernel:
         return c
 
     def output(self) -> Any:
-        """Return a buffer for one call's outputs."""
-        return self.ffi.new(f"double[{OUTPUTS}]")
+        """Return a buffer for one call's outputs (large enough for either function)."""
+        return self.ffi.new(f"double[{max(OUTPUTS, STEP_OUTPUTS)}]")
+
+    def chipmunk(self, addresses: dict[str, int]) -> Any:
+        """Return a ``struct uavarm_chipmunk *`` from the addresses of CHIPMUNK_FIELDS.
+
+        (``planar.chipmunk_addresses`` gives them; their objects must outlive it.)
+        """
+        c = self.ffi.new("struct uavarm_chipmunk *")
+        for name in CHIPMUNK_FIELDS:
+            setattr(c, name, self.ffi.cast(self.ffi.typeof(getattr(c, name)), addresses[name]))
+        return c
 
 
 _UNSET = object()

@@ -92,6 +92,50 @@ def space_stepper(space: pymunk.Space) -> Callable[[float], None]:
     return step
 
 
+# The Chipmunk functions a compiled step calls (physics/native.py), by the names it uses.
+CHIPMUNK_FUNCTIONS = {
+    "angle": "cpBodyGetAngle",
+    "angular_velocity": "cpBodyGetAngularVelocity",
+    "velocity": "cpBodyGetVelocity",
+    "position": "cpBodyGetPosition",
+    "set_force": "cpBodySetForce",
+    "set_torque": "cpBodySetTorque",
+    "space_step": "cpSpaceStep",
+}
+
+
+def chipmunk_addresses(
+    space: pymunk.Space, uav: pymunk.Body, link: pymunk.Body
+) -> tuple[dict[str, int], tuple[Any, ...]] | None:
+    """Return what a compiled step needs to call Chipmunk itself, or None.
+
+    The addresses of :data:`CHIPMUNK_FUNCTIONS` and of the space and the two bodies
+    (``space``, ``uav``, ``link``), and pymunk's queues of the space: while any of them is not
+    empty, a step must go through ``Space.step`` (see :func:`space_stepper`). None when
+    pymunk keeps its internals elsewhere than pymunk 7 does. The objects must outlive every
+    use of the addresses (the caller keeps them).
+    """
+    queues = ("_bodies_to_check", "_add_later", "_remove_later", "_post_step_callbacks")
+    handles = {"space": space, "uav": uav, "link": link}
+    if _cp is None or not all(hasattr(space, q) for q in queues):
+        return None
+    try:
+        from pymunk._chipmunk import ffi
+    except ImportError:  # pragma: no cover
+        return None
+    out: dict[str, int] = {}
+    for name, fn in CHIPMUNK_FUNCTIONS.items():
+        if not hasattr(_cp, fn):
+            return None  # pragma: no cover
+        out[name] = int(ffi.cast("uintptr_t", ffi.addressof(_cp, fn)))
+    for name, obj in handles.items():
+        handle = getattr(obj, "_space" if name == "space" else "_body", None)
+        if handle is None:
+            return None  # pragma: no cover
+        out[name] = int(ffi.cast("uintptr_t", handle))
+    return out, tuple(getattr(space, q) for q in queues)
+
+
 class PlanarPhysics:
     """The pymunk space with the UAV, link and payload bodies."""
 

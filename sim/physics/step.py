@@ -38,7 +38,12 @@ from uavarm.sim.physics.armdyn import (
     arm_masses,
     planar_loads_cs,
 )
-from uavarm.sim.physics.planar import BodyState, PlanarPhysics, space_stepper
+from uavarm.sim.physics.planar import (
+    BodyState,
+    PlanarPhysics,
+    chipmunk_addresses,
+    space_stepper,
+)
 from uavarm.sim.physics.rotation import Mat3, Vec3, mul_mtv, mul_mv, rot_zyx
 from uavarm.sim.scenario.params import G_MPS2, UavParams
 from uavarm.sim.servos.servo import VirtualXL320
@@ -272,6 +277,16 @@ class Physics:
         self._cout: Any = None if kern is None else kern.output()
         self._unpack: Any = None if kern is None else kern.ffi.unpack
         self._consts = self._plant_constants()
+        # And the rest of the step but the servos, calling Chipmunk itself, when pymunk's
+        # internals are where pymunk 7 keeps them (physics/native.py).
+        cm = chipmunk_addresses(self.planar.space, self.planar.uav, self.planar.link)
+        self._cstep: Any = None
+        self._cchipmunk: Any = None
+        self._space_queues: tuple[Any, ...] = ()
+        if kern is not None and cm is not None:
+            self._cchipmunk = kern.chipmunk(cm[0])
+            self._space_queues = cm[1]
+            self._cstep = kern.lib.uavarm_step_forward
         j1, j2 = arm.joint1, arm.joint2
         self._g1 = j1.direction * j1.gear_ratio
         self._g2 = j2.direction * j2.gear_ratio
@@ -461,6 +476,39 @@ class Physics:
         vy = self.vy_mps
         roll, yaw = self.roll_rad, self.yaw_rad
         vcx, vcz = v.x, v.y
+        cstep = self._cstep
+        if cstep is not None and not any(self._space_queues):
+            status = cstep(
+                self._cchipmunk, self._cconsts, roll, yaw, ang_u, w_u, omx, omz, th1, th2,
+                dth1, dth2, vcx, vcz, vy, t, tb[0], tb[1], tb[2], tau1, tau2, self.y_m, dt,
+                self._cout,
+            )  # fmt: skip
+            if status == 0:
+                (fwx, fwy, fwz, vy, y, omx, omz, dth1, th1, roll, yaw, ax, pay, az, pdx, dwy,
+                 pdz, ddth1, ddth2, px, pz, vx1, vz1, pitch1) = self._unpack(
+                    self._cout, 24
+                )  # fmt: skip
+                self.last_force_w = (fwx, fwy, fwz)
+                self.vy_mps = vy
+                self.y_m = y
+                self.omega_x = omx
+                self.omega_z = omz
+                self.dtheta1 = dth1
+                self.theta1 = th1
+                self.roll_rad = roll
+                self.yaw_rad = yaw
+                self.acc_w = (ax, pay, az)
+                self.domega_b = (pdx, dwy, pdz)
+                self.ddtheta = (ddth1, ddth2)
+                self.snapshot = (px, y, pz, vx1, vy, vz1, roll, pitch1, yaw)
+                self.steps += 1
+                self.t_s = self.steps * dt
+                return
+            if status == 3:  # pymunk stepped; the UAV's angle is infinite (as math.cos says)
+                out3 = self._unpack(self._cout, 3)
+                self.last_force_w = (out3[0], out3[1], out3[2])
+                raise ValueError("math domain error")
+            # Otherwise nothing changed yet: the code below raises where the kernel declined.
         cplant = self._cplant
         if cplant is not None and not cplant(
             self._cconsts, roll, yaw, ang_u, w_u, omx, omz, th1, th2, dth1, dth2,

@@ -75,6 +75,22 @@ def test_kernel_declines_where_python_raises() -> None:
         w.physics.step(20.0, (0.0, 0.0, 0.0))
 
 
+@pytest.mark.parametrize("kernel", [True, False], ids=["kernel", "python"])
+def test_a_step_into_an_infinite_angle_raises_either_way(
+    kernel: bool, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    if kernel and KERNEL is None:
+        pytest.skip("no C compiler or cffi here")
+    if not kernel:
+        monkeypatch.setenv("UAVARM_NATIVE", "0")
+    w = World(Scenario(), seed=0)
+    assert (w.physics._cstep is not None) == kernel
+    w.advance_to(0.01)
+    w.physics.planar.uav.angular_velocity = math.inf  # pymunk's angle is infinite after it
+    with pytest.raises(ValueError, match="math domain error"):
+        w.physics.step(20.0, (0.0, 0.0, 0.0))
+
+
 @needs_kernel
 def test_flight_is_the_same_with_and_without_the_kernel(monkeypatch: pytest.MonkeyPatch) -> None:
     sc = load_scenario(configs_dir() / "payload_pickup.toml")
