@@ -26,7 +26,7 @@ from uavarm.paths import require_checkout
 BENCHMARKS: dict[str, tuple[str, str, str]] = {
     "firmware": ("firmware_budget.py", "measure_firmware_budget",
                  "flash, RAM, stack and CPU load per task on an emulated Cortex-M3"),
-    "sim": ("sim_speed.py", "measure_sim_speed", "physics-only simulator speed (target >= 50x)"),
+    "sim": ("sim_speed.py", "measure_sim_speed", "physics-only simulator speed (target >= 100x)"),
     "stack": ("stack_speed.py", "measure_stack_speed",
               "whole stack: native firmware + daemon + simulator (target >= 10x)"),
     "host": ("host_cycle.py", "measure_host_cycle",
