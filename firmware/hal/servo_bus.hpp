@@ -20,6 +20,9 @@ public:
     virtual void flush_input() = 0;
     // Bytes lost because the receive ring overflowed, since boot.
     virtual uint32_t overruns() const = 0;
+    // Time the far side may add to a transaction's replies beyond the wire and the servos'
+    // return delay: 0 on a real bus; on a pty to a simulator process, its scheduling latency.
+    virtual uint32_t reply_latency_us() const { return 0; }
 
 protected:
     ~ServoBus() = default;

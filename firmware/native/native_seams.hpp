@@ -53,6 +53,12 @@ public:
     size_t receive(uint8_t* buf, size_t max) override;
     void flush_input() override;
     uint32_t overruns() const override { return 0; }
+    // The virtual servos are a process on the other end of a pty: on a loaded machine it
+    // answers milliseconds late, which a real XL-320 never does. Without this the master
+    // times out replies that are merely late and the SIL run sees servo faults (and a boot
+    // that waits) that the board would not.
+    uint32_t reply_latency_us() const override { return kPtyReplyLatencyUs; }
+    static constexpr uint32_t kPtyReplyLatencyUs = 10000;
     int fd() const { return fd_; }
 
 private:

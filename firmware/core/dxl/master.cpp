@@ -178,7 +178,8 @@ bool Master::poll(uint64_t now_us) {
         }
         const uint32_t per_reply =
             config_.return_delay_us + wire_time_us(kStatusOverhead + reply_len_, config_.baud);
-        deadline_us_ = now_us + per_reply * expected_ + config_.margin_us;
+        deadline_us_ =
+            now_us + per_reply * expected_ + config_.margin_us + bus_.reply_latency_us();
         state_ = State::kAwaiting;
     }
     // kAwaiting: take what has arrived.
