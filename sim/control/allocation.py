@@ -31,9 +31,11 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
+from uavarm.sim.physics import native
 from uavarm.sim.scenario.params import UavParams
 
 EPS = 1e-7
@@ -170,6 +172,11 @@ def _saturation_signs(
 # saturation signs): :class:`Allocated`'s fields without the object.
 AllocatedValues = tuple[tuple[float, ...], tuple[float, float, float], float, tuple[int, int, int]]
 
+# The compiled allocation's saturation code (s_x + 1) + 3 (s_y + 1) + 9 (s_z + 1) -> signs.
+_SIGNS: tuple[tuple[int, int, int], ...] = tuple(
+    (c % 3 - 1, c // 3 % 3 - 1, c // 9 - 1) for c in range(27)
+)
+
 
 class Px4Allocation:
     """PX4's normalized pseudo-inverse allocation with sequential desaturation (airmode off).
@@ -193,6 +200,15 @@ class Px4Allocation:
         self._rows = tuple(zip(*self._cols, strict=True))
         self._rotors = frame.rotor_terms()
         self._f = frame.max_thrust_per_rotor_n
+        # The same allocation compiled (sim/physics/native.py), when it can be had.
+        self._calloc: Any = None
+        kern = native.kernel()
+        if kern is not None:
+            self._cparams = kern.px4_allocation(self._cols, self._rotors, self._f, self.units)
+            if self._cparams is not None:
+                self._calloc = kern.lib.uavarm_px4_allocate
+                self._cout = kern.output()
+                self._unpack = kern.ffi.unpack
 
     def allocate(self, roll: float, pitch: float, yaw: float, thrust: float) -> Allocated:
         """Allocate normalized torques and thrust (thrust in [0, 1] of the full collective)."""
@@ -204,8 +220,21 @@ class Px4Allocation:
         """:meth:`allocate` as a plain tuple (the rate loop's path: no object per call).
 
         A desaturation pass whose column finds every command inside its limits has a gain of
-        zero and changes nothing, so it is only run when a command is outside them.
+        zero and changes nothing, so it is only run when a command is outside them. The
+        compiled kernel computes the same numbers (:meth:`allocate_python` is its reference).
         """
+        calloc = self._calloc
+        if calloc is None:
+            return self.allocate_python(roll, pitch, yaw, thrust)
+        code = calloc(self._cparams, roll, pitch, yaw, thrust, self._cout)
+        n = len(self._rotors)
+        out = self._unpack(self._cout, n + 4)
+        return (tuple(out[:n]), (out[n], out[n + 1], out[n + 2]), out[n + 3], _SIGNS[code])
+
+    def allocate_python(
+        self, roll: float, pitch: float, yaw: float, thrust: float
+    ) -> AllocatedValues:
+        """:meth:`allocate_values` in Python (without the compiled kernel)."""
         cr, cp, cy, ct = self._cols
         u = [r * roll + p * pitch + t * thrust for r, p, _, t in self._rows]
         if min(u) < 0.0 or max(u) > 1.0:

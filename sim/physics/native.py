@@ -47,6 +47,7 @@ FIELDS = (
 )  # fmt: skip
 OUTPUTS = 16  # the length of plant_forces' tuple
 STEP_OUTPUTS = 24  # uavarm_step_forward's
+MAX_ROTORS = 16  # uavarm_px4_allocate's (more: the Python allocation)
 CHIPMUNK_FIELDS = (
     "angle", "angular_velocity", "velocity", "position", "set_force", "set_torque",
     "space_step", "space", "uav", "link",
@@ -77,6 +78,15 @@ int uavarm_step_forward(const struct uavarm_chipmunk *cm, const struct uavarm_pl
     double th2, double dth1, double dth2, double vcx, double vcz, double vy, double thrust,
     double tbx, double tby, double tbz, double tau1, double tau2, double y, double dt,
     double *out);
+struct uavarm_px4_alloc {
+    int n;
+    double cols[4][16];
+    double x[16], y[16], skm[16];
+    double f;
+    double units[4];
+};
+int uavarm_px4_allocate(const struct uavarm_px4_alloc *a, double roll, double pitch,
+    double yaw, double thrust, double *out);
 """
 
 # Each block follows its Python original line by line (sim/physics/step.py plant_forces,
@@ -471,11 +481,135 @@ int uavarm_step_forward(const struct uavarm_chipmunk *cm, const struct uavarm_pl
     out[23] = -ang_u1;
     return 0;
 }
+
+/* sim/control/allocation.py: Px4Allocation.allocate_values. */
+#define UAVARM_MAX_ROTORS 16
+struct uavarm_px4_alloc {
+    int n;
+    double cols[4][UAVARM_MAX_ROTORS]; /* roll, pitch, yaw, thrust mix columns */
+    double x[UAVARM_MAX_ROTORS], y[UAVARM_MAX_ROTORS], skm[UAVARM_MAX_ROTORS];
+    double f;
+    double units[4];
+};
+
+/* min(u) and max(u) as Python's builtins compute them (the first of equals, NaN as found). */
+static double py_min(const double *u, int n)
+{
+    double m = u[0];
+    for (int i = 1; i < n; i++)
+        if (u[i] < m)
+            m = u[i];
+    return m;
+}
+
+static double py_max(const double *u, int n)
+{
+    double m = u[0];
+    for (int i = 1; i < n; i++)
+        if (u[i] > m)
+            m = u[i];
+    return m;
+}
+
+/* allocation._desaturation_gain */
+static double desaturation_gain(const double *u, const double *v, int n, double lo, double hi)
+{
+    double k_min = 0.0, k_max = 0.0;
+    for (int i = 0; i < n; i++) {
+        const double ui = u[i], vi = v[i];
+        if (fabs(vi) < 1e-7)
+            continue;
+        if (ui < lo) {
+            const double k = (lo - ui) / vi;
+            if (k < k_min)
+                k_min = k;
+            if (k > k_max)
+                k_max = k;
+        }
+        if (ui > hi) {
+            const double k = (hi - ui) / vi;
+            if (k < k_min)
+                k_min = k;
+            if (k > k_max)
+                k_max = k;
+        }
+    }
+    return k_min + k_max;
+}
+
+/* allocation._desaturate */
+static void desaturate(double *u, const double *v, int n, double lo, double hi, int reduce_only)
+{
+    double gain = desaturation_gain(u, v, n, lo, hi);
+    if (reduce_only && gain > 0.0)
+        return;
+    for (int i = 0; i < n; i++)
+        u[i] += gain * v[i];
+    gain = 0.5 * desaturation_gain(u, v, n, lo, hi);
+    for (int i = 0; i < n; i++)
+        u[i] += gain * v[i];
+}
+
+static int sat_sign(double miss)
+{
+    return miss > 1e-4 ? 1 : (miss < -1e-4 ? -1 : 0);
+}
+
+/* out: the n clipped commands, then torque x, y, z and thrust. Returns the saturation signs
+   as (s_x + 1) + 3 (s_y + 1) + 9 (s_z + 1). */
+int uavarm_px4_allocate(const struct uavarm_px4_alloc *a, double roll, double pitch,
+    double yaw, double thrust, double *out)
+{
+    const int n = a->n;
+    const double *cr = a->cols[0], *cp = a->cols[1], *cy = a->cols[2], *ct = a->cols[3];
+    double u[UAVARM_MAX_ROTORS] = {0.0};
+    for (int i = 0; i < n; i++)
+        u[i] = cr[i] * roll + cp[i] * pitch + ct[i] * thrust;
+    if (py_min(u, n) < 0.0 || py_max(u, n) > 1.0) {
+        desaturate(u, ct, n, 0.0, 1.0, 1);
+        desaturate(u, cr, n, 0.0, 1.0, 0);
+        desaturate(u, cp, n, 0.0, 1.0, 0);
+    }
+    for (int i = 0; i < n; i++)
+        u[i] = u[i] + cy[i] * yaw;
+    const double yaw_hi = 1.0 + 0.15; /* MINIMUM_YAW_MARGIN */
+    double lo = py_min(u, n), hi = py_max(u, n);
+    if (lo < 0.0 || hi > yaw_hi) {
+        desaturate(u, cy, n, 0.0, yaw_hi, 0);
+        lo = py_min(u, n);
+        hi = py_max(u, n);
+    }
+    if (lo < 0.0 || hi > 1.0) {
+        desaturate(u, ct, n, 0.0, 1.0, 1);
+        for (int i = 0; i < n; i++)
+            u[i] = u[i] < 0.0 ? 0.0 : (u[i] > 1.0 ? 1.0 : u[i]);
+    }
+    const double f = a->f;
+    double tx = 0.0, ty = 0.0, tz = 0.0, t = 0.0;
+    for (int i = 0; i < n; i++) {
+        const double fi = u[i] * f;
+        tx += a->y[i] * fi;
+        ty -= a->x[i] * fi;
+        tz += a->skm[i] * fi;
+        t += fi;
+        out[i] = u[i];
+    }
+    out[n] = tx;
+    out[n + 1] = ty;
+    out[n + 2] = tz;
+    out[n + 3] = t;
+    const double *un = a->units;
+    const int sx = sat_sign((roll * un[0] - tx) / un[0]);
+    const int sy = sat_sign((pitch * un[1] - ty) / un[1]);
+    const int sz = sat_sign((yaw * un[2] - tz) / un[2]);
+    return (sx + 1) + 3 * (sy + 1) + 9 * (sz + 1);
+}
 """
 
 # Doubles as the Python code has them: no fused multiply-add (aarch64 and any -march with
-# FMA would contract), no fast-math reassociation, no sin+cos folded into sincos.
-CFLAGS = ("-O2", "-std=c99", "-ffp-contract=off", "-fno-fast-math", "-fno-builtin")
+# FMA would contract), no fast-math reassociation, no sin+cos folded into sincos. No warnings
+# on the user's terminal (the source compiles clean with -Wall -Wextra).
+CFLAGS = ("-O2", "-std=c99", "-ffp-contract=off", "-fno-fast-math", "-fno-builtin", "-w")
 
 
 @dataclass(frozen=True)
@@ -494,8 +628,35 @@ class Kernel:
         return c
 
     def output(self) -> Any:
-        """Return a buffer for one call's outputs (large enough for either function)."""
-        return self.ffi.new(f"double[{max(OUTPUTS, STEP_OUTPUTS)}]")
+        """Return a buffer for one call's outputs (large enough for every function)."""
+        return self.ffi.new(f"double[{max(OUTPUTS, STEP_OUTPUTS, MAX_ROTORS + 4)}]")
+
+    def px4_allocation(
+        self,
+        cols: tuple[tuple[float, ...], ...],
+        rotors: tuple[tuple[float, float, float], ...],
+        f: float,
+        units: tuple[float, ...],
+    ) -> Any:
+        """Return a ``struct uavarm_px4_alloc *`` (None past MAX_ROTORS rotors).
+
+        ``cols``: the roll, pitch, yaw and thrust mix columns; ``rotors``: per rotor
+        ``(x, y, spin * km)``; ``f``: a rotor's full thrust; ``units``: N m (N) per unit.
+        """
+        n = len(rotors)
+        if not 0 < n <= MAX_ROTORS:
+            return None
+        a = self.ffi.new("struct uavarm_px4_alloc *")
+        a.n = n
+        for j in range(4):
+            for i in range(n):
+                a.cols[j][i] = cols[j][i]
+        for i, (x, y, skm) in enumerate(rotors):
+            a.x[i], a.y[i], a.skm[i] = x, y, skm
+        a.f = f
+        for j in range(4):
+            a.units[j] = units[j]
+        return a
 
     def chipmunk(self, addresses: dict[str, int]) -> Any:
         """Return a ``struct uavarm_chipmunk *`` from the addresses of CHIPMUNK_FIELDS.

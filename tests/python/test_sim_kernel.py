@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import random
 
@@ -10,6 +11,7 @@ import pytest
 
 from uavarm.config import ArmParams
 from uavarm.paths import configs_dir
+from uavarm.sim.control.allocation import Px4Allocation, airframe
 from uavarm.sim.flight.physics_only import run_physics_only
 from uavarm.sim.flight.world import World
 from uavarm.sim.physics import native
@@ -56,6 +58,25 @@ def test_kernel_is_bit_identical_to_the_python_plant() -> None:
             want = plant_forces(k, *x)
             assert len(want) == native.OUTPUTS
             assert got == list(want), x  # exact, not approximate
+
+
+@needs_kernel
+@pytest.mark.parametrize("rotors", [3, 4, 6, 8, 12])
+def test_kernel_allocates_as_the_python_px4_allocation(rotors: int) -> None:
+    alloc = Px4Allocation(airframe(dataclasses.replace(UavParams(), rotor_count=rotors)))
+    assert alloc._calloc is not None
+    rng = random.Random(rotors)
+    saturated = 0
+    for _ in range(5000):
+        scale = rng.choice([0.01, 0.1, 1.0])
+        args = (
+            rng.uniform(-1.5, 1.5) * scale, rng.uniform(-1.5, 1.5) * scale,
+            rng.uniform(-1.5, 1.5) * scale, rng.uniform(-0.1, 1.2),
+        )  # fmt: skip
+        want = alloc.allocate_python(*args)
+        assert alloc.allocate_values(*args) == want, args  # exact
+        saturated += want[3] != (0, 0, 0)
+    assert saturated > 1000  # the desaturation passes ran
 
 
 @needs_kernel
