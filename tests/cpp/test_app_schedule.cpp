@@ -175,3 +175,34 @@ TEST_CASE("scheduler: rows without a period wait; phase; over-budget runs are co
     CHECK_EQ(s.timing(0).worst_us, 400u);
     CHECK_EQ(s.timing(1).over_budget, 0u);
 }
+
+TEST_CASE("app schedule: a frame that wakes the loop between ticks is answered in that pass") {
+    // The board wakes the loop when host bytes arrive (native: poll on the pty; the board:
+    // the USB receive ring). That pass takes them, instead of leaving them for the link row's
+    // next 1 ms tick; a pass the schedule asked for runs the rows as before.
+    AppRig& rig = fresh_rig();
+    rig.open_session();
+    rig.heartbeats = false;
+    // Step on the schedule's own times until the next wake is at least 2 us ahead.
+    uint64_t now = rig.board.fake_clock.t_us;
+    for (int i = 0; i < 10000 && rig.app.next_wake_us() < now + 2; ++i) {
+        const uint64_t due = rig.app.next_wake_us();
+        now = due > now ? due : now + 1;
+        rig.board.fake_clock.t_us = now;
+        rig.app.step();
+        rig.drain();
+    }
+    const uint64_t wake = rig.app.next_wake_us();
+    REQUIRE(wake >= now + 2);
+    const uint32_t link_runs = rig.app.scheduler().timing(App::kLinkRow).runs;
+    const int acks = rig.view.acks;
+    proto::GetParam g;
+    g.param_id = proto::kParams[0].id;
+    const uint16_t seq = rig.send(g);
+    rig.board.fake_clock.t_us = now + (wake - now) / 2;  // before anything is due
+    rig.app.step();
+    rig.drain();
+    CHECK(rig.view.acks == acks + 1);
+    CHECK(rig.view.last_ack.ack_seq == seq);
+    CHECK(rig.app.scheduler().timing(App::kLinkRow).runs == link_runs + 1);
+}

@@ -174,6 +174,9 @@ bool App::room_in_step(uint32_t cost_us) const {
 
 void App::step() {
     const uint64_t now = clock_.now_us();
+    // Before anything was due: the board woke the loop because input arrived (host bytes or
+    // a servo reply). Host frames are then taken in this pass, not at the next 1 ms tick.
+    const bool woke_for_input = loop_count_ > 0 && now < next_wake_us();
     step_start_us_ = now;
     const uint64_t period = now - last_step_us_;
     if (loop_count_ > 0 && period > kStallUs) on_stall(now, period);
@@ -197,6 +200,7 @@ void App::step() {
 
     const uint64_t due_before = sched_.next_due_us();
     if (due_before + kTickUs < now) loop_overruns_++;
+    if (woke_for_input) sched_.make_due(kLinkRow, now);
     sched_.run_due(*this, now, [this] { return clock_.now_us(); },
                    [this] { return board_.cycle_count(); });
     for (size_t i = 0; i < kTaskRows; ++i)

@@ -61,6 +61,12 @@ public:
         if (i < N && period_us != 0) state_[i].period_us = period_us;
     }
     uint32_t period(size_t i) const { return state_[i].period_us; }
+    // Makes row i due at now_us when it was due later (input woke the loop between two of
+    // its runs); its next run after that is one period later.
+    void make_due(size_t i, uint64_t now_us) {
+        if (i < N && state_[i].period_us != 0 && state_[i].due_us > now_us)
+            state_[i].due_us = now_us;
+    }
 
     // Runs every row that is due at now_us (each at most once per call) on owner; now_fn
     // gives the time after each run for its duration, cycles_fn the cycle counter.
