@@ -113,7 +113,7 @@ class CorrectionConfig:
     # still hover; a firmware payload further off than min_kg (and no confident estimate of
     # its own) is corrected with a PAYLOAD_EVENT CORRECT, when its payload_source estimates.
     payload_from_thrust: bool = True
-    payload_from_thrust_s: float = 1.0
+    payload_from_thrust_s: float = 0.5
     payload_from_thrust_min_kg: float = 0.05
     # Thesis method (eq. 55, fig. 19).
     q_rad_per_mps2: float | None = None  # None: identified (model file), else 1/g

@@ -4,10 +4,12 @@ The firmware's online estimate reads joint 2's holding torque, which says nothin
 link hangs straight down (docs/payload.md). The flight stack's thrust does: in a still hover
 with the arm at rest, the collective thrust's vertical part carries the whole vehicle, so
 
-    payload = (T_desired + T_added) cos(roll) cos(pitch) / g - uav_mass_kg - arm_mass_kg
+    payload = mean((T_desired + T_added) cos(roll) cos(pitch)) / (g + a_z) - uav_kg - arm_kg
 
-whatever the autopilot's own mass parameter says (its integrator has made up the rest). Its
-accuracy is that of the configured UAV and arm masses: 1 % of a 2.6 kg UAV is 26 g of payload.
+whatever the autopilot's own mass parameter says (its integrator has made up the rest); a_z
+is the window's mean vertical acceleration (its change of vertical velocity over its length).
+Its accuracy is that of the configured UAV and arm masses: 1 % of a 2.6 kg UAV is 26 g of
+payload.
 
 :class:`HoverPayload` averages it over ``payload_from_thrust_s`` of still hover (the UAV's
 velocity below 5 cm/s vertically and 10 cm/s horizontally, the arm's plan at rest and its
@@ -28,9 +30,9 @@ from uavarm.host.correct.frames import G_MPS2
 from uavarm.host.cycle import Snapshot
 from uavarm.protocol import messages as m
 
-# The correction takes effect this long after the command (previews then hold it: the
-# corrections lead by 0.11 s, the preview reaches 0.32 s).
-NOTICE_S = 0.4
+# The correction takes effect this long after the command (previews then hold it: they come
+# every 20 ms, and the corrections lead by at most 0.15 s).
+NOTICE_S = 0.2
 # After a command, or a change of the firmware's payload, the thrust settles this long.
 SETTLE_S = 2.0
 _MAX_VZ_MPS = 0.05
@@ -48,6 +50,7 @@ class HoverPayload:
         self._sum = 0.0
         self._n = 0
         self._since_us: int | None = None
+        self._vz0 = 0.0  # vertical velocity at the window's start
         self._quiet_from_us = 0  # no window before this (a command, a payload change)
         self._changes: int | None = None
         self._outbox: list[m.PayloadEvent] = []
@@ -88,13 +91,16 @@ class HoverPayload:
         c = self.config
         arm = c.arm_mass_kg if math.isfinite(c.arm_mass_kg) else 0.0
         up = (sp.thrust_n + thrust_added_n) * math.cos(st.roll_rad) * math.cos(st.pitch_rad)
-        self._sum += up / G_MPS2 - c.uav_mass_kg - arm
+        self._sum += up
         self._n += 1
         if self._since_us is None:
-            self._since_us = now
-        if now - self._since_us < c.payload_from_thrust_s * 1e6:
+            self._since_us, self._vz0 = now, st.vel_w_mps[2]
+        span_s = (now - self._since_us) * 1e-6
+        if span_s < c.payload_from_thrust_s:
             return
-        self.estimate_kg = max(self._sum / self._n, 0.0)
+        a_z = (st.vel_w_mps[2] - self._vz0) / span_s
+        total_kg = self._sum / self._n / (G_MPS2 + a_z)
+        self.estimate_kg = max(total_kg - c.uav_mass_kg - arm, 0.0)
         self._restart(0)
         if info.estimate_confident:
             return  # the firmware's own estimate is better where it has one
