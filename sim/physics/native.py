@@ -78,6 +78,7 @@ int uavarm_step_forward(const struct uavarm_chipmunk *cm, const struct uavarm_pl
     double th2, double dth1, double dth2, double vcx, double vcz, double vy, double thrust,
     double tbx, double tby, double tbz, double tau1, double tau2, double y, double dt,
     double *out);
+void uavarm_step_read(const struct uavarm_chipmunk *cm, double *out);
 struct uavarm_px4_alloc {
     int n;
     double cols[4][16];
@@ -405,6 +406,20 @@ struct uavarm_chipmunk {
     void (*space_step)(void *, double);
     void *space, *uav, *link;
 };
+
+/* step.Physics.step's read of the bodies: out = ang_u, w_u, th2, dth2, vcx, vcz. */
+void uavarm_step_read(const struct uavarm_chipmunk *cm, double *out)
+{
+    const double ang_u = cm->angle(cm->uav);
+    const double w_u = cm->angular_velocity(cm->uav);
+    const uavarm_vect v = cm->velocity(cm->uav);
+    out[0] = ang_u;
+    out[1] = w_u;
+    out[2] = ang_u - cm->angle(cm->link);
+    out[3] = w_u - cm->angular_velocity(cm->link);
+    out[4] = v.x;
+    out[5] = v.y;
+}
 
 /* step.Physics.step from the plant on: pymunk's inputs, its step, the read-out and the
    numeric integration. 0; 1 or 2 before anything is changed where the Python code raises

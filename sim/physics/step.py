@@ -281,12 +281,16 @@ class Physics:
         # internals are where pymunk 7 keeps them (physics/native.py).
         cm = chipmunk_addresses(self.planar.space, self.planar.uav, self.planar.link)
         self._cstep: Any = None
+        self._cread: Any = None
         self._cchipmunk: Any = None
+        self._cin: Any = None
         self._space_queues: tuple[Any, ...] = ()
         if kern is not None and cm is not None:
             self._cchipmunk = kern.chipmunk(cm[0])
             self._space_queues = cm[1]
             self._cstep = kern.lib.uavarm_step_forward
+            self._cread = kern.lib.uavarm_step_read
+            self._cin = kern.output()
         j1, j2 = arm.joint1, arm.joint2
         self._g1 = j1.direction * j1.gear_ratio
         self._g2 = j2.direction * j2.gear_ratio
@@ -452,11 +456,17 @@ class Physics:
         )
         uav = self._uav
         link = self._link
-        ang_u = uav.angle()
-        w_u = uav.angular_velocity()
-        th2 = ang_u - link.angle()
-        dth2 = w_u - link.angular_velocity()
-        v = uav.velocity()
+        cread = self._cread
+        if cread is not None:
+            cread(self._cchipmunk, self._cin)
+            ang_u, w_u, th2, dth2, vcx, vcz = self._unpack(self._cin, 6)
+        else:
+            ang_u = uav.angle()
+            w_u = uav.angular_velocity()
+            th2 = ang_u - link.angle()
+            dth2 = w_u - link.angular_velocity()
+            v = uav.velocity()
+            vcx, vcz = v.x, v.y
         # Servo torques at the joints (horn torque through the gear stage). The servos'
         # register sync (command in, present values out) runs every few steps, their
         # controllers every step; bus instructions refresh the registers themselves.
@@ -475,7 +485,6 @@ class Physics:
         omx, omz = self.omega_x, self.omega_z
         vy = self.vy_mps
         roll, yaw = self.roll_rad, self.yaw_rad
-        vcx, vcz = v.x, v.y
         cstep = self._cstep
         if cstep is not None and not any(self._space_queues):
             status = cstep(
