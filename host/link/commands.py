@@ -2,6 +2,11 @@
 
 The firmware executes a command once and acknowledges every copy of it, so a retry reuses
 the original frame bytes (same sequence) and can never make the arm move twice.
+
+A copy is resent after its timeout, or at once when an answer shows that it was lost: the
+firmware takes frames in the order they were written and answers each as it takes it, so an
+answer to a frame written after a copy means the firmware is past that copy, and a copy still
+unanswered then was lost on the way there or its answer on the way back (:meth:`passed`).
 """
 
 from __future__ import annotations
@@ -39,6 +44,14 @@ class CommandResult:
         return self.done_us - self.sent_us
 
 
+U16 = 1 << 16
+
+
+def seq_after(a: int, b: int) -> bool:
+    """Tell whether sequence ``a`` comes after ``b`` (16-bit serial number order)."""
+    return 0 < (a - b) % U16 < U16 // 2
+
+
 @dataclass
 class _Pending:
     seq: int
@@ -48,6 +61,9 @@ class _Pending:
     sent_us: int
     last_sent_us: int
     attempts: int
+    # The newest sequence number given to any frame when the latest copy was written: an
+    # answer to a frame numbered after it was written after that copy.
+    horizon: int
 
 
 @dataclass(frozen=True)
@@ -75,7 +91,8 @@ class CommandTracker:
         self.timeout_us = timeout_us
         self.max_retries = max_retries
         self._pending: dict[int, _Pending] = {}
-        self.retries = 0
+        self.retries = 0  # copies resent, after a timeout or at once (fast_resends)
+        self.fast_resends = 0  # copies resent because a later frame's answer came first
         self.late_answers = 0  # ACK/NACK for a sequence no longer pending
 
     def __len__(self) -> int:
@@ -89,7 +106,7 @@ class CommandTracker:
         """Record a command just sent for the first time."""
         if seq in self._pending:
             raise ValueError(f"sequence {seq} is still pending")
-        self._pending[seq] = _Pending(seq, msg_id, name, frame, now_us, now_us, 1)
+        self._pending[seq] = _Pending(seq, msg_id, name, frame, now_us, now_us, 1, seq)
 
     def answer(
         self,
@@ -110,8 +127,38 @@ class CommandTracker:
             p.seq, p.msg_id, p.name, outcome, p.attempts, p.sent_us, now_us, nack_code, nack_detail
         )
 
-    def due(self, now_us: int) -> tuple[list[Resend], list[CommandResult]]:
-        """Return the frames to resend now and the commands that ran out of retries."""
+    def passed(self, seq: int, newest_seq: int, now_us: int) -> list[Resend]:
+        """Return the copies an answer to frame ``seq`` shows lost; they count as resent now.
+
+        ``seq`` is a frame the firmware answered (an ACK or NACK of a command, the TIME_SYNC
+        of a HEARTBEAT); ``newest_seq`` the newest sequence number given to a frame so far.
+        Some copy of ``seq`` reached the firmware, and every copy is written after the first,
+        so the firmware has taken every frame written before ``seq`` was first: a pending
+        command whose latest copy is among them and still has no answer lost that copy or
+        its answer. Its next copy goes out now (same bytes: the firmware's record answers it
+        again if it ran), within the same retry limit; a command out of retries is left to
+        its timeout.
+        """
+        resend: list[Resend] = []
+        for p in self._pending.values():
+            if p.seq == seq or not seq_after(seq, p.horizon) or p.attempts > self.max_retries:
+                continue
+            p.attempts += 1
+            p.last_sent_us = now_us
+            p.horizon = newest_seq
+            self.retries += 1
+            self.fast_resends += 1
+            resend.append(Resend(p.seq, p.frame))
+        return resend
+
+    def due(
+        self, now_us: int, newest_seq: int | None = None
+    ) -> tuple[list[Resend], list[CommandResult]]:
+        """Return the frames to resend now and the commands that ran out of retries.
+
+        ``newest_seq``: the newest sequence number given to a frame so far (see
+        :meth:`passed`); None keeps each command's earlier one.
+        """
         resend: list[Resend] = []
         failed: list[CommandResult] = []
         for p in list(self._pending.values()):
@@ -127,6 +174,8 @@ class CommandTracker:
                 continue
             p.attempts += 1
             p.last_sent_us = now_us
+            if newest_seq is not None:
+                p.horizon = newest_seq
             self.retries += 1
             resend.append(Resend(p.seq, p.frame))
         return resend, failed

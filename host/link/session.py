@@ -20,10 +20,12 @@ with :class:`SchemaMismatchError`.
 
 from __future__ import annotations
 
+import contextlib
 import enum
 import os
 import select
 import time
+from collections.abc import Iterator
 from dataclasses import dataclass
 
 from uavarm.host.link.commands import CommandResult, CommandTracker, Outcome
@@ -277,6 +279,9 @@ class Link:
         self._n: dict[str, int] = dict.fromkeys(_COUNTERS, 0)
         self._nack_codes: dict[str, int] = {}
         self._down_reasons: dict[str, int] = {}
+        # Frames written while a batch is open (poll, batch()): sent in one write at its end.
+        self._held: bytearray | None = None
+        self._held_frames = 0
 
     # ------------------------------------------------------------------ public state
     @property
@@ -356,6 +361,7 @@ class Link:
             ignored_frames=n["ignored"],
             commands=n["commands"],
             retries=self._tracker.retries,
+            fast_resends=self._tracker.fast_resends,
             acks=n["acks"],
             nacks=n["nacks"],
             nack_codes=dict(self._nack_codes),
@@ -393,13 +399,35 @@ class Link:
             Once, when the firmware's schema hash or protocol version differs from ours.
         """
         received: list[Received] = []
-        if self._state is LinkState.DISCONNECTED and now_us >= self._next_open_us:
-            self._open(now_us)
-        if self._transport is not None:
-            self._read(now_us, received)
-        if self._transport is not None:
-            self._timers(now_us)
+        with self.batch(now_us):
+            if self._state is LinkState.DISCONNECTED and now_us >= self._next_open_us:
+                self._open(now_us)
+            if self._transport is not None:
+                self._read(now_us, received)
+            if self._transport is not None:
+                self._timers(now_us)
         return self._drain(received)
+
+    @contextlib.contextmanager
+    def batch(self, now_us: int) -> Iterator[None]:
+        """Hold the frames written inside (commands, resends, heartbeats) for one write.
+
+        A burst of commands then reaches the firmware in one piece: one write here, one
+        wake-up and one loop pass there, instead of one each per frame. Nested batches join
+        the outer one; frames held when the port closes are dropped with it.
+        """
+        if self._held is not None:
+            yield
+            return
+        self._held = bytearray()
+        self._held_frames = 0
+        try:
+            yield
+        finally:
+            data, frames = self._held, self._held_frames
+            self._held = None
+            if data and self._transport is not None:
+                self._send_bytes(bytes(data), frames, now_us)
 
     def send_command(self, message: Message, now_us: int) -> int:
         """Send an acknowledged command; returns its sequence number.
@@ -500,18 +528,29 @@ class Link:
         # A 0x00 first closes whatever came before (line noise, half a frame from before a
         # reset) so it cannot merge into this frame; the decoders skip an empty segment.
         data = _DELIMITER + frame
+        if self._held is not None:
+            self._held += data
+            self._held_frames += 1
+            return
+        self._send_bytes(data, 1, now_us)
+
+    def _send_bytes(self, data: bytes, frames: int, now_us: int) -> None:
+        assert self._transport is not None
         try:
             self._transport.write(data)
         except TransportError as exc:
             self._down(now_us, "write_error", str(exc), close=True)
             return
-        self._n["frames_out"] += 1
+        self._n["frames_out"] += frames
         self._n["bytes_out"] += len(data)
 
     def _close_transport(self) -> None:
         if self._transport is None:
             return
         self._n["tx_dropped_closed"] += int(getattr(self._transport, "tx_dropped_bytes", 0))
+        if self._held is not None:  # frames of a batch still open: gone with the port
+            self._held.clear()
+            self._held_frames = 0
         self._transport.close()
         self._transport = None
         self._decoder_base = add_decoder_stats(self._decoder_base, self._decoder.stats)
@@ -587,7 +626,7 @@ class Link:
             return
         if now_us >= self._next_heartbeat_us:
             self._send_heartbeat(now_us)
-        resend, failed = self._tracker.due(now_us)
+        resend, failed = self._tracker.due(now_us, self._seq)
         for r in resend:
             self._write(r.frame, now_us)
         self._n["timeouts"] += len(failed)
@@ -630,7 +669,9 @@ class Link:
                 # (the firmware restarted since, or predates the check): LINK_LOST with every
                 # other command in flight, never NACKED.
                 if msg.detail == NO_SESSION_NOT_RUN:
-                    self._on_answer(msg.nack_seq, msg.nack_msg_id, now_us, msg.code, msg.detail)
+                    self._on_answer(
+                        msg.nack_seq, msg.nack_msg_id, now_us, msg.code, msg.detail, False
+                    )
                 self._down(now_us, "no_session", "firmware answered NO_SESSION", close=False)
                 return
             self._on_answer(msg.nack_seq, msg.nack_msg_id, now_us, msg.code, msg.detail)
@@ -651,11 +692,19 @@ class Link:
                 self._event(now_us, "fw_log", f"{level}: {text}{more}")
 
     def _on_answer(
-        self, seq: int, msg_id: int, now_us: int, code: int | None, detail: int | None
+        self,
+        seq: int,
+        msg_id: int,
+        now_us: int,
+        code: int | None,
+        detail: int | None,
+        resend: bool = True,
     ) -> None:
         result = self._tracker.answer(seq, msg_id, now_us, code, detail)
         if result is None:
             return
+        if resend:  # not when the session is closing: every other command ends LINK_LOST
+            self._resend_passed(seq, now_us)
         self._rtt.add(result.rtt_us)
         if result.outcome is Outcome.ACKED:
             self._n["acks"] += 1
@@ -664,6 +713,16 @@ class Link:
             name = _enum_name(NackCode, code)
             self._nack_codes[name] = self._nack_codes.get(name, 0) + 1
         self._results.append(result)
+
+    def _resend_passed(self, answered_seq: int, now_us: int) -> None:
+        """Resend at once the copies the firmware's answer to ``answered_seq`` shows lost.
+
+        It answers frames in the order they were written (CommandTracker.passed), so a
+        command written before ``answered_seq`` and still unanswered lost its frame or its
+        answer: no need to wait for its timeout.
+        """
+        for r in self._tracker.passed(answered_seq, self._seq, now_us):
+            self._write(r.frame, now_us)
 
     def _on_hello_reply(self, msg: HelloReply, now_us: int) -> None:
         if (
@@ -748,6 +807,7 @@ class Link:
                 self._event(now_us, "reboot", "firmware clock restarted (seen in TIME_SYNC)")
                 self._down(now_us, "reboot", "firmware clock restarted", close=False)
                 return
+        self._resend_passed(msg.heartbeat_seq, now_us)
         t2 = self._clock.unwrap(msg.fw_rx_us)
         t3 = self._clock.unwrap(msg.fw_tx_us)
         if self._sync.add(SyncSample(t1, t2, t3, now_us)):

@@ -73,7 +73,7 @@ class LinkStats:
     resyncs: int
     ignored_frames: int  # valid frames that made no sense now (telemetry before the handshake)
     commands: int
-    retries: int
+    retries: int  # copies resent: after a timeout, or at once (fast_resends)
     acks: int
     nacks: int
     nack_codes: Mapping[str, int]
@@ -95,6 +95,8 @@ class LinkStats:
     clock_uncertainty_us: float | None
     last_rx_age_us: int | None
     down_reasons: Mapping[str, int] = field(default_factory=dict)
+    # Copies resent at once because the firmware answered a frame written after them.
+    fast_resends: int = 0
 
     @property
     def rejected(self) -> int:

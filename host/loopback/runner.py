@@ -130,7 +130,8 @@ class LoopbackReport:
     garbage_rate: float
     directions: str
     commands: CommandSummary
-    retries: int  # copies the link resent after a timeout
+    retries: int  # copies the link resent (after a timeout, or at once: fast_resends)
+    fast_resends: int  # copies resent at once: a later frame's answer came first
     late_answers: int  # answers for commands already answered (to a retry)
     crc_errors: int  # firmware rx_bad_crc + host decoder bad_crc
     resyncs: int  # firmware rx_resyncs + host decoder resyncs
@@ -183,6 +184,7 @@ class LoopbackReport:
             "wrong_nack_codes": c.wrong_nack_codes,
             "fault_refusals": c.fault_refusals,
             "retries": self.retries,
+            "fast_resends": self.fast_resends,
             "late_answers": self.late_answers,
             "rtt_ms_p90": c.rtt_ms_p90,
             "rtt_ms_max": c.rtt_ms_max,
@@ -729,6 +731,7 @@ class LoopbackRun:
             ),
             commands=summary,
             retries=after.retries - before.retries,
+            fast_resends=after.fast_resends - before.fast_resends,
             late_answers=after.late_answers - before.late_answers,
             crc_errors=fw["rx_bad_crc"] + host.get("bad_crc", 0),
             resyncs=fw["rx_resyncs"] + host["resyncs"],

@@ -41,6 +41,7 @@ from uavarm.protocol.messages import (
     SetParam,
     Status,
     Stop,
+    TimeSync,
     Torque,
     Wrench,
 )
@@ -383,3 +384,83 @@ def test_native_firmware_retry_after_the_session_closed_and_a_new_command(tmp_pa
         port.close()
         proc.terminate()
         proc.wait(timeout=10)
+
+
+class _Wire:
+    """A port that keeps what the link writes and returns what the test feeds it."""
+
+    name = "wire"
+
+    def __init__(self) -> None:
+        self.written = bytearray()
+        self.writes = 0
+        self.incoming = bytearray()
+
+    def read(self) -> bytes:
+        data = bytes(self.incoming)
+        self.incoming.clear()
+        return data
+
+    def write(self, data: bytes) -> None:
+        self.written += data
+        self.writes += 1
+
+    def fileno(self) -> int | None:
+        return None
+
+    def close(self) -> None:
+        pass
+
+    def sent(self) -> list[tuple[int, Message]]:
+        """Every frame written so far, as (sequence, message)."""
+        frames = StreamDecoder(accept=Direction.HOST_TO_FW).feed(bytes(self.written))
+        return [(f.seq, f.message) for f in frames]
+
+
+def test_a_lost_command_is_resent_when_a_later_one_is_answered() -> None:
+    """The firmware answers in order: an ACK of the second command while the first has none
+    resends the first in the same poll, long before its timeout; both end ACKED, each once."""
+    wire = _Wire()
+    lk = Link(lambda: wire, LinkConfig(command_timeout_us=50_000))
+    lk._transport = wire
+    lk._state = LinkState.UP
+    first = lk.send_command(Torque(1), 0)
+    second = lk.send_command(Stop(0), 0)
+    third = lk.send_command(SetParam(ParamId.STATUS_HZ, 50.0), 0)
+    # The first frame was damaged on the way (the firmware never took it); the second's ACK.
+    wire.incoming += b"\x00" + encode_frame(Ack(second, Stop.MSG_ID), 1)
+    r = lk.poll(1_000)  # 1 ms: far inside the 50 ms timeout
+    assert [c.seq for c in r.commands] == [second]
+    commands = [s for s, m in wire.sent() if not isinstance(m, Heartbeat)]
+    assert commands == [first, second, third, first]  # the first again, the third not
+    assert lk.stats().fast_resends == 1 and lk.stats().retries == 1
+    wire.incoming += b"\x00" + encode_frame(Ack(third, SetParam.MSG_ID), 2)
+    wire.incoming += b"\x00" + encode_frame(Ack(first, Torque.MSG_ID), 3)
+    r = lk.poll(2_000)
+    assert {c.seq: (c.outcome, c.attempts) for c in r.commands} == {
+        third: (Outcome.ACKED, 1), first: (Outcome.ACKED, 2)
+    }  # fmt: skip
+    assert [s for s, m in wire.sent() if not isinstance(m, Heartbeat)].count(first) == 2
+    assert lk.stats().command_timeouts == 0 and lk.stats().fast_resends == 1
+
+
+def test_a_lost_ack_is_resent_when_a_heartbeat_after_it_is_answered() -> None:
+    """A TIME_SYNC is an answer too: the HEARTBEAT it answers was written after the command,
+    so the command's answer was lost; the resend gets the recorded ACK (the fake peer here)."""
+    wire = _Wire()
+    lk = Link(lambda: wire, LinkConfig(command_timeout_us=50_000))
+    lk._transport = wire
+    lk._state = LinkState.UP
+    lk._next_heartbeat_us = 1 << 62
+    cmd = lk.send_command(Torque(1), 0)
+    lk._next_heartbeat_us = 500
+    lk.poll(500)  # the HEARTBEAT goes out, after the command
+    ((hb_seq, hb),) = [(s, m) for s, m in wire.sent() if isinstance(m, Heartbeat)]
+    assert hb_seq != cmd
+    wire.incoming += b"\x00" + encode_frame(TimeSync(hb_seq, hb.host_time_us, 100, 110), 7)
+    r = lk.poll(1_000)
+    assert r.commands == ()
+    assert [s for s, _ in wire.sent()] == [cmd, hb_seq, cmd]
+    wire.incoming += b"\x00" + encode_frame(Ack(cmd, Torque.MSG_ID), 8)
+    (done,) = lk.poll(1_500).commands
+    assert done.outcome is Outcome.ACKED and done.attempts == 2

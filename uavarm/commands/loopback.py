@@ -151,8 +151,8 @@ def _print_table(data: dict[str, Any]) -> None:
     table.add_column("value", justify="right")
     keys = ("sent", "acked", "nacked", "lost", "duplicated", "expected_nacks",
             "expected_nacks_received", "unexpected_nacks", "unexpected_acks",
-            "wrong_nack_codes", "retries", "crc_errors", "resyncs", "rtt_ms_p50", "rtt_ms_p99",
-            "rtt_ms_max", "mix_s", "commands_per_s")  # fmt: skip
+            "wrong_nack_codes", "retries", "fast_resends", "crc_errors", "resyncs", "rtt_ms_p50",
+            "rtt_ms_p99", "rtt_ms_max", "mix_s", "commands_per_s")  # fmt: skip
     for key in keys:
         value = data[key]
         table.add_row(key, f"{value:.3g}" if isinstance(value, float) else str(value))
