@@ -35,6 +35,8 @@ BENCHMARKS: dict[str, tuple[str, str, str]] = {
                "daemon cycle compute p99 (<= 1 ms) and telemetry-to-correction p99 (<= 2 ms)"),
     "identify": ("identify_speed.py", "measure_identify_speed",
                  "uavarm identify on one 60 s flight log: CPU seconds (target <= 5 s)"),
+    "loopback": ("loopback_rtt.py", "measure_loopback_rtt",
+                 "uavarm loopback --sil RTT p99: clean (<= 1 ms), --garbage 0.001 (<= 5 ms)"),
 }
 
 
