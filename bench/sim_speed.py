@@ -90,7 +90,7 @@ def measure_sim_speed(
             cpu_us,
             TARGET_REALTIME_FACTOR,
             factor / TARGET_REALTIME_FACTOR,
-            world.physics._cstep is not None,
+            getattr(world.physics, "_cstep", None) is not None,
             baseline,
             cpu_us / baseline if baseline > 0 else float("inf"),
             os.getloadavg()[0],
