@@ -16,6 +16,7 @@
 #include <pty.h>
 #include <signal.h>
 #include <termios.h>
+#include <time.h>
 #include <unistd.h>
 
 #include <cerrno>
@@ -227,15 +228,14 @@ void NativeBoard::wait_until_us(uint64_t t_us) {
         fds[0] = fds[1];
         n = 1;
     }
+    // ppoll: a µs-resolution timeout, so the loop listens for input all the way to its next
+    // tick. (poll's timeout is in ms: a sub-ms rest used to be slept in usleep, deaf to the
+    // host, and with a 1 kHz tick nearly every wait is shorter than 1 ms.)
     const uint64_t wait_us = t_us - now;
-    // poll() has ms resolution; sleep the sub-ms rest so the 1 kHz tick keeps its rate.
-    const int wait_ms = static_cast<int>(wait_us / 1000u);
-    if (wait_ms > 0) {
-        ::poll(fds, n, wait_ms);
-    } else {
-        const int r = ::poll(fds, n, 0);
-        if (r == 0) ::usleep(static_cast<useconds_t>(wait_us));
-    }
+    timespec timeout{};
+    timeout.tv_sec = static_cast<time_t>(wait_us / 1000000u);
+    timeout.tv_nsec = static_cast<long>(wait_us % 1000000u) * 1000L;
+    ::ppoll(fds, n, &timeout, nullptr);
 }
 
 }  // namespace
