@@ -170,6 +170,12 @@ RECIPES: dict[str, Recipe] = {
     ".venv/bin/python -m cProfile -o identify.prof -m uavarm identify perf/s11 --out model.json":
         Slow(chain="performance", why="needs the flight before it"),
     ".venv/bin/uavarm bench --only identify": Slow(why="flies its own 60 s log first"),
+    # docs/performance.md: the sim row (issue 22)
+    ".venv/bin/python -m cProfile -o sim.prof bench/sim_speed.py --duration 20": Run(
+        replace=((" bench/", f" {REPO}/bench/"),)),
+    ".venv/bin/python bench/sim_speed.py --duration 20": Run(
+        replace=((" bench/", f" {REPO}/bench/"),)),
+    ".venv/bin/uavarm bench --only sim --json": Run(),
 }  # fmt: skip
 
 DOCUMENTED = documented_commands()
