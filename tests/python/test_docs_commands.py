@@ -176,6 +176,10 @@ RECIPES: dict[str, Recipe] = {
     ".venv/bin/python bench/sim_speed.py --duration 20": Run(
         replace=((" bench/", f" {REPO}/bench/"),)),
     ".venv/bin/uavarm bench --only sim --json": Run(),
+    # docs/performance.md: the loopback rows (issue 22)
+    ".venv/bin/uavarm loopback --sil --count 10000": Run(needs=("native",)),
+    ".venv/bin/uavarm bench --only loopback --json": Slow(
+        why="two 10 000-command loopbacks and a pty baseline"),
 }  # fmt: skip
 
 DOCUMENTED = documented_commands()
