@@ -43,9 +43,8 @@ def _preview(received_us: int, rev: int, with_pick_up: bool) -> WrenchPreview:
 def _measured(t_us: int, rev: int, changes: int, events: int) -> WrenchSample:
     w = LOADED if t_us >= PICK_US else EMPTY
     kg = 0.4 if t_us >= PICK_US else 0.0
-    return WrenchSample(
-        t_us, (w[0], w[1], w[2]), (w[3], w[4], w[5]), payload=WrenchPayload(kg, rev, changes, events)
-    )
+    payload = WrenchPayload(kg, rev, changes, events)
+    return WrenchSample(t_us, (w[0], w[1], w[2]), (w[3], w[4], w[5]), payload=payload)
 
 
 def _info(t_us: int, in_use_kg: float, pending_at_us: int | None, next_kg: float,
