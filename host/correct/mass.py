@@ -5,8 +5,9 @@ mass parameter right. Here it follows the payload: from the configuration (UAV +
 payload the firmware's wrench model uses, else the one the daemon is told about), and/or
 estimated from the measured static vertical force of the arm (-F_z / g while the arm is still,
 since the firmware's F_z holds the arm's weight; without the firmware's PAYLOAD only: with it,
-the firmware's payload, its online estimate included, is the estimate). The parameter moves only for changes above
-``mass_min_change_kg`` and at most at ``mass_rate_kg_s`` so that the thrust never steps.
+the firmware's payload, its online estimate included, is the estimate). The parameter moves
+only for changes above ``mass_min_change_kg`` and at most at ``mass_rate_kg_s`` so that the
+thrust never steps.
 
 A pick-up or release announced ahead (a PAYLOAD_EVENT pending in the firmware, which PAYLOAD
 reports with its time) is the exception: the weight changes at once, so the parameter steps
