@@ -75,7 +75,7 @@ def test_maneuver_kinds_parse() -> None:
         {
             "maneuver": [
                 {"kind": "joint", "t": 1.0, "theta2_deg": 150.0, "duration": 1.0},
-                {"kind": "cartesian", "t": 2.0, "target_m": [0.1, 0.0, -0.2]},
+                {"kind": "cartesian", "t": 2.0, "target_m": [0.1118, 0.0, -0.2236]},  # |p| = l2
                 {"kind": "payload", "t": 3.0, "mass_kg": 0.3},
                 {"kind": "goal", "t": 4.0, "pos_m": [1.0, 0.0, 2.0], "yaw_deg": 30.0},
                 {"kind": "random", "t": 5.0, "until": 9.0, "theta2_deg": [140.0, 220.0]},
