@@ -232,11 +232,11 @@ NackCode App::on_torque(const proto::Torque& m, Incoming& in) {
 
 NackCode App::on_set_param(const proto::SetParam& m, Incoming& in) {
     in.detail = m.param_id;
-    const int index = proto::find_param_index(m.param_id);
+    const int index = ParamTable::index_of(m.param_id);
     if (index < 0) return NackCode::kUnknownParam;
     if (mode_ == Mode::kMoving) return NackCode::kBusy;
     const bool torque_off_only =
-        proto::kParams[index].policy == proto::ParamPolicy::kTorqueOffOnly;
+        ParamTable::info(static_cast<size_t>(index)).policy == proto::ParamPolicy::kTorqueOffOnly;
     if (torque_off_only && (torque_wanted_ || servos_.torque_on())) return NackCode::kWrongMode;
     const NackCode code = params_.set(m.param_id, m.value);
     if (code != kAccepted) return code;
@@ -247,7 +247,7 @@ NackCode App::on_set_param(const proto::SetParam& m, Incoming& in) {
 void App::send_param_value(uint16_t seq, size_t index) {
     proto::ParamValue v;
     v.request_seq = seq;
-    v.param_id = proto::kParams[index].id;
+    v.param_id = ParamTable::info(index).id;
     v.value = params_.value_at(index);
     v.index = static_cast<uint16_t>(index);
     v.param_count = static_cast<uint16_t>(proto::kParamCount);
@@ -265,7 +265,7 @@ NackCode App::on_get_param(const proto::GetParam& m, Incoming& in) {
         for (size_t i = 0; i < proto::kParamCount; ++i) send_param_value(seq, i);
         return kAccepted;
     }
-    const int index = proto::find_param_index(m.param_id);
+    const int index = ParamTable::index_of(m.param_id);
     if (index < 0) return NackCode::kUnknownParam;
     send_param_value(seq, static_cast<size_t>(index));
     return kAccepted;

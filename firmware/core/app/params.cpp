@@ -45,6 +45,10 @@ bool ParamTable::get(uint16_t id, float& value) const {
     return true;
 }
 
+const proto::ParamInfo& ParamTable::info(size_t index) { return kParams[index]; }
+
+int ParamTable::index_of(uint16_t id) { return proto::find_param_index(id); }
+
 NackCode ParamTable::check_value(size_t index, float value) {
     const proto::ParamInfo& info = kParams[index];
     if (!std::isfinite(value)) return NackCode::kNotFinite;

@@ -61,6 +61,11 @@ public:
     // Value of a parameter; false for an unknown id.
     bool get(uint16_t id, float& value) const;
     float value_at(size_t index) const { return values_[index]; }
+    // The schema's entry of a parameter (id, policy, limits): the one copy of proto::kParams
+    // is params.cpp's (a translation unit that indexes the constexpr table gets its own, 1 KB).
+    static const proto::ParamInfo& info(size_t index);
+    // proto::find_param_index, out of line for the same reason.
+    static int index_of(uint16_t id);
 
     hal::StoreStatus save(hal::ParamStore& store) const;
     // Loads a stored record as a whole: every value is checked on its own (range, finite,
