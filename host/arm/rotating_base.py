@@ -10,10 +10,11 @@ frame B) with ``dOmega`` adds, for each body ``i`` at ``r_i`` moving at ``v_i`` 
   ``I alpha + w x I w`` when its angular velocity becomes ``Omega + w_rel`` and its angular
   acceleration ``dOmega + alpha_rel + Omega x w_rel``.
 
-The daemon adds these to the firmware's wrench with the body rates of its UAV state estimate
-(:mod:`uavarm.host.cycle`); the rates are the flight stack's, the arm state the firmware's.
-At 0.5 rad/s the terms reach a few tenths of a newton: small against gravity, not against the
-few-centimetre errors the corrections are judged on.
+Where they belong: added to the firmware's wrench on the host, with the body rates of the
+flight stack's state estimate and the firmware's joint state. Not wired in yet: the daemon's
+:class:`uavarm.host.cycle.UavStateEstimate` carries no body rates (the UDP datagram has none;
+MAVLink's ATTITUDE and the simulator's gyro do). At 0.5 rad/s the terms reach a few tenths of
+a newton: small against gravity, not against the few-centimetre errors judged here.
 """
 
 from __future__ import annotations
