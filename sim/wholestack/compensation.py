@@ -218,7 +218,7 @@ def correction_options(scenario: Scenario) -> dict[str, Any]:
 
 
 def make_step_factory(method: str, model_path: Path | None) -> StepFactory:
-    """Make the daemon step of ``method`` for a world (none|thesis|feedforward|mirrored|oracle).
+    """Make the daemon step of ``method`` for a world (one of ``METHODS``: none, mass_only, ...).
 
     Raises
     ------
