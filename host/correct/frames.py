@@ -19,8 +19,6 @@ from __future__ import annotations
 
 import math
 
-from scipy.spatial.transform import Rotation
-
 G_MPS2 = 9.80665
 
 
@@ -64,11 +62,37 @@ def euler_additions_for_body_offset(
     yaw loop then turns into a real yaw drift. The yaw angle does not change the additions
     (it rotates the whole product about world z), so it is not an argument.
     """
-    base = Rotation.from_euler("ZYX", [0.0, pitch_rad, roll_rad])
-    turned = base * Rotation.from_rotvec(list(offset_b_rad))
-    yaw_c, pitch_c, roll_c = turned.as_euler("ZYX")
-    dyaw = math.remainder(float(yaw_c), 2.0 * math.pi)
-    return float(roll_c) - roll_rad, float(pitch_c) - pitch_rad, dyaw
+    # R = Ry(pitch) Rx(roll) Exp(offset) in scalars (scipy's Rotation costs ~80 us a call).
+    # Exp by Rodrigues: E = I + a K + b (w w^T - t^2 I), K = [w]x, a = sin t / t,
+    # b = (1 - cos t) / t^2 (Taylor series below 1e-4 rad, exact to double precision).
+    wx, wy, wz = (float(v) for v in offset_b_rad)
+    t2 = wx * wx + wy * wy + wz * wz
+    if t2 < 1e-8:
+        a = 1.0 - t2 / 6.0 + t2 * t2 / 120.0
+        b = 0.5 - t2 / 24.0 + t2 * t2 / 720.0
+    else:
+        t = math.sqrt(t2)
+        a = math.sin(t) / t
+        b = (1.0 - math.cos(t)) / t2
+    diag = 1.0 - b * t2
+    e00, e11, e22 = diag + b * wx * wx, diag + b * wy * wy, diag + b * wz * wz
+    e01, e10 = b * wx * wy - a * wz, b * wx * wy + a * wz
+    e02, e20 = b * wx * wz + a * wy, b * wx * wz - a * wy
+    e12, e21 = b * wy * wz - a * wx, b * wy * wz + a * wx
+    cr, sr = math.cos(roll_rad), math.sin(roll_rad)
+    cp, sp = math.cos(pitch_rad), math.sin(pitch_rad)
+    # Rows of Ry(pitch) Rx(roll): (cp, sp sr, sp cr), (0, cr, -sr), (-sp, cp sr, cp cr).
+    r00 = cp * e00 + sp * sr * e10 + sp * cr * e20
+    r10 = cr * e10 - sr * e20
+    r20 = -sp * e00 + cp * sr * e10 + cp * cr * e20
+    r21 = -sp * e01 + cp * sr * e11 + cp * cr * e21
+    r22 = -sp * e02 + cp * sr * e12 + cp * cr * e22
+    # Intrinsic ZYX angles of R = Rz(yaw) Ry(pitch) Rx(roll), pitch in [-pi/2, pi/2].
+    yaw_c = math.atan2(r10, r00)
+    pitch_c = math.atan2(-r20, math.hypot(r00, r10))
+    roll_c = math.atan2(r21, r22)
+    dyaw = math.remainder(yaw_c, 2.0 * math.pi)
+    return roll_c - roll_rad, pitch_c - pitch_rad, dyaw
 
 
 def yaw_torque_of_effective_gravity(
