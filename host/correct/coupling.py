@@ -94,47 +94,67 @@ class AttitudeResponse:
         self._t_us = None
 
     def _step(self, axes: tuple[_Axis, _Axis], inertia_xy: tuple[float, float]) -> None:
+        self._run(axes, inertia_xy, 1)
+
+    def _run(
+        self, axes: tuple[_Axis, _Axis], inertia_xy: tuple[float, float], steps: int
+    ) -> None:
+        """Integrate ``steps`` model steps of ``STEP_S``.
+
+        The axes do not interact, so each runs all its steps with its gains and states in
+        locals (the arithmetic, and so every result, is that of one step at a time).
+        """
         loop = self.loop
         tm = self.motor_time_constant_s
         ts = loop.shaping_tau_s
+        k_motor = min(STEP_S / tm, 1.0) if tm != 0.0 else 0.0
         for i, a in enumerate(axes):
-            if ts > 0.0:
-                # Input shaping: the target follows the command, its rate is fed forward.
-                target_rate = (self._command[i] - a.target_rad) / ts
-                a.target_rad += target_rate * STEP_S
-                rate_command = (a.target_rad - a.angle_rad) / loop.tau_s[i] + target_rate
-            else:
-                rate_command = (self._command[i] - a.angle_rad) / loop.tau_s[i]
-            raw_error = rate_command - a.rate_rad_s
+            command = self._command[i]
+            tau = loop.tau_s[i]
             te = loop.error_tau_s[i]
-            last_error = a.error_rad_s
-            if te > 0.0 and a.started:
-                a.error_rad_s += (raw_error - a.error_rad_s) * min(STEP_S / te, 1.0)
-            else:
-                a.error_rad_s = raw_error
-            rate_error = a.error_rad_s
+            k_error = min(STEP_S / te, 1.0) if te > 0.0 else 0.0
             p = loop.rate_p_nm_per_rad_s[i]
-            commanded = p * rate_error + a.integral_nm
             d = loop.rate_d_nm_per_rad_s2[i]
-            if d > 0.0 and a.started:
-                if loop.d_on_error:
-                    commanded += d * (rate_error - last_error) / STEP_S
-                else:
-                    commanded -= d * a.accel_rad_s2
-            a.started = True
-            a.integral_nm += loop.integral_gain_per_s[i] * p * (rate_error * STEP_S)
+            d_on_error = loop.d_on_error
+            ki = loop.integral_gain_per_s[i]
             to = loop.output_tau_s[i]
-            if to > 0.0:
-                a.output_nm += (commanded - a.output_nm) * min(STEP_S / to, 1.0)
-                commanded = a.output_nm
-            a.torque_nm = (
-                commanded
-                if tm == 0.0
-                else a.torque_nm + (commanded - a.torque_nm) * min(STEP_S / tm, 1.0)
-            )
-            a.accel_rad_s2 = a.torque_nm / inertia_xy[i]
-            a.rate_rad_s += a.accel_rad_s2 * STEP_S
-            a.angle_rad += a.rate_rad_s * STEP_S
+            k_output = min(STEP_S / to, 1.0) if to > 0.0 else 0.0
+            inertia = inertia_xy[i]
+            angle, rate, integral = a.angle_rad, a.rate_rad_s, a.integral_nm
+            torque, accel, target = a.torque_nm, a.accel_rad_s2, a.target_rad
+            error, output, started = a.error_rad_s, a.output_nm, a.started
+            for _ in range(steps):
+                if ts > 0.0:
+                    # Input shaping: the target follows the command, its rate is fed forward.
+                    target_rate = (command - target) / ts
+                    target += target_rate * STEP_S
+                    rate_command = (target - angle) / tau + target_rate
+                else:
+                    rate_command = (command - angle) / tau
+                raw_error = rate_command - rate
+                last_error = error
+                if te > 0.0 and started:
+                    error += (raw_error - error) * k_error
+                else:
+                    error = raw_error
+                commanded = p * error + integral
+                if d > 0.0 and started:
+                    if d_on_error:
+                        commanded += d * (error - last_error) / STEP_S
+                    else:
+                        commanded -= d * accel
+                started = True
+                integral += ki * p * (error * STEP_S)
+                if to > 0.0:
+                    output += (commanded - output) * k_output
+                    commanded = output
+                torque = commanded if tm == 0.0 else torque + (commanded - torque) * k_motor
+                accel = torque / inertia
+                rate += accel * STEP_S
+                angle += rate * STEP_S
+            a.angle_rad, a.rate_rad_s, a.integral_nm = angle, rate, integral
+            a.torque_nm, a.accel_rad_s2, a.target_rad = torque, accel, target
+            a.error_rad_s, a.output_nm, a.started = error, output, started
 
     def advance(
         self, t_us: int, command_rad: tuple[float, float], inertia_xy_kgm2: tuple[float, float]
@@ -160,8 +180,7 @@ class AttitudeResponse:
             steps_f = (gap_s + self._carry_s) / STEP_S
             steps = int(steps_f)
             self._carry_s = (steps_f - steps) * STEP_S
-            for _ in range(steps):
-                self._step(self._axes, inertia_xy_kgm2)
+            self._run(self._axes, inertia_xy_kgm2, steps)
         self._t_us = t_us
         self._command = (float(command_rad[0]), float(command_rad[1]))
 
@@ -178,8 +197,7 @@ class AttitudeResponse:
             _Axis(**vars(self._axes[0])),
             _Axis(**vars(self._axes[1])),
         )
-        for _ in range(max(round(lead_s / STEP_S), 0)):
-            self._step(axes, inertia_xy_kgm2)
+        self._run(axes, inertia_xy_kgm2, max(round(lead_s / STEP_S), 0))
         return np.array([axes[0].accel_rad_s2, axes[1].accel_rad_s2])
 
 
