@@ -19,7 +19,7 @@ import numpy as np
 from uavarm.host.correct.config import CorrectionConfig
 from uavarm.host.correct.frames import G_MPS2
 from uavarm.host.correct.gate import QuietBaseline, RunningRms
-from uavarm.host.cycle import PREVIEW_HORIZON_S, Snapshot, UavStateEstimate
+from uavarm.host.cycle import PREVIEW_HORIZON_S, Snapshot, UavStateEstimate, WrenchPreview
 from uavarm.host.ident.arrays import FloatArray
 from uavarm.host.ident.model import DisturbanceModel
 from uavarm.host.predict import AxisHorizon, MeasuredSample, OneStepResidual, StreamingPredictor
@@ -86,6 +86,7 @@ class ModelTracker:
         }
         self.ratios: dict[str, float] = {}
         self._still_since_s: float | None = None
+        self._flat_cache: tuple[WrenchPreview, FloatArray, bool] | None = None
 
     def rebaseline(self, wrench_b: FloatArray) -> None:
         """Start the predictor and the residual over from ``wrench_b`` (its running RMS stays).
@@ -148,7 +149,15 @@ class ModelTracker:
         p = snapshot.preview
         if p is None or snapshot.now_us - p.received_us > self.config.preview_max_age_s * 1e6:
             return False
-        return bool(np.all(np.abs(p.wrench_b - p.wrench_b[0]) <= self._quiet.band))
+        # A preview's flatness is worked out once: the same object comes every cycle until the
+        # next WRENCH_PREVIEW (keyed by identity, and by the band, which a reset replaces).
+        band = self._quiet.band
+        cached = self._flat_cache
+        if cached is not None and cached[0] is p and cached[1] is band:
+            return cached[2]
+        flat = bool(np.all(np.abs(p.wrench_b - p.wrench_b[0]) <= band))
+        self._flat_cache = (p, band, flat)
+        return flat
 
     def _step(
         self, t_s: float, state: UavStateEstimate, wrench_b: FloatArray, still_s: float = 0.0
