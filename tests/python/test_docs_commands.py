@@ -180,6 +180,9 @@ RECIPES: dict[str, Recipe] = {
     ".venv/bin/uavarm loopback --sil --count 10000": Run(needs=("native",)),
     ".venv/bin/uavarm bench --only loopback --json": Slow(
         why="two 10 000-command loopbacks and a pty baseline"),
+    # docs/performance.md: the host row (issue 22)
+    ".venv/bin/uavarm bench --only host --json": Run(),
+    ".venv/bin/python bench/host_cycle.py": Run(replace=((" bench/", f" {REPO}/bench/"),)),
 }  # fmt: skip
 
 DOCUMENTED = documented_commands()
