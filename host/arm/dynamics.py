@@ -100,8 +100,19 @@ def _centres(arm: ArmParams, t1: float, t2: float) -> tuple[FloatArray, FloatArr
     return _base_centre(arm), o + 0.5 * arm.l2_m * u, o + arm.l2_m * u
 
 
-def arm_wrench(arm: ArmParams, state: JointState) -> ArmWrench:
-    """Exact wrench of the arm on the UAV (gravity included), and the arm's centre of mass."""
+@dataclass(frozen=True)
+class LinkMotion:
+    """The link's axis ``u`` and its motion relative to B (joint rates only, no base motion)."""
+
+    u: FloatArray
+    du: FloatArray  # du/dt
+    ddu: FloatArray  # d2u/dt2
+    omega_rel: FloatArray  # the link's angular velocity relative to B
+    alpha_rel: FloatArray  # its angular acceleration relative to B
+
+
+def link_motion(state: JointState) -> LinkMotion:
+    """Return the link's axis and its rates for a joint state (frame B)."""
     t1, t2 = state.theta_rad
     w1, w2 = state.dtheta_rad_s
     a1, a2 = state.ddtheta_rad_s2
@@ -117,10 +128,20 @@ def arm_wrench(arm: ArmParams, state: JointState) -> ArmWrench:
         + 2.0 * w1 * w2 * np.array([-s1 * c2, c1 * c2, 0.0])
         - w2 * w2 * u
     )
+    du = w1 * du1 + w2 * du2
     k2 = np.array([-s1, c1, 0.0])  # joint-2 axis
     z = np.array([0.0, 0.0, 1.0])
     omega = w1 * z + w2 * k2
     alpha = a1 * z + a2 * k2 + w1 * w2 * np.cross(z, k2)
+    return LinkMotion(u, du, ddu, omega, alpha)
+
+
+def arm_wrench(arm: ArmParams, state: JointState) -> ArmWrench:
+    """Exact wrench of the arm on the UAV (gravity included), and the arm's centre of mass."""
+    t1, t2 = state.theta_rad
+    motion = link_motion(state)
+    ddu = motion.ddu
+    omega, alpha = motion.omega_rel, motion.alpha_rel
     g = np.array([0.0, 0.0, -GRAVITY_M_S2])
     centres = _centres(arm, t1, t2)
     masses = (arm.m1_kg, arm.m2_kg, arm.m3_kg)

@@ -32,29 +32,13 @@ from uavarm.host.arm.dynamics import (
     _link_body_inertia,
     _payload_inertia,
     _rot,
+    link_motion,
 )
 
 
 def _vec(values: object) -> FloatArray:
     out: FloatArray = np.asarray(values, dtype=float).reshape(3)
     return out
-
-
-def _link_kinematics(
-    arm: ArmParams, state: JointState
-) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
-    """Link axis ``u``, its rate ``du`` (relative to B), the link's ``w_rel`` and ``alpha_rel``."""
-    t1, t2 = state.theta_rad
-    w1, w2 = state.dtheta_rad_s
-    a1, a2 = state.ddtheta_rad_s2
-    c1, s1, c2, s2 = np.cos(t1), np.sin(t1), np.cos(t2), np.sin(t2)
-    u = np.array([c1 * s2, s1 * s2, c2])
-    du = w1 * np.array([-s1 * s2, c1 * s2, 0.0]) + w2 * np.array([c1 * c2, s1 * c2, -s2])
-    z = np.array([0.0, 0.0, 1.0])
-    k2 = np.array([-s1, c1, 0.0])  # joint-2 axis
-    w_rel = w1 * z + w2 * k2
-    alpha_rel = a1 * z + a2 * k2 + w1 * w2 * np.cross(z, k2)
-    return u, du, w_rel, alpha_rel
 
 
 def base_rotation_wrench(
@@ -82,7 +66,8 @@ def base_rotation_wrench(
     """
     omega = _vec(omega_b_rad_s)
     domega = _vec(domega_b_rad_s2)
-    u, du, w_rel, alpha_rel = _link_kinematics(arm, state)
+    motion = link_motion(state)
+    u, du, w_rel, alpha_rel = motion.u, motion.du, motion.omega_rel, motion.alpha_rel
     o = np.array([0.0, 0.0, -arm.l1_m])
     half = 0.5 * arm.l2_m
     bodies = (
